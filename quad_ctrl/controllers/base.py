@@ -1,0 +1,117 @@
+"""The controller contract: typed parameters, batched observations in, body torque out.
+
+A controller sees only what a flight computer would: the IMU's gyro and accelerometer, the
+attitude quaternion sensor, the torque actually applied over the previous control period, the
+attitude reference and the control period. It never reads MuJoCo's qpos/qvel.
+
+Every array carries a leading batch axis ``B`` (``B = 1`` for a single run) so the same code
+can be evaluated for many vehicles at once.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict
+
+__all__ = ["Command", "Controller", "ControllerParams", "Observation"]
+
+F64 = NDArray[np.float64]
+
+
+class ControllerParams(BaseModel):
+    """Base of every controller's parameter schema (strict: no coercion, no unknown keys).
+
+    Subclasses declare fields with units in their descriptions; the scenario loader validates
+    the scenario's ``[controllers.<label>]`` table against it.
+    """
+
+    model_config = ConfigDict(
+        strict=True, extra="forbid", frozen=True, allow_inf_nan=False, populate_by_name=False
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """What a controller receives at one control step (arrays with leading batch axis B).
+
+    Attributes:
+        gyro_body: (B, 3) body angular rate from the gyro [rad/s].
+        quat_wxyz: (B, 4) attitude from the quaternion sensor, body to world.
+        accel_body: (B, 3) specific force from the accelerometer [m/s^2].
+        torque_applied_body: (B, 3) torque actually applied over the previous control period
+            (after saturation) [N m]; zeros at the first step.
+        quat_ref_wxyz: (B, 4) attitude reference (identity by default).
+        dt: control period [s].
+        t: simulation time of this control step [s].
+    """
+
+    gyro_body: F64
+    quat_wxyz: F64
+    accel_body: F64
+    torque_applied_body: F64
+    quat_ref_wxyz: F64
+    dt: float
+    t: float
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """A controller's output.
+
+    Attributes:
+        torque_body: (B, 3) requested body torque [N m].
+        dhat_body: (B, 3) disturbance estimate [N m], or None without an observer.
+    """
+
+    torque_body: F64
+    dhat_body: F64 | None = None
+
+
+class Controller(ABC):
+    """Base class of attitude controllers.
+
+    Subclasses set ``Params`` (a :class:`ControllerParams` subclass) and implement
+    :meth:`reset` and :meth:`compute`. Register with
+    ``@CONTROLLERS.register("name")`` or the ``quad_ctrl.controllers`` entry-point group.
+
+    Args:
+        params: validated parameters.
+        dt: control period [s].
+        batch_size: number of vehicles evaluated together.
+    """
+
+    Params: ClassVar[type[ControllerParams]] = ControllerParams
+    #: True if the controller estimates the disturbance (``Command.dhat_body`` is set).
+    has_observer: ClassVar[bool] = False
+
+    def __init__(self, params: ControllerParams, *, dt: float, batch_size: int = 1) -> None:
+        if not isinstance(params, self.Params):
+            raise TypeError(f"{type(self).__name__} needs {self.Params.__name__}")
+        self.params = params
+        self.dt = float(dt)
+        self.batch_size = int(batch_size)
+
+    @abstractmethod
+    def reset(self) -> None:
+        """Forget all internal state (called before every run)."""
+
+    @abstractmethod
+    def compute(self, obs: Observation) -> Command:
+        """The command for one control step."""
+
+    def nominal_inertia(self) -> F64 | None:
+        """The controller's model of the diagonal inertia [kg m^2] (x, y, z), if it has one."""
+        return None
+
+    def compiled_kernel_params(self) -> F64 | None:
+        """Parameters for the runner's compiled H-infinity-family loop, or None.
+
+        Only built-ins whose law is :func:`quad_ctrl.controllers._kernels.hinf_family_update`
+        return an array; others run through :meth:`compute` from Python.
+        """
+        return None

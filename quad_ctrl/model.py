@@ -1,0 +1,134 @@
+"""Build the simulated vehicle from the MJCF (mount, plant inertia) and read it by name."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from quad_ctrl.paths import models_dir
+
+__all__ = ["QuadModel", "build_model"]
+
+Mount = Literal["stand", "free"]
+
+ROTORS = ("rotor1", "rotor2", "rotor3", "rotor4")
+TORQUES = ("torque_x", "torque_y", "torque_z")
+
+
+def build_model(
+    mount: Mount = "stand",
+    *,
+    inertia_scale: tuple[float, float, float] | None = None,
+    inertia: tuple[float, float, float] | None = None,
+    timestep: float | None = None,
+    integrator: str | None = None,
+) -> mujoco.MjModel:
+    """Compile the quadrotor scene with the requested mount and plant inertia.
+
+    Args:
+        mount: ``"stand"`` replaces the free joint by a ball joint at the centre of mass (the
+            paper's pure rotational dynamics); ``"free"`` keeps the free joint.
+        inertia_scale: per-axis factors (x, y, z) applied to the MJCF's diagonal inertia.
+        inertia: explicit plant diagonal inertia [kg m^2] (replaces the MJCF's; exclusive with
+            ``inertia_scale``).
+        timestep: physics step [s] (default: the MJCF's).
+        integrator: ``"RK4"``, ``"Euler"``, ``"implicit"`` or ``"implicitfast"``.
+
+    Returns:
+        The compiled model. MuJoCo's own compile error (e.g. "inertia must satisfy A + B >= C")
+        propagates as ValueError.
+    """
+    spec = mujoco.MjSpec.from_file(str(models_dir() / "quadrotor" / "scene.xml"))
+    body = spec.body("quad")
+    if inertia is not None and inertia_scale is not None:
+        raise ValueError("give inertia or inertia_scale, not both")
+    if inertia is not None:
+        body.inertia = np.asarray(inertia, dtype=float)
+    elif inertia_scale is not None:
+        body.inertia = np.asarray(body.inertia, dtype=float) * np.asarray(inertia_scale, float)
+    if mount == "stand":
+        root = spec.joint("root")
+        spec.delete(root)
+        body.add_joint(name="stand", type=mujoco.mjtJoint.mjJNT_BALL, pos=[0, 0, 0])
+        key = spec.key("hover")
+        key.qpos = [1.0, 0.0, 0.0, 0.0]
+    elif mount != "free":
+        raise ValueError(f"unknown mount {mount!r}; valid: free, stand")
+    if timestep is not None:
+        spec.option.timestep = timestep
+    if integrator is not None:
+        spec.option.integrator = _INTEGRATORS[integrator]
+    return spec.compile()
+
+
+_INTEGRATORS = {
+    "Euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "RK4": mujoco.mjtIntegrator.mjINT_RK4,
+    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+}
+
+
+@dataclass(frozen=True, slots=True)
+class QuadModel:
+    """Named read-only view of a compiled quadrotor model (addresses and physical numbers).
+
+    Attributes:
+        model: the compiled MjModel.
+        mount: ``"stand"`` or ``"free"``.
+        body_id: id of body ``quad``.
+        qpos_quat_adr: qpos address of the body's (w, x, y, z) orientation.
+        qvel_rot_adr: qvel address of the body-frame angular velocity.
+        gyro_adr, accel_adr, quat_adr: sensordata addresses.
+        rotor_ids: actuator ids of rotor1..4; torque_ids: ids of torque_x..z.
+        mass: body mass [kg]; inertia: plant diagonal inertia [kg m^2] (x, y, z).
+    """
+
+    model: mujoco.MjModel
+    mount: str
+    body_id: int
+    qpos_quat_adr: int
+    qvel_rot_adr: int
+    gyro_adr: int
+    accel_adr: int
+    quat_adr: int
+    rotor_ids: tuple[int, ...]
+    torque_ids: tuple[int, ...]
+    mass: float
+    inertia: NDArray[np.float64]
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel) -> QuadModel:
+        """Read addresses by name from ``model``."""
+        body = model.body("quad")
+        if model.njnt != 1:
+            raise ValueError(f"expected one joint on the quadrotor, found {model.njnt}")
+        jnt = model.joint(0)
+        if jnt.type[0] == mujoco.mjtJoint.mjJNT_FREE:
+            mount, qa, va = "free", int(jnt.qposadr[0]) + 3, int(jnt.dofadr[0]) + 3
+        elif jnt.type[0] == mujoco.mjtJoint.mjJNT_BALL:
+            mount, qa, va = "stand", int(jnt.qposadr[0]), int(jnt.dofadr[0])
+        else:
+            raise ValueError("the quadrotor joint must be free or ball")
+        return cls(
+            model=model,
+            mount=mount,
+            body_id=int(body.id),
+            qpos_quat_adr=qa,
+            qvel_rot_adr=va,
+            gyro_adr=int(model.sensor("gyro").adr[0]),
+            accel_adr=int(model.sensor("accel").adr[0]),
+            quat_adr=int(model.sensor("quat").adr[0]),
+            rotor_ids=tuple(int(model.actuator(n).id) for n in ROTORS),
+            torque_ids=tuple(int(model.actuator(n).id) for n in TORQUES),
+            mass=float(body.mass[0]),
+            inertia=np.array(body.inertia, dtype=float),
+        )
+
+    def hover_thrust(self) -> float:
+        """Collective thrust that balances gravity, m |g| [N]."""
+        return self.mass * float(np.linalg.norm(self.model.opt.gravity))

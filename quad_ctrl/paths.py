@@ -1,0 +1,33 @@
+"""Locate the shipped models and scenarios, from a checkout or an installed wheel."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+__all__ = ["models_dir", "scenarios_dir", "shipped_scenarios"]
+
+_PKG = Path(__file__).resolve().parent
+
+
+def _data_dir(name: str) -> Path:
+    # Wheel installs carry the data inside the package (pyproject force-include);
+    # an editable install or a checkout finds it beside the package.
+    for candidate in (_PKG / "_data" / name, _PKG.parent / name):
+        if candidate.is_dir():
+            return candidate
+    raise FileNotFoundError(f"quad_ctrl data folder {name!r} not found beside {_PKG}")
+
+
+def models_dir() -> Path:
+    """Folder holding ``quadrotor/scene.xml`` and friends."""
+    return _data_dir("models")
+
+
+def scenarios_dir() -> Path:
+    """Folder holding the shipped ``*.toml`` scenarios."""
+    return _data_dir("scenarios")
+
+
+def shipped_scenarios() -> dict[str, Path]:
+    """Shipped scenarios by file stem (``paper`` -> ``.../scenarios/paper.toml``)."""
+    return {p.stem: p for p in sorted(scenarios_dir().glob("*.toml"))}

@@ -1,0 +1,87 @@
+"""A small generic registry: built-ins register by decorator, plugins arrive by entry point."""
+
+from __future__ import annotations
+
+import importlib.metadata
+from collections.abc import Callable, Iterator
+from typing import Generic, TypeVar
+
+from quad_ctrl.errors import UnknownPluginError
+
+__all__ = ["Registry"]
+
+T = TypeVar("T")
+
+
+class Registry(Generic[T]):
+    """Maps names to plugin classes.
+
+    Args:
+        kind: what is registered ("controller", "disturbance"), used in messages.
+        entry_point_group: importlib entry-point group scanned once, lazily, for plugins.
+    """
+
+    def __init__(self, kind: str, entry_point_group: str | None = None) -> None:
+        self.kind = kind
+        self.entry_point_group = entry_point_group
+        self._items: dict[str, T] = {}
+        self._origin: dict[str, str] = {}
+        self._loaded_entry_points = entry_point_group is None
+
+    def register(self, name: str, *, origin: str = "quad_ctrl") -> Callable[[T], T]:
+        """Decorator registering ``obj`` under ``name``; a duplicate name raises ValueError."""
+
+        def deco(obj: T) -> T:
+            self.add(name, obj, origin=origin)
+            return obj
+
+        return deco
+
+    def add(self, name: str, obj: T, *, origin: str = "quad_ctrl") -> None:
+        """Register ``obj`` under ``name`` (ValueError if the name is taken)."""
+        if not name or not name.replace("_", "").replace("-", "").isalnum():
+            raise ValueError(f"invalid {self.kind} name {name!r}")
+        if name in self._items:
+            raise ValueError(
+                f"{self.kind} {name!r} is already registered (by {self._origin[name]})"
+            )
+        self._items[name] = obj
+        self._origin[name] = origin
+
+    def _load_entry_points(self) -> None:
+        if self._loaded_entry_points:
+            return
+        self._loaded_entry_points = True
+        assert self.entry_point_group is not None
+        for ep in importlib.metadata.entry_points(group=self.entry_point_group):
+            if ep.name in self._items:
+                continue  # a plugin may not shadow a built-in; built-ins win
+            obj = ep.load()
+            self.add(ep.name, obj, origin=f"entry point {ep.value} ({ep.dist.name if ep.dist else '?'})")
+
+    def get(self, name: str) -> T:
+        """The object registered as ``name``; UnknownPluginError lists the valid names."""
+        self._load_entry_points()
+        try:
+            return self._items[name]
+        except KeyError:
+            raise UnknownPluginError(
+                f"unknown {self.kind} {name!r}; valid: {', '.join(sorted(self._items))}"
+            ) from None
+
+    def origin(self, name: str) -> str:
+        """Where ``name`` came from (``quad_ctrl`` or an entry point)."""
+        self._load_entry_points()
+        return self._origin[name]
+
+    def names(self) -> list[str]:
+        """Sorted registered names (entry points included)."""
+        self._load_entry_points()
+        return sorted(self._items)
+
+    def __contains__(self, name: object) -> bool:
+        self._load_entry_points()
+        return name in self._items
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.names())
