@@ -1,0 +1,101 @@
+"""Shared fixtures and test-only plugins (registered once, under ``test_`` names)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+import pytest
+from pydantic import Field
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+from quad_ctrl import CONTROLLERS, DISTURBANCES, Command, Controller, ControllerParams  # noqa: E402
+from quad_ctrl.disturbances.base import Disturbance, DisturbanceParams  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "scenarios"
+PAPER = SCENARIOS / "paper.toml"
+
+
+class ScriptedParams(ControllerParams):
+    torque: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    nan_after: float | None = Field(default=None, ge=0)
+
+
+class ScriptedController(Controller):
+    """Constant torque; NaN after ``nan_after`` s; records every observation it sees."""
+
+    Params = ScriptedParams
+    params: ScriptedParams
+    seen: ClassVar[list] = []
+
+    def reset(self) -> None:
+        ScriptedController.seen = []
+
+    def compute(self, obs):
+        ScriptedController.seen.append(obs)
+        tau = np.tile(np.asarray(self.params.torque, float), (obs.gyro_body.shape[0], 1))
+        if self.params.nan_after is not None and obs.t >= self.params.nan_after - 1e-12:
+            tau[:, 1] = np.nan
+        return Command(torque_body=tau)
+
+
+class NanAfterParams(DisturbanceParams):
+    after: float = Field(ge=0)
+
+
+class NanAfter(Disturbance):
+    Params = NanAfterParams
+    params: NanAfterParams
+
+    def profile(self, tau):
+        out = np.zeros((tau.shape[0], 3))
+        out[tau + self.params.t_start >= self.params.after - 1e-12, 2] = np.nan
+        return out
+
+
+if "test_scripted" not in CONTROLLERS:
+    CONTROLLERS.add("test_scripted", ScriptedController, origin="tests")
+if "test_nan_after" not in DISTURBANCES:
+    DISTURBANCES.add("test_nan_after", NanAfter, origin="tests")
+
+
+@pytest.fixture(autouse=True)
+def _in_tmp(tmp_path, monkeypatch):
+    """Run every test in its own folder (MuJoCo may write MUJOCO_LOG.TXT to the cwd)."""
+    monkeypatch.chdir(tmp_path)
+
+
+def scenario_text(
+    *,
+    controllers: str,
+    disturbances: str = "",
+    duration: float = 1.0,
+    timestep: float = 0.001,
+    period: float = 0.001,
+    mount: str = "stand",
+    actuation: str = "torque",
+    initial: str = "",
+    plant: str = "",
+    extra: str = "",
+) -> str:
+    return f"""
+seed = 1
+duration = {duration}
+{extra}
+[physics]
+timestep = {timestep}
+[control]
+period = {period}
+[vehicle]
+mount = "{mount}"
+actuation = "{actuation}"
+{plant}
+[initial]
+{initial}
+{disturbances}
+{controllers}
+"""
