@@ -24,7 +24,9 @@ def _one_step_control(sc: Scenario) -> Scenario:
     return dataclasses.replace(sc, file=sc.file.model_copy(update={"control": ctrl}))
 
 
-def bench(scenario_path: str, *, repeats: int = 5, duration: float = 5.0, controller: str = "composite") -> dict[str, Any]:
+def bench(
+    scenario_path: str, *, repeats: int = 5, duration: float = 5.0, controller: str = "composite"
+) -> dict[str, Any]:
     """Return ``bare_steps_per_s``, ``closed_loop_steps_per_s`` and ``ratio`` (and context)."""
     sc = load_scenario(scenario_path)
     sc = _one_step_control(sc)

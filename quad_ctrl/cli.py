@@ -37,14 +37,25 @@ def _seed(text: str) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="quad-ctrl", description="MuJoCo quadrotor testbed for robust attitude control")
+    p = _Parser(
+        prog="quad-ctrl", description="MuJoCo quadrotor testbed for robust attitude control"
+    )
     sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
     r = sub.add_parser("run", help="run a scenario's controllers and write CSV + summary.json")
     r.add_argument("scenario", help="scenario file, or the name of a shipped scenario (e.g. paper)")
-    r.add_argument("--controller", action="append", metavar="NAME", help="controller label to run (repeatable; default: all)")
+    r.add_argument(
+        "--controller",
+        action="append",
+        metavar="NAME",
+        help="controller label to run (repeatable; default: all)",
+    )
     r.add_argument("--seed", type=_seed, help="override the scenario's seed")
     r.add_argument("--out", metavar="DIR", help="output folder (default: runs/<scenario name>/)")
-    r.add_argument("--force", action="store_true", help="write into a folder holding other files (never touches them)")
+    r.add_argument(
+        "--force",
+        action="store_true",
+        help="write into a folder holding other files (never touches them)",
+    )
     ls = sub.add_parser("list", help="list controllers, disturbances and shipped scenarios")
     ls.add_argument("--json", action="store_true", help="print one JSON object")
     v = sub.add_parser("validate", help="check a scenario file without running it")
@@ -130,7 +141,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     labels = ", ".join(f"{c.label} ({c.name})" for c in sc.controllers)
     print(
         f"ok: {sc.source}: scenario {sc.name}, {sc.n_steps} physics steps of "
-        f"{sc.file.physics.timestep} s, controllers: {labels}, {len(sc.disturbances)} disturbance(s)"
+        f"{sc.file.physics.timestep} s, controllers: {labels}, "
+        f"{len(sc.disturbances)} disturbance(s)"
     )
     return EXIT_OK
 
@@ -154,7 +166,12 @@ def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     try:
         args = parser.parse_args(argv)
-        handler = {"run": _cmd_run, "list": _cmd_list, "validate": _cmd_validate, "bench": _cmd_bench}
+        handler = {
+            "run": _cmd_run,
+            "list": _cmd_list,
+            "validate": _cmd_validate,
+            "bench": _cmd_bench,
+        }
         return handler[args.cmd](args)
     except (ConfigError, OutputError) as exc:
         print(f"quad-ctrl: error: {exc}", file=sys.stderr)

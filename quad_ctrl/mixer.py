@@ -1,4 +1,4 @@
-"""Rotor allocation built from the compiled model: (collective thrust, body torque) -> rotor thrusts."""
+"""Rotor allocation from the compiled model: (collective thrust, body torque) -> rotor thrusts."""
 
 from __future__ import annotations
 
@@ -15,7 +15,9 @@ from quad_ctrl.model import ROTORS
 __all__ = ["Mixer", "allocation_matrix"]
 
 
-def allocation_matrix(model: mujoco.MjModel, rotor_names: tuple[str, ...] = ROTORS) -> NDArray[np.float64]:
+def allocation_matrix(
+    model: mujoco.MjModel, rotor_names: tuple[str, ...] = ROTORS
+) -> NDArray[np.float64]:
     """Allocation A (4 x n): [thrust_z; tau_x; tau_y; tau_z] = A f, body frame, about the CoM.
 
     Each rotor is a site actuator whose gear is a wrench in the site frame per unit ctrl. For

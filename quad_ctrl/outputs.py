@@ -86,7 +86,11 @@ def _csv_text(result: RunResult) -> str:
     after_parts = [result.quat_wxyz]
     if result.rotor_thrust is not None:
         after_parts.append(result.rotor_thrust)
-    after = np.hstack(after_parts) if len(result.t) else np.zeros((0, 4 + 4 * (result.rotor_thrust is not None)))
+    after = (
+        np.hstack(after_parts)
+        if len(result.t)
+        else np.zeros((0, 4 + 4 * (result.rotor_thrust is not None)))
+    )
     g = "%.12g"
     if result.dhat_body is not None:
         mat = np.hstack([before, result.dhat_body, after])
@@ -124,7 +128,9 @@ def _jsonable(x: Any) -> Any:
     return x
 
 
-def summary_dict(scenario: Scenario, results: dict[str, RunResult], files: list[str]) -> dict[str, Any]:
+def summary_dict(
+    scenario: Scenario, results: dict[str, RunResult], files: list[str]
+) -> dict[str, Any]:
     """The content of summary.json."""
     runs = {}
     for label, r in results.items():
@@ -135,7 +141,9 @@ def summary_dict(scenario: Scenario, results: dict[str, RunResult], files: list[
             "termination_time": r.termination_time,
             "message": r.message,
             "plant_inertia": _jsonable(r.plant_inertia),
-            "controller_inertia": None if r.controller_inertia is None else _jsonable(r.controller_inertia),
+            "controller_inertia": None
+            if r.controller_inertia is None
+            else _jsonable(r.controller_inertia),
             "csv": f"{label}.csv",
             "rows": len(r.t),
             "wall_time_s": r.wall_time_s,
@@ -194,8 +202,14 @@ class OutputDir:
             try:
                 self.previous = set(json.loads(manifest.read_text("utf-8")).get("files", []))
             except (OSError, ValueError, AttributeError):
-                raise OutputError(f"--out {p}: {MANIFEST} is unreadable; remove it or choose another folder") from None
-        entries = {e.name for e in p.iterdir() if not (e.name.startswith(".") and e.name.endswith(".partial"))}
+                raise OutputError(
+                    f"--out {p}: {MANIFEST} is unreadable; remove it or choose another folder"
+                ) from None
+        entries = {
+            e.name
+            for e in p.iterdir()
+            if not (e.name.startswith(".") and e.name.endswith(".partial"))
+        }
         self.foreign = entries - self.previous - {MANIFEST}
         if self.foreign and not self.force:
             listed = ", ".join(sorted(self.foreign)[:5])
@@ -215,7 +229,8 @@ class OutputDir:
         clash = sorted(set(names) & self.foreign)
         if clash:
             raise OutputError(
-                f"--out {self.path}: would overwrite {', '.join(clash)}, which quad-ctrl did not write"
+                f"--out {self.path}: would overwrite {', '.join(clash)}, "
+                "which quad-ctrl did not write"
             )
 
     def write_text(self, name: str, text: str) -> Path:
@@ -246,7 +261,10 @@ def write_run(out: OutputDir, scenario: Scenario, results: dict[str, RunResult])
 
 def format_table(results: dict[str, RunResult]) -> str:
     """A short comparison table of the runs (text)."""
-    head = f"{'controller':<14}{'termination':<22}{'IAE':>9}{'peak':>9}{'settle':>9}{'final':>10}{'peak_u':>9}"
+    head = (
+        f"{'controller':<14}{'termination':<22}{'IAE':>9}{'peak':>9}{'settle':>9}"
+        f"{'final':>10}{'peak_u':>9}"
+    )
     rows = [head, f"{'':<14}{'':<22}{'[rad s]':>9}{'[rad]':>9}{'[s]':>9}{'[rad]':>10}{'[N m]':>9}"]
     for label, r in results.items():
         m = r.metrics

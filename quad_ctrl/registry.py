@@ -57,7 +57,9 @@ class Registry(Generic[T]):
             if ep.name in self._items:
                 continue  # a plugin may not shadow a built-in; built-ins win
             obj = ep.load()
-            self.add(ep.name, obj, origin=f"entry point {ep.value} ({ep.dist.name if ep.dist else '?'})")
+            self.add(
+                ep.name, obj, origin=f"entry point {ep.value} ({ep.dist.name if ep.dist else '?'})"
+            )
 
     def get(self, name: str) -> T:
         """The object registered as ``name``; UnknownPluginError lists the valid names."""

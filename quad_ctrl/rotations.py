@@ -84,7 +84,14 @@ def euler_zyx_to_quat(euler_zyx: ArrayLike) -> F64:
     """Quaternion (w, x, y, z) of ZYX angles ``[yaw, pitch, roll]`` [rad] (the paper's eta)."""
     e = _f(euler_zyx)
     psi, th, phi = np.moveaxis(e, -1, 0) / 2.0
-    cy, sy, cp, sp, cr, sr = np.cos(psi), np.sin(psi), np.cos(th), np.sin(th), np.cos(phi), np.sin(phi)
+    cy, sy, cp, sp, cr, sr = (
+        np.cos(psi),
+        np.sin(psi),
+        np.cos(th),
+        np.sin(th),
+        np.cos(phi),
+        np.sin(phi),
+    )
     return np.stack(
         [
             cr * cp * cy + sr * sp * sy,
@@ -143,7 +150,7 @@ def vee_y(r_world_body: ArrayLike) -> F64:
 
 
 def geodesic_angle(q_wxyz: ArrayLike, q_ref_wxyz: ArrayLike | None = None) -> F64:
-    """Geodesic rotation angle [rad] in [0, pi] between ``q`` and ``q_ref`` (identity by default)."""
+    """Geodesic rotation angle [rad] in [0, pi] from ``q_ref`` (default identity) to ``q``."""
     q = _f(q_wxyz)
     if q_ref_wxyz is not None:
         q = quat_mul(quat_conj(q_ref_wxyz), q)

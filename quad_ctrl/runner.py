@@ -131,7 +131,9 @@ class Simulation:
         force_python: run built-ins through ``compute`` from Python (for tests and benchmarks).
     """
 
-    def __init__(self, scenario: Scenario, spec: ControllerSpec, *, force_python: bool = False) -> None:
+    def __init__(
+        self, scenario: Scenario, spec: ControllerSpec, *, force_python: bool = False
+    ) -> None:
         sf = scenario.file
         self.scenario, self.spec = scenario, spec
         inertia = sf.plant.inertia
@@ -184,7 +186,9 @@ class Simulation:
         iadr = np.zeros(K.I_LEN, dtype=np.int64)
         iadr[K.I_GYRO], iadr[K.I_ACCEL], iadr[K.I_QUAT] = q.gyro_adr, q.accel_adr, q.quat_adr
         iadr[K.I_QPOS_QUAT], iadr[K.I_QVEL_ROT], iadr[K.I_BODY] = (
-            q.qpos_quat_adr, q.qvel_rot_adr, q.body_id,
+            q.qpos_quat_adr,
+            q.qvel_rot_adr,
+            q.body_id,
         )
         iadr[K.I_NSUB], iadr[K.I_NSTEPS], iadr[K.I_MODE] = self.n_sub, self.n_steps, self.mode
         iadr[K.I_ACTUATION] = K.ACT_ROTORS if self.rotors else K.ACT_TORQUE
@@ -215,9 +219,24 @@ class Simulation:
     def _args(self) -> tuple[Any, ...]:
         d = self.data
         return (
-            d.sensordata, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.xfrc_applied,
-            d.warning.number, self.iadr, self.fcfg, self.cparams, self.cstate, self.cmd_ext,
-            self.dist_body, self.dist_world, self.alloc, self.alloc_inv, self.lims, self.log,
+            d.sensordata,
+            d.qpos,
+            d.qvel,
+            d.ctrl,
+            d.qfrc_applied,
+            d.xfrc_applied,
+            d.warning.number,
+            self.iadr,
+            self.fcfg,
+            self.cparams,
+            self.cstate,
+            self.cmd_ext,
+            self.dist_body,
+            self.dist_world,
+            self.alloc,
+            self.alloc_inv,
+            self.lims,
+            self.log,
             self.info,
         )
 
@@ -247,7 +266,9 @@ class Simulation:
                     gyro_body=sd[q.gyro_adr : q.gyro_adr + 3].reshape(1, 3).copy(),
                     quat_wxyz=sd[q.quat_adr : q.quat_adr + 4].reshape(1, 4).copy(),
                     accel_body=sd[q.accel_adr : q.accel_adr + 3].reshape(1, 3).copy(),
-                    torque_applied_body=self.cstate[K.S_TAUPREV0 : K.S_TAUPREV0 + 3].reshape(1, 3).copy(),
+                    torque_applied_body=self.cstate[K.S_TAUPREV0 : K.S_TAUPREV0 + 3]
+                    .reshape(1, 3)
+                    .copy(),
                     quat_ref_wxyz=ref,
                     dt=self.scenario.file.control.period,
                     t=i * self.h,
@@ -260,7 +281,9 @@ class Simulation:
                         f"{np.shape(cmd.torque_body)}, expected (1, 3)"
                     )
                 self.cmd_ext[:3] = tau
-                self.cmd_ext[3:] = 0.0 if cmd.dhat_body is None else np.asarray(cmd.dhat_body).reshape(3)
+                self.cmd_ext[3:] = (
+                    0.0 if cmd.dhat_body is None else np.asarray(cmd.dhat_body).reshape(3)
+                )
             status = kern(i, K.PH_APPLY, d.time, *a)
             if status:
                 break
@@ -329,7 +352,8 @@ def _describe(status: int, detail: int, t: float, label: str) -> str:
     if status == K.OUT_OF_ENVELOPE:
         return f"body rate above limits.omega_max at t = {t:.6g} s"
     if status == K.CONTROLLER_NONFINITE:
-        return f"controller {label!r} returned a non-finite torque (axis {'xyz'[detail]}) at t = {t:.6g} s"
+        axis = "xyz"[detail]
+        return f"controller {label!r} returned a non-finite torque (axis {axis}) at t = {t:.6g} s"
     if status == K.DISTURBANCE_NONFINITE:
         return f"disturbance is non-finite (axis {'xyz'[detail]}) at t = {t:.6g} s"
     return f"status {status} at t = {t:.6g} s"

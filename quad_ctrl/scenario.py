@@ -76,7 +76,7 @@ class Plant(_Strict):
     @model_validator(mode="after")
     def _exclusive(self) -> Plant:
         if self.inertia is not None and self.inertia_scale != 1.0:
-            raise ValueError("give plant.inertia or plant.inertia_scale, not both")
+            raise ValueError("@inertia: give plant.inertia or plant.inertia_scale, not both")
         return self
 
     def scale3(self) -> Vec3:
@@ -102,7 +102,9 @@ class Initial(_Strict):
     @model_validator(mode="after")
     def _exclusive(self) -> Initial:
         if self.euler_rates_zyx is not None and self.omega_body is not None:
-            raise ValueError("give initial.euler_rates_zyx or initial.omega_body, not both")
+            raise ValueError(
+                "@omega_body: give initial.euler_rates_zyx or initial.omega_body, not both"
+            )
         return self
 
 
@@ -126,7 +128,10 @@ class ScenarioFile(_Strict):
     """The top level of a scenario file (controller and disturbance tables validated apart)."""
 
     name: str | None = Field(
-        default=None, min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.-]+$",
+        default=None,
+        min_length=1,
+        max_length=64,
+        pattern=r"^[A-Za-z0-9_.-]+$",
         description="scenario name (default: file stem); names the default output folder",
     )
     description: str = Field(default="", max_length=4000, description="free text")
@@ -153,17 +158,19 @@ class ScenarioFile(_Strict):
         ratio = self.control.period / self.physics.timestep
         if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
             raise ValueError(
-                f"control.period = {self.control.period} s is not a whole multiple of "
+                f"@control.period: {self.control.period} s is not a whole multiple of "
                 f"physics.timestep = {self.physics.timestep} s"
             )
         if self.duration < self.control.period:
             raise ValueError(
-                f"duration = {self.duration} s is shorter than control.period = {self.control.period} s"
+                f"@duration: {self.duration} s is shorter than "
+                f"control.period = {self.control.period} s"
             )
         if self.vehicle.collective_thrust is not None and self.vehicle.actuation != "rotors":
-            raise ValueError("vehicle.collective_thrust applies only to actuation = 'rotors'")
-        if self.vehicle.mount == "free" and self.vehicle.actuation == "torque":
-            pass  # allowed: ideal torques on a free body (it falls; attitude still meaningful)
+            raise ValueError(
+                "@vehicle.collective_thrust: applies only to actuation = 'rotors' "
+                f"(got {self.vehicle.collective_thrust})"
+            )
         return self
 
 
@@ -220,7 +227,7 @@ class Scenario:
     @property
     def n_steps(self) -> int:
         """Physics steps in the run (duration rounded down to whole control periods)."""
-        n_ctrl = int(math.floor(self.file.duration / self.file.control.period + 1e-9))
+        n_ctrl = math.floor(self.file.duration / self.file.control.period + 1e-9)
         return n_ctrl * self.n_sub
 
     def controller(self, label: str) -> ControllerSpec:
@@ -305,20 +312,35 @@ def _fmt_loc(loc: tuple[str | int, ...]) -> str:
 def _raise_validation(
     err: ValidationError, source: str, text: str, prefix: tuple[str | int, ...] = ()
 ) -> None:
-    errors = err.errors()
+    # an unknown key usually explains a missing one (a typo): report it first
+    errors = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
     e = errors[0]
     loc = prefix + tuple(x for x in e["loc"] if x != "__root__")
     # pydantic puts union member names in loc (e.g. 'tuple[...]'); drop those.
-    loc = tuple(x for x in loc if not (isinstance(x, str) and ("[" in x or x in {"float", "int", "str", "bool"})))
+    loc = tuple(
+        x
+        for x in loc
+        if not (isinstance(x, str) and ("[" in x or x in {"float", "int", "str", "bool"}))
+    )
+    kind = e["type"]
+    text_msg = str(e["msg"])
+    cross = re.match(r"^(?:Value error, )?@([\w.]+): (.*)$", text_msg, re.S)
+    if cross:  # a cross-field rule names its own key path
+        loc = prefix + tuple(cross.group(1).split("."))
     line = find_line(text, loc)
     where = f"{source}:{line}" if line else source
-    kind = e["type"]
-    if kind == "extra_forbidden":
+    if cross:
+        msg = f"{_fmt_loc(loc)}: {cross.group(2)}"
+    elif kind == "extra_forbidden":
         msg = f"{_fmt_loc(loc)}: unknown key (value {_short(e.get('input'))})"
+    elif kind == "missing" and loc and isinstance(loc[-1], int):
+        msg = f"{_fmt_loc(loc[:-1])}: too few items (item {loc[-1]} is missing)"
     elif kind == "missing":
         msg = f"{_fmt_loc(loc)}: required key is missing"
+    elif kind == "too_long" or kind == "too_short":
+        msg = f"{_fmt_loc(loc)}: {text_msg}"
     else:
-        msg = f"{_fmt_loc(loc)}: {e['msg']} (got {_short(e.get('input'))})"
+        msg = f"{_fmt_loc(loc)}: {text_msg} (got {_short(e.get('input'))})"
     more = f" (and {len(errors) - 1} more error(s))" if len(errors) > 1 else ""
     raise ConfigError(f"{where}: {msg}{more}") from None
 

@@ -12,8 +12,8 @@ from pydantic import Field
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from quad_ctrl import CONTROLLERS, DISTURBANCES, Command, Controller, ControllerParams  # noqa: E402
-from quad_ctrl.disturbances.base import Disturbance, DisturbanceParams  # noqa: E402
+from quad_ctrl import CONTROLLERS, DISTURBANCES, Command, Controller, ControllerParams
+from quad_ctrl.disturbances.base import Disturbance, DisturbanceParams
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"

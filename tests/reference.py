@@ -58,22 +58,35 @@ def simulate(*, a, b, lam, j_nom, j_plant, d_of_t, q0, w0, duration, period, h, 
         return np.concatenate([_qdot(q, w), wdot])
 
     if not sampled:
+
         def rhs(t, x):
             q, w, z = x[:4], x[4:7], x[7:10]
             dhat = z + lam * j_nom * w if observer else np.zeros(3)
             u = b * _y(q / np.linalg.norm(q)) - a * w - dhat
-            zdot = -lam * z - lam * (lam * j_nom * w - np.cross(w, j_nom * w) + u) if observer else np.zeros(3)
+            zdot = (
+                -lam * z - lam * (lam * j_nom * w - np.cross(w, j_nom * w) + u)
+                if observer
+                else np.zeros(3)
+            )
             return np.concatenate([plant(t, x[:7], u), zdot])
 
-        n = int(round(duration / period))
+        n = round(duration / period)
         ts = np.arange(n) * period
         z0 = -lam * j_nom * w0
-        sol = solve_ivp(rhs, (0, ts[-1]), np.concatenate([q0, w0, z0]), t_eval=ts, rtol=1e-10, atol=1e-12, method="DOP853")
+        sol = solve_ivp(
+            rhs,
+            (0, ts[-1]),
+            np.concatenate([q0, w0, z0]),
+            t_eval=ts,
+            rtol=1e-10,
+            atol=1e-12,
+            method="DOP853",
+        )
         qs = sol.y[:4].T
         return ts, qs / np.linalg.norm(qs, axis=1, keepdims=True)
 
-    nsub = int(round(period / h))
-    n = int(round(duration / period))
+    nsub = round(period / h)
+    n = round(duration / period)
     x = np.concatenate([q0, w0])
     meas = x.copy()  # the state one physics step old (at t = 0: the initial state)
     z = -lam * j_nom * w0
@@ -96,8 +109,20 @@ def simulate(*, a, b, lam, j_nom, j_plant, d_of_t, q0, w0, duration, period, h, 
         for s in range(nsub):
             ti = t + s * h
             d_i = d_of_t(ti)  # held over the physics step, as applied by the testbed
-            sol = solve_ivp(lambda tt, xx: np.concatenate([_qdot(xx[:4], xx[4:7]), (-np.cross(xx[4:7], j_plant * xx[4:7]) + u + d_i) / j_plant]),
-                            (ti, ti + h), x, rtol=1e-10, atol=1e-12, method="DOP853")
+            held = u + d_i
+            sol = solve_ivp(
+                lambda tt, xx, held=held: np.concatenate(
+                    [
+                        _qdot(xx[:4], xx[4:7]),
+                        (-np.cross(xx[4:7], j_plant * xx[4:7]) + held) / j_plant,
+                    ]
+                ),
+                (ti, ti + h),
+                x,
+                rtol=1e-10,
+                atol=1e-12,
+                method="DOP853",
+            )
             meas = x
             x = sol.y[:, -1]
         u_prev = u

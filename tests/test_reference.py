@@ -23,9 +23,19 @@ def results():
 def _reference(observer, sampled):
     q0, w0 = reference.initial([0.25, 0.25, 0.25], [10.8982, -1.6821, 0.1])
     return reference.simulate(
-        a=2.1708, b=2.0, lam=1.0, j_nom=J_NOM, j_plant=J_PLANT,
+        a=2.1708,
+        b=2.0,
+        lam=1.0,
+        j_nom=J_NOM,
+        j_plant=J_PLANT,
         d_of_t=lambda t: np.array([2.0, 2.0, 2.5]) * np.exp(-t),
-        q0=q0, w0=w0, duration=10.0, period=0.001, h=0.001, observer=observer, sampled=sampled,
+        q0=q0,
+        w0=w0,
+        duration=10.0,
+        period=0.001,
+        h=0.001,
+        observer=observer,
+        sampled=sampled,
     )
 
 
@@ -74,7 +84,10 @@ def test_observer_tracks_the_lumped_disturbance(results):
 
 def test_halving_the_physics_step_changes_metrics_little(results):
     fine = dataclasses.replace(
-        SC, file=SC.file.model_copy(update={"physics": SC.file.physics.model_copy(update={"timestep": 0.0005})})
+        SC,
+        file=SC.file.model_copy(
+            update={"physics": SC.file.physics.model_copy(update={"timestep": 0.0005})}
+        ),
     )
     for lab in ("hinf", "composite"):
         a, b = results[lab].metrics, run(fine, lab).metrics

@@ -28,8 +28,16 @@ def test_matrix_matches_scipy_and_paper_formula():
     c, s = np.cos, np.sin
     paper = np.array(
         [
-            [c(psi) * c(th), c(psi) * s(th) * s(phi) - s(psi) * c(phi), c(psi) * s(th) * c(phi) + s(psi) * s(phi)],
-            [s(psi) * c(th), s(psi) * s(th) * s(phi) + c(psi) * c(phi), s(psi) * s(th) * c(phi) - c(psi) * s(phi)],
+            [
+                c(psi) * c(th),
+                c(psi) * s(th) * s(phi) - s(psi) * c(phi),
+                c(psi) * s(th) * c(phi) + s(psi) * s(phi),
+            ],
+            [
+                s(psi) * c(th),
+                s(psi) * s(th) * s(phi) + c(psi) * c(phi),
+                s(psi) * s(th) * c(phi) - c(psi) * s(phi),
+            ],
             [-s(th), c(th) * s(phi), c(th) * c(phi)],
         ]
     )
@@ -48,7 +56,9 @@ def test_y_small_angle_and_magnitude():
     assert np.allclose(y, -2 * e[::-1], atol=1e-3)
     q = R.euler_zyx_to_quat(EULERS)
     alpha = R.geodesic_angle(q)
-    assert np.allclose(np.linalg.norm(R.vee_y(R.quat_to_matrix(q)), axis=1), 2 * np.sin(alpha), atol=1e-12)
+    assert np.allclose(
+        np.linalg.norm(R.vee_y(R.quat_to_matrix(q)), axis=1), 2 * np.sin(alpha), atol=1e-12
+    )
     ref_angle = Rotation.from_quat(q[:, [1, 2, 3, 0]]).magnitude()
     assert np.allclose(alpha, ref_angle, atol=1e-9)
 

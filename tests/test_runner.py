@@ -84,14 +84,24 @@ def test_huge_disturbance_trips_mujoco_divergence_check():
 
 
 def test_envelope():
-    text = scenario_text(controllers=ZERO, initial="omega_body = [0.0, 0.0, 20.0]", extra="[limits]\nomega_max = 10.0\n")
+    text = scenario_text(
+        controllers=ZERO,
+        initial="omega_body = [0.0, 0.0, 20.0]",
+        extra="[limits]\nomega_max = 10.0\n",
+    )
     r = run(parse_scenario(text), "c")
     assert r.termination == "out_of_envelope" and r.termination_time == 0.0
 
 
 def test_same_seed_bit_identical_in_process_and_across_processes():
     sc = load_scenario(PAPER)
-    sc = sc.__class__(sc.file.model_copy(update={"duration": 1.0}), sc.controllers, sc.disturbances, sc.source, sc.text)
+    sc = sc.__class__(
+        sc.file.model_copy(update={"duration": 1.0}),
+        sc.controllers,
+        sc.disturbances,
+        sc.source,
+        sc.text,
+    )
     a, b = run(sc, "composite"), run(sc, "composite")
     assert _hash(a) == _hash(b)
     code = (
@@ -101,15 +111,26 @@ def test_same_seed_bit_identical_in_process_and_across_processes():
         "h=hashlib.sha256();[h.update(np.ascontiguousarray(x).tobytes()) for x in (r.t,r.quat_wxyz,r.omega_body,r.torque_body,r.dist_body)];"
         "print(h.hexdigest())"
     )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env={"PYTHONHASHSEED": "123", "PATH": "/usr/bin:/bin"})
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={"PYTHONHASHSEED": "123", "PATH": "/usr/bin:/bin"},
+    )
     assert out.stdout.strip() == _hash(a)
 
 
 @pytest.mark.parametrize("label", ["hinf", "composite"])
 def test_compiled_loop_equals_python_contract_path(label):
     sc = load_scenario(PAPER)
-    sc = sc.__class__(sc.file.model_copy(update={"duration": 0.5}), sc.controllers, sc.disturbances, sc.source, sc.text)
+    sc = sc.__class__(
+        sc.file.model_copy(update={"duration": 0.5}),
+        sc.controllers,
+        sc.disturbances,
+        sc.source,
+        sc.text,
+    )
     fast, slow = run(sc, label), run(sc, label, force_python=True)
     assert _hash(fast) == _hash(slow)
     if label == "composite":

@@ -66,7 +66,7 @@ def quat_to_mat(q: np.ndarray, r: np.ndarray) -> None:
 
 @numba.njit(cache=True)
 def error_quat(q: np.ndarray, qref: np.ndarray, out: np.ndarray) -> None:
-    """out = conj(qref) * q: the body attitude relative to the reference (w, x, y, z)."""
+    """Out = conj(qref) * q: the body attitude relative to the reference (w, x, y, z)."""
     w1, x1, y1, z1 = qref[0], -qref[1], -qref[2], -qref[3]
     w2, x2, y2, z2 = q[0], q[1], q[2], q[3]
     out[0] = w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2
@@ -93,7 +93,8 @@ def hinf_family_update(
     u = u_r - dhat. ``tau_prev`` is the torque actually applied over the previous period.
 
     Args:
-        gyro: (3,) body rate [rad/s]; quat: (4,) attitude (w, x, y, z).
+        gyro: (3,) body rate [rad/s].
+        quat: (4,) attitude (w, x, y, z).
         tau_prev: (3,) applied body torque of the previous period [N m].
         params: (P_LEN,) a, b, lambda, J (3), observer flag, q_ref (4), dt.
         state: (S_LEN,) observer state z, previous omega, init flag, dhat, tau_prev (written).
@@ -331,7 +332,9 @@ def step_kernel(
                 lr[L_DHAT + j] = cstate[S_DHAT0 + j]
                 # true disturbance in the body frame: body part + R^T world part
                 lr[L_D + j] = dist_body[i, j] + (
-                    r[0, j] * dist_world[i, 0] + r[1, j] * dist_world[i, 1] + r[2, j] * dist_world[i, 2]
+                    r[0, j] * dist_world[i, 0]
+                    + r[1, j] * dist_world[i, 1]
+                    + r[2, j] * dist_world[i, 2]
                 )
     # -- 3. disturbance of this step --------------------------------------------------------------
     for j in range(3):

@@ -58,12 +58,12 @@ class HinfParams(ControllerParams):
         c = self.c_effective
         if not self.a * c > self.b**2 * j_max:
             raise ValueError(
-                f"gain condition a c > b^2 J_max fails: a={self.a}, c={c:.6g}, b={self.b}, "
+                f"@a: gain condition a c > b^2 J_max fails: a={self.a}, c={c:.6g}, b={self.b}, "
                 f"J_max={j_max} ({self.a * c:.6g} <= {self.b**2 * j_max:.6g})"
             )
         n = float(np.linalg.norm(self.quat_ref_wxyz))
         if abs(n - 1.0) > 1e-6:
-            raise ValueError(f"quat_ref_wxyz must have unit norm, has {n:.9g}")
+            raise ValueError(f"@quat_ref_wxyz: must have unit norm, has {n:.9g}")
         return self
 
     @property
@@ -102,7 +102,7 @@ class _HinfFamily(Controller):
         self._state[:] = 0.0
 
     def compute(self, obs: Observation) -> Command:
-        """u = b Y - a omega (- dhat) for every vehicle of the batch."""
+        """U = b Y - a omega (- dhat) for every vehicle of the batch."""
         gyro = np.ascontiguousarray(obs.gyro_body, dtype=np.float64)
         quat = np.ascontiguousarray(obs.quat_wxyz, dtype=np.float64)
         tau_prev = np.ascontiguousarray(obs.torque_applied_body, dtype=np.float64)
@@ -110,12 +110,22 @@ class _HinfFamily(Controller):
             raise ValueError(f"gyro_body must be ({self.batch_size}, 3), got {gyro.shape}")
         out = np.empty((self.batch_size, 3))
         params = self._kparams
-        if not np.array_equal(obs.quat_ref_wxyz, np.broadcast_to(params[K.P_QREF0 : K.P_QREF0 + 4], (self.batch_size, 4))):
+        if not np.array_equal(
+            obs.quat_ref_wxyz,
+            np.broadcast_to(params[K.P_QREF0 : K.P_QREF0 + 4], (self.batch_size, 4)),
+        ):
             # per-call reference (e.g. a step reference): evaluate vehicle by vehicle
             for k in range(self.batch_size):
                 pk = params.copy()
                 pk[K.P_QREF0 : K.P_QREF0 + 4] = obs.quat_ref_wxyz[k]
-                K.hinf_family_batch(gyro[k : k + 1], quat[k : k + 1], tau_prev[k : k + 1], pk, self._state[k : k + 1], out[k : k + 1])
+                K.hinf_family_batch(
+                    gyro[k : k + 1],
+                    quat[k : k + 1],
+                    tau_prev[k : k + 1],
+                    pk,
+                    self._state[k : k + 1],
+                    out[k : k + 1],
+                )
         else:
             K.hinf_family_batch(gyro, quat, tau_prev, params, self._state, out)
         dhat = self._state[:, K.S_DHAT0 : K.S_DHAT0 + 3].copy() if self.has_observer else None

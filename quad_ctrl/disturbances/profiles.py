@@ -31,7 +31,7 @@ class ExpDecay(Disturbance):
     params: ExpDecayParams
 
     def profile(self, tau: NDArray[np.float64]) -> NDArray[np.float64]:
-        """amplitude * exp(-rate * tau)."""
+        """Amplitude * exp(-rate * tau)."""
         return np.exp(-self.params.rate * tau)[:, None] * np.asarray(self.params.amplitude)
 
 
@@ -49,7 +49,7 @@ class Constant(Disturbance):
     params: ConstantParams
 
     def profile(self, tau: NDArray[np.float64]) -> NDArray[np.float64]:
-        """value for every time."""
+        """Value for every time."""
         return np.broadcast_to(np.asarray(self.params.value), (tau.shape[0], 3)).copy()
 
 
@@ -70,7 +70,7 @@ class Sinusoid(Disturbance):
     params: SinusoidParams
 
     def profile(self, tau: NDArray[np.float64]) -> NDArray[np.float64]:
-        """offset + amplitude sin(2 pi f tau + phase)."""
+        """Offset + amplitude sin(2 pi f tau + phase)."""
         p = self.params
         arg = 2.0 * np.pi * p.frequency * tau[:, None] + np.asarray(p.phase)
         return np.asarray(p.offset) + np.asarray(p.amplitude) * np.sin(arg)
