@@ -8,6 +8,12 @@ Python API::
     print(result.termination, result.metrics.iae)
 """
 
+import os as _os
+
+# Headless by default: MuJoCo picks its GL backend when first imported (EGL works without a
+# display, on Mesa's CPU renderer too). A user's own MUJOCO_GL wins.
+_os.environ.setdefault("MUJOCO_GL", "egl")
+
 from quad_ctrl.controllers import CONTROLLERS, Command, Controller, ControllerParams, Observation
 from quad_ctrl.disturbances import DISTURBANCES, Disturbance, DisturbanceParams
 from quad_ctrl.errors import ConfigError, QuadCtrlError, UnknownPluginError

@@ -1,7 +1,7 @@
 """The ``quad-ctrl`` command line: run, list, validate, bench.
 
 Exit codes: 0 every run completed; 1 a run ended abnormally; 2 bad input (scenario, arguments,
-paths); 130 interrupted.
+paths); 130 interrupted (SIGINT); 143 terminated (SIGTERM).
 """
 
 from __future__ import annotations
@@ -9,14 +9,17 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
+import signal
 import sys
+from collections.abc import Callable
 from pathlib import Path
 
 from quad_ctrl.errors import ConfigError, OutputError, QuadCtrlError
 
 __all__ = ["main"]
 
-EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 130, 143
 
 
 class _Parser(argparse.ArgumentParser):
@@ -56,6 +59,18 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="write into a folder holding other files (never touches them)",
     )
+    r.add_argument("--rrd", metavar="FILE.rrd", help="write a rerun recording of every controller")
+    r.add_argument("--video", metavar="FILE.mp4", help="render an offscreen video (.mp4 or .gif)")
+    r.add_argument("--fps", type=_positive("--fps"), default=30.0, help="video frames per second")
+    r.add_argument("--size", type=_size, default=(640, 480), metavar="WxH", help="video tile size")
+    r.add_argument(
+        "--slowmo", type=_positive("--slowmo"), default=1.0, metavar="FACTOR", help="slow motion"
+    )
+    r.add_argument("--plots", metavar="DIR", help="write paper-style PNG figures into DIR")
+    pl = sub.add_parser("plot", help="paper-style PNG figures of a finished run folder")
+    pl.add_argument("run_dir", metavar="RUN_DIR")
+    pl.add_argument("--out", metavar="DIR", help="figure folder (default RUN_DIR/figures)")
+    pl.add_argument("--force", action="store_true", help="write into a folder holding other files")
     ls = sub.add_parser("list", help="list controllers, disturbances and shipped scenarios")
     ls.add_argument("--json", action="store_true", help="print one JSON object")
     v = sub.add_parser("validate", help="check a scenario file without running it")
@@ -80,8 +95,55 @@ def _resolve(name: str) -> str:
     return name
 
 
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--size must be WxH, e.g. 640x480, got {text!r}"
+        ) from None
+    if not (16 <= w <= 1280 and 16 <= h <= 720) or w % 2 or h % 2:
+        raise argparse.ArgumentTypeError(
+            f"--size {text}: width and height must be even, 16..1280 x 16..720 (the model's "
+            "offscreen framebuffer)"
+        )
+    return w, h
+
+
+def _positive(name: str) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not (v > 0 and v < 1e6):
+            raise argparse.ArgumentTypeError(f"{name} must be > 0, got {text!r}")
+        return v
+
+    return parse
+
+
+def _target_file(option: str, value: str, suffixes: tuple[str, ...]) -> Path:
+    """Check an output file path before any simulation work (OutputError, exit 2)."""
+    path = Path(value)
+    if path.suffix.lower() not in suffixes:
+        raise OutputError(f"{option} {value}: file name must end in {' or '.join(suffixes)}")
+    if path.is_dir():
+        raise OutputError(f"{option} {value}: is a folder")
+    parent = path.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(
+            f"{option} {value}: cannot create folder {parent}: {exc.strerror}"
+        ) from None
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"{option} {value}: folder {parent} is not writable")
+    return path
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
-    from quad_ctrl.outputs import OutputDir, format_table, write_run
+    from quad_ctrl.outputs import OutputDir, format_table, write_csvs, write_summary
     from quad_ctrl.runner import Simulation
     from quad_ctrl.scenario import load_scenario
 
@@ -95,20 +157,71 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise ConfigError(f"--controller {lab}: given twice")
         seen.add(lab)
         sc.controller(lab)  # unknown label: ConfigError listing the valid ones
+    # every output location is checked before any simulation work
     out = OutputDir(args.out or Path("runs") / sc.name, force=args.force)
     out.claim([f"{lab}.csv" for lab in labels] + ["summary.json"])
+    rrd = _target_file("--rrd", args.rrd, (".rrd",)) if args.rrd else None
+    video = _target_file("--video", args.video, (".mp4", ".gif")) if args.video else None
+    plots = None
+    if args.plots:
+        same = Path(args.plots).resolve() == out.path.resolve()
+        plots = out if same else OutputDir(args.plots, force=args.force)
     results = {}
     for lab in labels:
-        sim = Simulation(sc, sc.controller(lab))
-        results[lab] = sim.run()
-    write_run(out, sc, results)
+        results[lab] = Simulation(sc, sc.controller(lab)).run()
+    written = write_csvs(out, results)
+    artifacts: dict[str, object] = {}
+    if plots is not None:
+        from quad_ctrl.plots import series_from_result, write_figures
+
+        names = write_figures(plots.path, {k: series_from_result(v) for k, v in results.items()})
+        artifacts["plots"] = [str(plots.path / n) for n in names]
+        if plots is out:
+            written += names
+        else:
+            plots.finish(names)
+    if rrd is not None:
+        from quad_ctrl.recording import write_rrd
+
+        write_rrd(rrd, sc, results)
+        artifacts["rrd"] = str(rrd)
+    if video is not None:
+        from quad_ctrl.video import VideoSpec, write_video
+
+        w, h = args.size
+        spec = VideoSpec(width=w, height=h, fps=args.fps, slowmo=args.slowmo)
+        n = write_video(video, sc, results, spec)
+        artifacts["video"] = {
+            "path": str(video),
+            "frames": n,
+            "fps": args.fps,
+            "size": [w * len(results), h],
+        }
+    write_summary(out, sc, results, written, artifacts)
     print(f"scenario {sc.name} ({sc.source}), seed {sc.file.seed}")
     print(format_table(results))
     print(f"wrote {out.path}/summary.json and {len(results)} CSV file(s)")
+    for key, value in artifacts.items():
+        shown = value["path"] if isinstance(value, dict) else value
+        print(f"wrote {key}: {shown if not isinstance(shown, list) else ', '.join(shown)}")
     failed = [r for r in results.values() if not r.completed]
     for r in failed:
         print(f"quad-ctrl: {r.label}: {r.termination}: {r.message}", file=sys.stderr)
     return EXIT_RUN_FAILED if failed else EXIT_OK
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from quad_ctrl.outputs import OutputDir
+    from quad_ctrl.plots import load_run_dir, write_figures
+
+    run_dir = Path(args.run_dir)
+    series, _ = load_run_dir(run_dir)
+    dest = OutputDir(args.out or run_dir / "figures", force=args.force)
+    rotors = any(s["f"] is not None for s in series.values())
+    names = write_figures(dest.path, series, rotor_limits=(0.0, 4.0) if rotors else None)
+    dest.finish(names)
+    print(f"wrote {len(names)} figure(s) to {dest.path}: {', '.join(names)}")
+    return EXIT_OK
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
@@ -168,11 +281,16 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
         handler = {
             "run": _cmd_run,
+            "plot": _cmd_plot,
             "list": _cmd_list,
             "validate": _cmd_validate,
             "bench": _cmd_bench,
         }
-        return handler[args.cmd](args)
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        try:
+            return handler[args.cmd](args)
+        finally:
+            signal.signal(signal.SIGTERM, previous)
     except (ConfigError, OutputError) as exc:
         print(f"quad-ctrl: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -182,6 +300,17 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("quad-ctrl: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except _Terminated:
+        print("quad-ctrl: terminated", file=sys.stderr)
+        return EXIT_TERMINATED
+
+
+class _Terminated(BaseException):
+    """SIGTERM, raised in the main thread so temporary files are cleaned up on the way out."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise _Terminated
 
 
 if __name__ == "__main__":

@@ -239,24 +239,53 @@ class OutputDir:
         _atomic_write(path, text)
         return path
 
+    def written_by_us(self, name: str) -> bool:
+        """True if ``name`` is not a foreign file (ours from before, or new)."""
+        return name not in self.foreign
+
     def finish(self, written: list[str]) -> None:
         """Record ``written`` as ours, and remove our stale outputs from an earlier run."""
         for stale in sorted(self.previous - set(written)):
-            if stale not in self.foreign and "/" not in stale and stale != MANIFEST:
-                (self.path / stale).unlink(missing_ok=True)
+            target = self.path / stale
+            if (
+                stale not in self.foreign
+                and "/" not in stale
+                and stale != MANIFEST
+                and target.is_file()
+            ):
+                target.unlink(missing_ok=True)
         self.write_text(MANIFEST, json.dumps({"files": sorted(written)}, indent=2) + "\n")
+
+
+def write_csvs(out: OutputDir, results: dict[str, RunResult]) -> list[str]:
+    """Write every controller's CSV (atomically); returns the names."""
+    names = [f"{label}.csv" for label in results]
+    out.claim([*names, "summary.json"])
+    for label, r in results.items():
+        write_csv(r, out.path / f"{label}.csv")
+    return names
+
+
+def write_summary(
+    out: OutputDir,
+    scenario: Scenario,
+    results: dict[str, RunResult],
+    written: list[str],
+    artifacts: dict[str, Any] | None = None,
+) -> list[str]:
+    """Write summary.json last (after every other output) and the ownership manifest."""
+    names = [*written, "summary.json"]
+    summary = summary_dict(scenario, results, names)
+    if artifacts:
+        summary["artifacts"] = artifacts
+    out.write_text("summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    out.finish(names)
+    return names
 
 
 def write_run(out: OutputDir, scenario: Scenario, results: dict[str, RunResult]) -> list[str]:
     """Write every CSV, then summary.json last; returns the file names written."""
-    names = [f"{label}.csv" for label in results] + ["summary.json"]
-    out.claim(names)
-    for label, r in results.items():
-        write_csv(r, out.path / f"{label}.csv")
-    summary = summary_dict(scenario, results, names)
-    out.write_text("summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
-    out.finish(names)
-    return names
+    return write_summary(out, scenario, results, write_csvs(out, results))
 
 
 def format_table(results: dict[str, RunResult]) -> str:

@@ -72,6 +72,7 @@ class RunResult:
         message: human-readable detail of the termination.
         t: (N,) control-step times [s].
         quat_wxyz: (N, 4) true attitude; omega_body: (N, 3) true body rate [rad/s].
+        pos_world: (N, 3) true CoM position [m] (fixed on the test stand).
         torque_cmd_body, torque_body: (N, 3) requested and applied body torque [N m].
         dist_body: (N, 3) true disturbance in the body frame [N m].
         dhat_body: (N, 3) observer estimate [N m] or None.
@@ -88,6 +89,7 @@ class RunResult:
     t: F64
     quat_wxyz: F64
     omega_body: F64
+    pos_world: F64
     torque_cmd_body: F64
     torque_body: F64
     dist_body: F64
@@ -102,6 +104,21 @@ class RunResult:
     def completed(self) -> bool:
         """True for a normal end."""
         return self.termination == "completed"
+
+    def lyapunov(self, c: float | None, a: float, b: float) -> F64:
+        """V(x) of eq. (9) per step: (c |Y|^2 - 2 b Y.J omega + a omega.J omega) / 2 [N m].
+
+        Uses the controller's nominal J (or the plant's if the controller has none).
+        """
+        j = self.controller_inertia if self.controller_inertia is not None else self.plant_inertia
+        y = rotations.vee_y(rotations.quat_to_matrix(self.quat_wxyz))
+        jw = self.omega_body * j
+        cc = 0.0 if c is None else c
+        return 0.5 * (
+            cc * np.sum(y * y, axis=1)
+            - 2 * b * np.sum(y * jw, axis=1)
+            + a * np.sum(self.omega_body * jw, axis=1)
+        )
 
     @property
     def att_err(self) -> F64:
@@ -309,10 +326,14 @@ class Simulation:
         ctrl = self.controller
         dhat = log[:, K.L_DHAT : K.L_DHAT + 3].copy() if ctrl.has_observer else None
         f = log[:, K.L_F : K.L_F + 4].copy() if self.rotors else None
+        pos = log[:, K.L_POS : K.L_POS + 3].copy()
+        if self.quad.mount == "stand":
+            pos[:] = self.model.body_pos[self.quad.body_id]
         res_arrays = dict(
             t=log[:, K.L_T].copy(),
             quat_wxyz=log[:, K.L_QUAT : K.L_QUAT + 4].copy(),
             omega_body=log[:, K.L_OMEGA : K.L_OMEGA + 3].copy(),
+            pos_world=pos,
             torque_cmd_body=log[:, K.L_TAUCMD : K.L_TAUCMD + 3].copy(),
             torque_body=log[:, K.L_TAU : K.L_TAU + 3].copy(),
             dist_body=log[:, K.L_D : K.L_D + 3].copy(),

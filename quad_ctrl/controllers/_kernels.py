@@ -40,7 +40,18 @@ P_A, P_B, P_LAM, P_J0, P_OBS, P_QREF0, P_DT, P_LEN = 0, 1, 2, 3, 6, 7, 11, 12
 S_Z0, S_WPREV0, S_INIT, S_DHAT0, S_TAUPREV0, S_LEN = 0, 3, 6, 7, 10, 13
 
 # --- log columns ---------------------------------------------------------------------------------
-L_T, L_QUAT, L_OMEGA, L_TAUCMD, L_TAU, L_D, L_DHAT, L_F, L_LEN = 0, 1, 5, 8, 11, 14, 17, 20, 24
+L_T, L_QUAT, L_OMEGA, L_TAUCMD, L_TAU, L_D, L_DHAT, L_F, L_POS, L_LEN = (
+    0,
+    1,
+    5,
+    8,
+    11,
+    14,
+    17,
+    20,
+    24,
+    27,
+)
 
 # --- phases of step_kernel -----------------------------------------------------------------------
 PH_FULL, PH_CHECK, PH_APPLY = 0, 1, 2
@@ -324,6 +335,9 @@ def step_kernel(
             for j in range(4):
                 lr[L_QUAT + j] = qpos[qa + j]
                 lr[L_F + j] = f[j]
+            if qa >= 3:  # free joint: world position precedes the quaternion
+                for j in range(3):
+                    lr[L_POS + j] = qpos[qa - 3 + j]
             va = iadr[I_QVEL_ROT]
             for j in range(3):
                 lr[L_OMEGA + j] = qvel[va + j]
