@@ -8,7 +8,9 @@ the health checks and recording on.
 from __future__ import annotations
 
 import dataclasses
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -25,9 +27,19 @@ def _one_step_control(sc: Scenario) -> Scenario:
 
 
 def bench(
-    scenario_path: str, *, repeats: int = 5, duration: float = 5.0, controller: str = "composite"
+    scenario_path: str,
+    *,
+    repeats: int = 5,
+    duration: float = 5.0,
+    controller: str = "composite",
+    extras: bool = True,
 ) -> dict[str, Any]:
-    """Return ``bare_steps_per_s``, ``closed_loop_steps_per_s`` and ``ratio`` (and context)."""
+    """Return ``bare_steps_per_s``, ``closed_loop_steps_per_s`` and ``ratio`` (and context).
+
+    With ``extras``: ``rrd_overhead`` (extra run time with --rrd over the run without it),
+    ``render_fps`` / ``bare_render_fps`` / ``render_ratio`` (tiles per second of the video path's
+    render stage against a bare mujoco.Renderer loop, same scene and size) and ``encode_fps``.
+    """
     sc = load_scenario(scenario_path)
     sc = _one_step_control(sc)
     sc = dataclasses.replace(sc, file=sc.file.model_copy(update={"duration": duration}))
@@ -49,7 +61,7 @@ def bench(
         loop_best = max(loop_best, n / (time.perf_counter() - t0))
         if status != 1:
             raise RuntimeError(f"benchmark run did not complete (status {status})")
-    return {
+    out: dict[str, Any] = {
         "bare_steps_per_s": round(bare_best, 1),
         "closed_loop_steps_per_s": round(loop_best, 1),
         "ratio": round(loop_best / bare_best, 4),
@@ -59,4 +71,89 @@ def bench(
         "timestep": sc.file.physics.timestep,
         "steps": n,
         "repeats": repeats,
+    }
+    if extras:
+        out.update(_rrd_overhead(scenario_path, repeats=max(2, repeats // 2)))
+        out.update(_render(scenario_path))
+    return out
+
+
+def _rrd_overhead(scenario_path: str, *, repeats: int) -> dict[str, Any]:
+    """Extra time of a run with --rrd as a fraction of the same run without it (imports done)."""
+    from quad_ctrl.outputs import OutputDir, write_csvs, write_summary
+    from quad_ctrl.recording import write_rrd
+    from quad_ctrl.runner import run_scenario
+
+    sc = load_scenario(scenario_path)
+    base_best, rrd_best = float("inf"), float("inf")
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeats):
+            for with_rrd in (False, True):
+                out = OutputDir(Path(tmp) / ("b" if not with_rrd else "r"), force=True)
+                t0 = time.perf_counter()
+                results = run_scenario(sc)
+                written = write_csvs(out, results)
+                if with_rrd:
+                    write_rrd(Path(tmp) / "x.rrd", sc, results)
+                write_summary(out, sc, results, written)
+                dt = time.perf_counter() - t0
+                if with_rrd:
+                    rrd_best = min(rrd_best, dt)
+                else:
+                    base_best = min(base_best, dt)
+    return {
+        "run_s": round(base_best, 4),
+        "run_with_rrd_s": round(rrd_best, 4),
+        "rrd_overhead": round((rrd_best - base_best) / base_best, 4),
+    }
+
+
+def _render(
+    scenario_path: str, *, frames: int = 60, width: int = 640, height: int = 480
+) -> dict[str, Any]:
+    """The video path's render stage against a bare mujoco.Renderer loop; encoding on its own."""
+    import mediapy
+    import numpy as np
+
+    from quad_ctrl.model import build_model
+    from quad_ctrl.runner import run_scenario
+    from quad_ctrl.video import VideoSpec, configure_scene, render_frames
+
+    sc = load_scenario(scenario_path)
+    results = run_scenario(sc)
+    n_tiles = len(results)
+    duration = sc.file.duration
+    spec = VideoSpec(width=width, height=height, fps=frames / duration)
+    # bare loop: same scene settings and size, a changing pose each frame
+    model = build_model(sc.file.vehicle.mount)
+    configure_scene(model)
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    best_bare, best_ours = 0.0, 0.0
+    for _ in range(2):
+        with mujoco.Renderer(model, height=height, width=width) as r:
+            r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+            img = np.empty((height, width, 3), dtype=np.uint8)
+            quats = next(iter(results.values())).quat_wxyz
+            t0 = time.perf_counter()
+            for j in range(frames * n_tiles):
+                data.qpos[0:4] = quats[(j * 37) % len(quats)]
+                mujoco.mj_fwdPosition(model, data)
+                r.update_scene(data, camera="track")
+                r.render(out=img)
+            best_bare = max(best_bare, frames * n_tiles / (time.perf_counter() - t0))
+        t0 = time.perf_counter()
+        video = [f for f in render_frames(sc, results, spec, progress=False)]
+        best_ours = max(best_ours, len(video) * n_tiles / (time.perf_counter() - t0))
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        mediapy.write_video(Path(tmp) / "b.mp4", video, fps=30)
+        encode = len(video) / (time.perf_counter() - t0)
+    return {
+        "render_fps": round(best_ours, 2),
+        "bare_render_fps": round(best_bare, 2),
+        "render_ratio": round(best_ours / best_bare, 4),
+        "encode_fps": round(encode, 2),
+        "render_size": [width, height],
+        "render_tiles_per_frame": n_tiles,
     }

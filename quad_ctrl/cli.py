@@ -80,6 +80,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--scenario", default="paper", help="scenario (default: paper)")
     b.add_argument("--repeats", type=int, default=5, help="interleaved repetitions (best is kept)")
     b.add_argument("--duration", type=float, default=5.0, help="simulated seconds per repetition")
+    b.add_argument("--loop-only", action="store_true", help="skip the recording/render figures")
     return p
 
 
@@ -143,7 +144,7 @@ def _target_file(option: str, value: str, suffixes: tuple[str, ...]) -> Path:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from quad_ctrl.outputs import OutputDir, format_table, write_csvs, write_summary
+    from quad_ctrl.outputs import OutputDir, Staging, format_table, write_csvs, write_summary
     from quad_ctrl.runner import Simulation
     from quad_ctrl.scenario import load_scenario
 
@@ -169,35 +170,43 @@ def _cmd_run(args: argparse.Namespace) -> int:
     results = {}
     for lab in labels:
         results[lab] = Simulation(sc, sc.controller(lab)).run()
-    written = write_csvs(out, results)
-    artifacts: dict[str, object] = {}
-    if plots is not None:
-        from quad_ctrl.plots import series_from_result, write_figures
+    staging = Staging()
+    try:
+        written = write_csvs(out, results, staging)
+        artifacts: dict[str, object] = {}
+        plot_names: list[str] = []
+        if plots is not None:
+            from quad_ctrl.plots import series_from_result, write_figures
 
-        names = write_figures(plots.path, {k: series_from_result(v) for k, v in results.items()})
-        artifacts["plots"] = [str(plots.path / n) for n in names]
-        if plots is out:
-            written += names
-        else:
-            plots.finish(names)
-    if rrd is not None:
-        from quad_ctrl.recording import write_rrd
+            series = {k: series_from_result(v) for k, v in results.items()}
+            plot_names = write_figures(plots.path, series, staging=staging)
+            artifacts["plots"] = [str(plots.path / n) for n in plot_names]
+            if plots is out:
+                written += plot_names
+        if rrd is not None:
+            from quad_ctrl.recording import write_rrd
 
-        write_rrd(rrd, sc, results)
-        artifacts["rrd"] = str(rrd)
-    if video is not None:
-        from quad_ctrl.video import VideoSpec, write_video
+            write_rrd(staging.temp_for(rrd), sc, results, atomic=False)
+            artifacts["rrd"] = str(rrd)
+        if video is not None:
+            from quad_ctrl.video import VideoSpec, write_video
 
-        w, h = args.size
-        spec = VideoSpec(width=w, height=h, fps=args.fps, slowmo=args.slowmo)
-        n = write_video(video, sc, results, spec)
-        artifacts["video"] = {
-            "path": str(video),
-            "frames": n,
-            "fps": args.fps,
-            "size": [w * len(results), h],
-        }
-    write_summary(out, sc, results, written, artifacts)
+            w, h = args.size
+            spec = VideoSpec(width=w, height=h, fps=args.fps, slowmo=args.slowmo)
+            n = write_video(staging.temp_for(video), sc, results, spec, atomic=False)
+            artifacts["video"] = {
+                "path": str(video),
+                "frames": n,
+                "fps": args.fps,
+                "size": [w * len(results), h],
+            }
+        # every output is complete: rename them all, summary.json last
+        write_summary(out, sc, results, written, artifacts, staging=staging)
+        if plots is not None and plots is not out:
+            plots.finish(plot_names)
+    except BaseException:
+        staging.discard()
+        raise
     print(f"scenario {sc.name} ({sc.source}), seed {sc.file.seed}")
     print(format_table(results))
     print(f"wrote {out.path}/summary.json and {len(results)} CSV file(s)")
@@ -265,7 +274,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     if args.repeats < 1 or not args.duration > 0:
         raise ConfigError("bench: --repeats must be >= 1 and --duration > 0")
-    res = bench(_resolve(args.scenario), repeats=args.repeats, duration=args.duration)
+    res = bench(
+        _resolve(args.scenario),
+        repeats=args.repeats,
+        duration=args.duration,
+        extras=not args.loop_only,
+    )
     if args.json:
         print(json.dumps(res))
     else:

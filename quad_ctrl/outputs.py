@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import re
 import sys
 import tempfile
 from collections.abc import Iterable
@@ -26,12 +27,14 @@ from quad_ctrl.rotations import geodesic_angle, quat_to_rpy
 from quad_ctrl.runner import RunResult
 from quad_ctrl.scenario import Scenario
 
-__all__ = ["CSV_COLUMNS", "OutputDir", "csv_columns", "summary_dict", "write_csv"]
+__all__ = ["CSV_COLUMNS", "OutputDir", "Staging", "csv_columns", "summary_dict", "write_csv"]
 
 SCHEMA_VERSION = 1
 _UMASK = os.umask(0o022)
 os.umask(_UMASK)
 MANIFEST = ".quad_ctrl-outputs.json"
+# our temporaries: ".<name>.<pid>.partial.<ext>" (staged) or ".<name>.<8 chars>.partial" (mkstemp)
+_PARTIAL = re.compile(r"^\..+\.(\d+|[a-z0-9_]{8})\.partial(\.[A-Za-z0-9]+)?$")
 
 #: CSV columns always present, with units (rotor columns f1..f4 [N] only when rotors fly).
 CSV_COLUMNS: dict[str, str] = {
@@ -106,6 +109,46 @@ def _csv_text(result: RunResult) -> str:
 def write_csv(result: RunResult, path: Path) -> None:
     """Write one controller's CSV atomically."""
     _atomic_write(path, _csv_text(result))
+
+
+class Staging:
+    """Files written under temporary names, renamed to their final names together at the end.
+
+    A run that is interrupted (or fails) before :meth:`commit` leaves every earlier file with a
+    final name untouched; :meth:`discard` removes the temporaries (SIGKILL leaves hidden
+    ``.*.partial.*`` files, which the next run into the folder removes).
+    """
+
+    def __init__(self) -> None:
+        self.items: list[tuple[Path, Path]] = []
+
+    def temp_for(self, final: str | Path) -> Path:
+        """A temporary path beside ``final`` that keeps its extension (ffmpeg needs it)."""
+        final = Path(final)
+        tmp = final.with_name(f".{final.stem}.{os.getpid()}.partial{final.suffix}")
+        self.items.append((tmp, final))
+        return tmp
+
+    def write_text(self, final: str | Path, text: str) -> None:
+        """Stage a text file."""
+        tmp = self.temp_for(final)
+        with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+
+    def commit(self) -> None:
+        """Rename every staged file to its final name, in staging order."""
+        for tmp, final in self.items:
+            os.chmod(tmp, 0o666 & ~_UMASK)
+            os.replace(tmp, final)
+        self.items = []
+
+    def discard(self) -> None:
+        """Remove every staged temporary."""
+        for tmp, _ in self.items:
+            tmp.unlink(missing_ok=True)
+        self.items = []
 
 
 def versions() -> dict[str, str]:
@@ -205,11 +248,12 @@ class OutputDir:
                 raise OutputError(
                     f"--out {p}: {MANIFEST} is unreadable; remove it or choose another folder"
                 ) from None
-        entries = {
-            e.name
-            for e in p.iterdir()
-            if not (e.name.startswith(".") and e.name.endswith(".partial"))
-        }
+        entries = set()
+        for e in p.iterdir():
+            if _PARTIAL.match(e.name) and e.is_file():
+                e.unlink(missing_ok=True)  # our own temporary file from a killed run
+            else:
+                entries.add(e.name)
         self.foreign = entries - self.previous - {MANIFEST}
         if self.foreign and not self.force:
             listed = ", ".join(sorted(self.foreign)[:5])
@@ -257,12 +301,17 @@ class OutputDir:
         self.write_text(MANIFEST, json.dumps({"files": sorted(written)}, indent=2) + "\n")
 
 
-def write_csvs(out: OutputDir, results: dict[str, RunResult]) -> list[str]:
-    """Write every controller's CSV (atomically); returns the names."""
+def write_csvs(
+    out: OutputDir, results: dict[str, RunResult], staging: Staging | None = None
+) -> list[str]:
+    """Write (or stage) every controller's CSV; returns the names."""
     names = [f"{label}.csv" for label in results]
     out.claim([*names, "summary.json"])
     for label, r in results.items():
-        write_csv(r, out.path / f"{label}.csv")
+        if staging is None:
+            write_csv(r, out.path / f"{label}.csv")
+        else:
+            staging.write_text(out.path / f"{label}.csv", _csv_text(r))
     return names
 
 
@@ -272,13 +321,19 @@ def write_summary(
     results: dict[str, RunResult],
     written: list[str],
     artifacts: dict[str, Any] | None = None,
+    staging: Staging | None = None,
 ) -> list[str]:
-    """Write summary.json last (after every other output) and the ownership manifest."""
+    """Commit staged outputs, then write summary.json last and the ownership manifest."""
     names = [*written, "summary.json"]
     summary = summary_dict(scenario, results, names)
     if artifacts:
         summary["artifacts"] = artifacts
-    out.write_text("summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    text = json.dumps(summary, indent=2, allow_nan=False) + "\n"
+    if staging is not None:
+        staging.write_text(out.path / "summary.json", text)
+        staging.commit()  # summary.json was staged last, so it is renamed last
+    else:
+        out.write_text("summary.json", text)
     out.finish(names)
     return names
 

@@ -175,8 +175,13 @@ def write_figures(
     series: dict[str, Series],
     *,
     rotor_limits: tuple[float, float] | None = (0.0, 4.0),
+    staging: Any = None,
 ) -> list[str]:
-    """Write the PNG figures into ``out_dir`` (atomically); returns the file names written."""
+    """Write the PNG figures into ``out_dir``; returns the file names written.
+
+    Each figure goes to a temporary name; with ``staging`` (an :class:`outputs.Staging`) the
+    renames wait for the caller's commit, otherwise each is renamed when complete.
+    """
     out = Path(out_dir)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -187,12 +192,18 @@ def write_figures(
         fig = _figure(name, series, rotor_limits)
         if fig is None:
             continue
-        tmp = out / f".{name}.{os.getpid()}.partial.png"
+        if staging is not None:
+            tmp = staging.temp_for(out / name)
+        else:
+            tmp = out / f".{Path(name).stem}.{os.getpid()}.partial.png"
         try:
             fig.savefig(tmp, dpi=110)
-            os.replace(tmp, out / name)
+            if staging is None:
+                os.replace(tmp, out / name)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
         finally:
             plt.close(fig)
-            tmp.unlink(missing_ok=True)
         written.append(name)
     return written

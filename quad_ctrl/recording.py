@@ -242,10 +242,16 @@ def blueprint(labels: list[str], *, rotors: bool, observers: bool) -> rrb.Bluepr
     )
 
 
-def write_rrd(path: str | Path, scenario: Scenario, results: dict[str, RunResult]) -> None:
-    """Write a finished recording to ``path`` (via a temporary file renamed at the end)."""
+def write_rrd(
+    path: str | Path, scenario: Scenario, results: dict[str, RunResult], *, atomic: bool = True
+) -> None:
+    """Write a finished recording (footer included) to ``path``.
+
+    With ``atomic`` the file is written under a temporary name and renamed at the end; without,
+    ``path`` is written directly (the caller stages it).
+    """
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.partial.rrd")
+    target = path.with_name(f".{path.stem}.{os.getpid()}.partial.rrd") if atomic else path
     labels = list(results)
     bp = blueprint(
         labels,
@@ -254,12 +260,13 @@ def write_rrd(path: str | Path, scenario: Scenario, results: dict[str, RunResult
     )
     rec = rr.RecordingStream("quad_ctrl", recording_id=f"{scenario.name}-seed{scenario.file.seed}")
     try:
-        rec.save(str(tmp), default_blueprint=bp)
+        rec.save(str(target), default_blueprint=bp)
         log_results(rec, scenario, results)
         rec.flush(timeout_sec=60.0)
         rec.disconnect()  # writes the footer: the file verifies
         del rec
-        os.replace(tmp, path)
+        if atomic:
+            os.replace(target, path)
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        target.unlink(missing_ok=True)
         raise

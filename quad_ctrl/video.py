@@ -9,6 +9,7 @@ temporary file that keeps the extension, and renamed when complete.
 
 from __future__ import annotations
 
+import functools
 import os
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -65,15 +66,23 @@ def frame_rows(result: RunResult, spec: VideoSpec, duration: float) -> NDArray[n
     return np.clip(rows, 0, max(len(result.t) - 1, 0))
 
 
-def _label(img: NDArray[np.uint8], text: str) -> NDArray[np.uint8]:
-    pil = Image.fromarray(img)
-    draw = ImageDraw.Draw(pil)
+@functools.lru_cache(maxsize=8)
+def _font(size: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
+    return ImageFont.load_default(size=size)
+
+
+def _label(img: NDArray[np.uint8], text: str) -> None:
+    """Draw ``text`` on a black box in the top-left corner of ``img`` (in place)."""
     size = max(12, img.shape[0] // 24)
-    font = ImageFont.load_default(size=size)
+    font = _font(size)
+    strip_h = min(img.shape[0], size + 14)
+    strip_w = min(img.shape[1], int(size * 0.62 * len(text)) + 24)
+    patch = Image.fromarray(np.ascontiguousarray(img[:strip_h, :strip_w]))
+    draw = ImageDraw.Draw(patch)
     box = draw.textbbox((8, 6), text, font=font)
     draw.rectangle((box[0] - 4, box[1] - 3, box[2] + 4, box[3] + 3), fill=(0, 0, 0))
     draw.text((8, 6), text, fill=(255, 255, 255), font=font)
-    return np.asarray(pil)
+    img[:strip_h, :strip_w] = np.asarray(patch)
 
 
 def render_frames(
@@ -96,15 +105,15 @@ def render_frames(
         raise OutputError(f"--video: cannot create the offscreen renderer: {exc}") from None
     with renderer:
         renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
-        tile = np.empty((spec.height, spec.width, 3), dtype=np.uint8)
+        w = spec.width
+        frame = np.zeros((spec.height, w * len(labels), 3), dtype=np.uint8)
+        tile = np.empty((spec.height, w, 3), dtype=np.uint8)
         for j in tqdm(
             range(n), desc="render", unit="frame", disable=None if progress else True, leave=False
         ):
-            tiles = []
-            for lab in labels:
+            for i_lab, lab in enumerate(labels):
                 r = results[lab]
                 if len(r.t) == 0:
-                    tiles.append(np.zeros_like(tile))
                     continue
                 k = rows[lab][j]
                 data.qpos[qa : qa + 4] = r.quat_wxyz[k]
@@ -113,27 +122,38 @@ def render_frames(
                 mujoco.mj_fwdPosition(model, data)  # poses, CoM (trackcom camera), cameras
                 renderer.update_scene(data, camera="track")
                 renderer.render(out=tile)
-                tiles.append(_label(tile, f"{lab}  t = {r.t[k]:6.2f} s"))
-            yield np.concatenate(tiles, axis=1)
+                _label(tile, f"{lab}  t = {r.t[k]:6.2f} s")
+                frame[:, i_lab * w : (i_lab + 1) * w] = tile
+            yield frame.copy()
 
 
 def write_video(
-    path: str | Path, scenario: Scenario, results: dict[str, RunResult], spec: VideoSpec
+    path: str | Path,
+    scenario: Scenario,
+    results: dict[str, RunResult],
+    spec: VideoSpec,
+    *,
+    atomic: bool = True,
 ) -> int:
-    """Render and encode to ``path`` (.mp4 or .gif); returns the number of frames written."""
+    """Render and encode to ``path`` (.mp4 or .gif); returns the number of frames written.
+
+    With ``atomic`` the video goes to a temporary name that keeps the extension and is renamed
+    when complete; without, ``path`` is written directly (the caller stages it).
+    """
     path = Path(path)
     suffix = path.suffix.lower()
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.partial{suffix}")
+    target = path.with_name(f".{path.stem}.{os.getpid()}.partial{suffix}") if atomic else path
     n = 0
     try:
         shape = (spec.height, spec.width * len(results))
         codec = "gif" if suffix == ".gif" else "h264"
-        with mediapy.VideoWriter(tmp, shape=shape, fps=spec.fps, codec=codec) as writer:
+        with mediapy.VideoWriter(target, shape=shape, fps=spec.fps, codec=codec) as writer:
             for frame in render_frames(scenario, results, spec):
                 writer.add_image(frame)
                 n += 1
-        os.replace(tmp, path)
+        if atomic:
+            os.replace(target, path)
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        target.unlink(missing_ok=True)
         raise
     return n

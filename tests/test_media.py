@@ -1,0 +1,212 @@
+"""Recordings, videos and figures: read back and checked against the run's own numbers."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import mediapy
+import mujoco
+import numpy as np
+import pyarrow as pa
+import pytest
+from conftest import PAPER, SCENARIOS
+
+from quad_ctrl import load_scenario, run_scenario
+from quad_ctrl.cli import main
+from quad_ctrl.plots import FIGURES, _figure, series_from_result, write_figures
+from quad_ctrl.recording import write_rrd
+from quad_ctrl.video import VideoSpec, write_video
+
+
+def _gl_available():
+    try:
+        with mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16):
+            return True, ""
+    except Exception as exc:  # pragma: no cover - depends on the machine
+        return False, f"no offscreen GL context: {exc}"
+
+
+GL, GL_REASON = _gl_available()
+needs_gl = pytest.mark.skipif(not GL, reason=GL_REASON)
+
+
+def _short(path, duration):
+    sc = load_scenario(path)
+    import dataclasses
+
+    return dataclasses.replace(sc, file=sc.file.model_copy(update={"duration": duration}))
+
+
+@pytest.fixture(scope="module")
+def rotor_run():
+    sc = _short(SCENARIOS / "rotors_stand.toml", 1.0)
+    return sc, run_scenario(sc)
+
+
+def _read(path, entity):
+    from rerun.chunk import RrdReader
+
+    batches = []
+    for c in RrdReader(str(path)).stream().to_chunks():
+        if c.entity_path == entity and not c.is_static:
+            batches.append(c.to_record_batch())
+    table = pa.Table.from_batches(batches)
+    t = table.column("sim_time").cast(pa.int64()).to_numpy()
+    order = np.argsort(t, kind="stable")
+    return t[order], table, order
+
+
+def test_rrd_values_equal_the_run(tmp_path, rotor_run):
+    sc, res = rotor_run
+    p = tmp_path / "r.rrd"
+    write_rrd(p, sc, res)
+    for lab, r in res.items():
+        t_ns, table, order = _read(p, f"/{lab}/rates")
+        np.testing.assert_array_equal(t_ns, np.round(r.t * 1e9).astype(np.int64))
+        vals = np.array(table.column("Scalars:scalars").to_pylist())[order]
+        np.testing.assert_array_equal(vals, r.omega_body)
+        _, table, order = _read(p, f"/{lab}/rotors")
+        vals = np.array(table.column("Scalars:scalars").to_pylist())[order]
+        np.testing.assert_array_equal(vals[:, :4], r.rotor_thrust)
+        np.testing.assert_array_equal(vals[:, 4:], np.tile([0.0, 4.0], (len(r.t), 1)))
+        _, table, order = _read(p, f"/{lab}/world/quad")
+        col = next(c for c in table.column_names if "quaternion" in c.lower())
+        q = np.array([x[0] for x in table.column(col).to_pylist()])[order]
+        np.testing.assert_allclose(q, np.roll(r.quat_wxyz, -1, axis=1), atol=1e-6)  # float32
+    _, table, order = _read(p, "/composite/dhat")
+    vals = np.array(table.column("Scalars:scalars").to_pylist())[order]
+    np.testing.assert_array_equal(vals, res["composite"].dhat_body)
+    _, table, order = _read(p, "/hinf/lyapunov")
+    v = np.array(table.column("Scalars:scalars").to_pylist())[order][:, 0]
+    assert v[0] > 0 and v[-1] < v[0]  # V(x) >= 0 decays along the run
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(str(p))
+    assert len(reader.blueprints()) == 1
+    reader.store()  # raises for a recording without footer
+    rerun_cli = Path(sys.executable).parent / "rerun"
+    if rerun_cli.exists():
+        v = subprocess.run(
+            [str(rerun_cli), "rrd", "verify", str(p)], capture_output=True, text=True
+        )
+        assert v.returncode == 0, v.stderr
+
+
+def test_figures_hold_the_expected_series(tmp_path, rotor_run):
+    _, res = rotor_run
+    series = {k: series_from_result(v) for k, v in res.items()}
+    names = write_figures(tmp_path, series)
+    assert names == list(FIGURES)  # rotors included
+    for n in names:
+        assert (tmp_path / n).stat().st_size > 10_000
+    fig = _figure("rates.png", series, None)
+    lines = fig.axes[1].get_lines()
+    assert [ln.get_label() for ln in lines] == ["hinf", "composite"]
+    np.testing.assert_array_equal(lines[1].get_ydata(), res["composite"].omega_body[:, 1])
+    assert fig.axes[-1].get_xlabel() == "time t [s]" and "[rad/s]" in fig.axes[0].get_ylabel()
+    fig = _figure("disturbance.png", series, None)
+    labels = [ln.get_label() for ln in fig.axes[2].get_lines()]
+    assert labels == ["true d", "composite $\\hat d$"]
+    np.testing.assert_array_equal(
+        fig.axes[2].get_lines()[1].get_ydata(), res["composite"].dhat_body[:, 2]
+    )
+
+
+def test_plot_command_from_a_run_folder(tmp_path, capsys):
+    short = tmp_path / "s.toml"
+    short.write_text(PAPER.read_text().replace("duration = 10.0", "duration = 0.5"))
+    assert main(["run", str(short), "--out", str(tmp_path / "run")]) == 0
+    assert main(["plot", str(tmp_path / "run")]) == 0
+    figs = sorted(p.name for p in (tmp_path / "run" / "figures").glob("*.png"))
+    assert figs == sorted(["attitude.png", "control.png", "rates.png", "disturbance.png"])
+    assert main(["plot", str(tmp_path / "nothing")]) == 2
+    assert "summary.json" in capsys.readouterr().err
+
+
+@needs_gl
+def test_video_frame_count_size_and_motion(tmp_path):
+    sc = _short(PAPER, 1.0)
+    res = run_scenario(sc)
+    spec = VideoSpec(width=160, height=120, fps=20)
+    p = tmp_path / "v.mp4"
+    assert write_video(p, sc, res, spec) == 20
+    v = mediapy.read_video(p)
+    assert v.shape == (20, 120, 320, 3)
+    assert all(f.std() > 10 for f in v)  # not blank
+    tile = v[:, 30:, :160].astype(float)  # below the label strip
+    assert np.abs(tile[10] - tile[0]).mean() > 2.0  # the vehicle moves (it rotates ~0.5 rad)
+    g = tmp_path / "v.gif"
+    assert write_video(g, sc, res, VideoSpec(width=80, height=60, fps=10, slowmo=2.0)) == 20
+    assert mediapy.read_video(g).shape[:3] == (20, 60, 160)
+    assert not list(tmp_path.glob(".*partial*"))
+
+
+def test_bad_media_arguments_refused_before_simulation(tmp_path, capsys):
+    for argv in (
+        ["run", str(PAPER), "--video", str(tmp_path / "v.avi")],
+        ["run", str(PAPER), "--rrd", str(tmp_path / "x.txt")],
+        ["run", str(PAPER), "--rrd", str(tmp_path)],
+        ["run", str(PAPER), "--video", "/proc/nope/v.mp4"],
+    ):
+        assert main([*argv, "--out", str(tmp_path / "o")]) == 2
+    assert not (tmp_path / "o" / "summary.json").exists()
+    with pytest.raises(SystemExit) as exc:
+        main(["run", str(PAPER), "--size", "641x480"])
+    assert exc.value.code == 2
+
+
+@needs_gl
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130), (signal.SIGKILL, -9)]
+)
+def test_killed_run_leaves_no_final_named_partial_files(tmp_path, sig, code):
+    out, media = tmp_path / "out", tmp_path / "media"
+    media.mkdir()
+    old = media / "run.rrd"
+    old.write_bytes(b"an earlier good recording")
+    cmd = [
+        sys.executable,
+        "-m",
+        "quad_ctrl.cli",
+        "run",
+        str(PAPER),
+        "--out",
+        str(out),
+        "--rrd",
+        str(old),
+        "--video",
+        str(media / "run.mp4"),
+        "--fps",
+        "60",
+        "--size",
+        "320x240",
+    ]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
+    deadline = time.time() + 120
+    while time.time() < deadline and not list(media.glob(".run.*partial.mp4")):
+        time.sleep(0.05)
+    assert list(media.glob(".run.*partial.mp4")), "the video never started"
+    time.sleep(0.3)
+    if sig == signal.SIGKILL:
+        os.killpg(proc.pid, signal.SIGKILL)  # the whole group: python and ffmpeg
+    else:
+        proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    assert "Traceback" not in err
+    assert not (media / "run.mp4").exists()
+    assert old.read_bytes() == b"an earlier good recording"
+    assert not (out / "summary.json").exists()
+    if sig != signal.SIGKILL:
+        assert not list(media.glob(".*partial*")) and not list(out.glob(".*partial*"))
+    # a re-run into the same folder cleans stale temporaries and succeeds
+    short = tmp_path / "s.toml"
+    short.write_text(PAPER.read_text().replace("duration = 10.0", "duration = 0.2"))
+    assert main(["run", str(short), "--out", str(out)]) == 0
+    assert not list(out.glob(".*partial*"))
