@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Literal
 
@@ -11,12 +12,20 @@ from numpy.typing import NDArray
 
 from quad_ctrl.paths import models_dir
 
-__all__ = ["QuadModel", "build_model"]
+__all__ = ["QuadModel", "base_inertia", "build_model"]
 
 Mount = Literal["stand", "free"]
 
 ROTORS = ("rotor1", "rotor2", "rotor3", "rotor4")
 TORQUES = ("torque_x", "torque_y", "torque_z")
+
+
+@functools.lru_cache(maxsize=1)
+def base_inertia() -> tuple[float, float, float]:
+    """The MJCF's diagonal inertia of body ``quad`` [kg m^2] (x, y, z)."""
+    spec = mujoco.MjSpec.from_file(str(models_dir() / "quadrotor" / "quadrotor.xml"))
+    j = [float(v) for v in spec.body("quad").inertia]
+    return (j[0], j[1], j[2])
 
 
 def build_model(

@@ -54,6 +54,7 @@ TERMINATIONS = {
     K.OUT_OF_ENVELOPE: "out_of_envelope",
     K.CONTROLLER_NONFINITE: "controller_nonfinite",
     K.DISTURBANCE_NONFINITE: "disturbance_nonfinite",
+    K.CONTROLLER_ERROR: "controller_error",
 }
 _WARNING_NAMES = sorted(
     (n for n in mujoco.mjtWarning.__members__ if n != "mjNWARNING"),
@@ -232,6 +233,7 @@ class Simulation:
         self.cmd_ext = np.zeros(6)
         self.log = np.zeros((self.n_rows, K.L_LEN))
         self.info = np.zeros(4, dtype=np.int64)
+        self.error = ""
 
     def _args(self) -> tuple[Any, ...]:
         d = self.data
@@ -290,17 +292,24 @@ class Simulation:
                     dt=self.scenario.file.control.period,
                     t=i * self.h,
                 )
-                cmd = self.controller.compute(obs)
-                tau = np.asarray(cmd.torque_body, dtype=float).reshape(-1)
-                if tau.shape != (3,):
-                    raise ValueError(
-                        f"controller {self.spec.label!r} returned torque of shape "
-                        f"{np.shape(cmd.torque_body)}, expected (1, 3)"
+                try:
+                    cmd = self.controller.compute(obs)
+                    tau = np.asarray(cmd.torque_body, dtype=float).reshape(-1)
+                    if tau.shape != (3,):
+                        raise ValueError(
+                            f"returned torque of shape {np.shape(cmd.torque_body)}, expected (1, 3)"
+                        )
+                    dhat = (
+                        np.zeros(3)
+                        if cmd.dhat_body is None
+                        else np.asarray(cmd.dhat_body, float).reshape(3)
                     )
+                except Exception as exc:  # a plugin's bug ends its run, named, not the process
+                    self.error = f"{type(exc).__name__}: {exc}"
+                    self.info[:3] = (K.CONTROLLER_ERROR, i, 0)
+                    return K.CONTROLLER_ERROR
                 self.cmd_ext[:3] = tau
-                self.cmd_ext[3:] = (
-                    0.0 if cmd.dhat_body is None else np.asarray(cmd.dhat_body).reshape(3)
-                )
+                self.cmd_ext[3:] = dhat
             status = kern(i, K.PH_APPLY, d.time, *a)
             if status:
                 break
@@ -322,6 +331,8 @@ class Simulation:
         name = TERMINATIONS.get(status, "unknown")
         t_stop = i_stop * self.h
         message = _describe(status, detail, t_stop, self.spec.label)
+        if status == K.CONTROLLER_ERROR:
+            message = f"controller {self.spec.label!r} raised at t = {t_stop:.6g} s: {self.error}"
         log = self.log[:rows]
         ctrl = self.controller
         dhat = log[:, K.L_DHAT : K.L_DHAT + 3].copy() if ctrl.has_observer else None

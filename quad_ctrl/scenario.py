@@ -309,19 +309,45 @@ def _fmt_loc(loc: tuple[str | int, ...]) -> str:
     return out or "(top level)"
 
 
+def _clean_loc(loc: tuple[Any, ...], data: Any) -> tuple[str | int, ...]:
+    """Keep the parts of a pydantic error location that are real keys/indices of ``data``.
+
+    pydantic inserts union-member tags (``constrained-float``, ``tuple[...]``) into locations;
+    walking the parsed TOML keeps only what the user wrote.
+    """
+    out: list[str | int] = []
+    node = data
+    for part in loc:
+        if isinstance(node, dict) and part in node:
+            out.append(part)
+            node = node[part]
+        elif isinstance(node, tuple | list) and isinstance(part, int) and 0 <= part < len(node):
+            out.append(part)
+            node = node[part]
+        elif isinstance(node, dict) and isinstance(part, str) and not ("[" in part or "-" in part):
+            out.append(part)  # a missing required key
+            node = None
+        elif isinstance(node, tuple | list) and isinstance(part, int):
+            out.append(part)  # a missing item
+            node = None
+    return tuple(out)
+
+
 def _raise_validation(
-    err: ValidationError, source: str, text: str, prefix: tuple[str | int, ...] = ()
+    err: ValidationError,
+    source: str,
+    text: str,
+    prefix: tuple[str | int, ...] = (),
+    data: Any = None,
 ) -> None:
-    # an unknown key usually explains a missing one (a typo): report it first
-    errors = sorted(err.errors(), key=lambda e: e["type"] != "extra_forbidden")
-    e = errors[0]
-    loc = prefix + tuple(x for x in e["loc"] if x != "__root__")
-    # pydantic puts union member names in loc (e.g. 'tuple[...]'); drop those.
-    loc = tuple(
-        x
-        for x in loc
-        if not (isinstance(x, str) and ("[" in x or x in {"float", "int", "str", "bool"}))
-    )
+    raw = [
+        (e, _clean_loc(tuple(x for x in e["loc"] if x != "__root__"), data)) for e in err.errors()
+    ]
+    # an unknown key usually explains a missing one (a typo): report it first; then the most
+    # specific location (e.g. the bad item of a vector rather than the union as a whole)
+    raw.sort(key=lambda el: (el[0]["type"] != "extra_forbidden", -len(el[1])))
+    e, inner = raw[0]
+    loc = prefix + inner
     kind = e["type"]
     text_msg = str(e["msg"])
     cross = re.match(r"^(?:Value error, )?@([\w.]+): (.*)$", text_msg, re.S)
@@ -337,11 +363,11 @@ def _raise_validation(
         msg = f"{_fmt_loc(loc[:-1])}: too few items (item {loc[-1]} is missing)"
     elif kind == "missing":
         msg = f"{_fmt_loc(loc)}: required key is missing"
-    elif kind == "too_long" or kind == "too_short":
+    elif kind in ("too_long", "too_short"):
         msg = f"{_fmt_loc(loc)}: {text_msg}"
     else:
         msg = f"{_fmt_loc(loc)}: {text_msg} (got {_short(e.get('input'))})"
-    more = f" (and {len(errors) - 1} more error(s))" if len(errors) > 1 else ""
+    more = f" (and {len(raw) - 1} more error(s))" if len(raw) > 1 else ""
     raise ConfigError(f"{where}: {msg}{more}") from None
 
 
@@ -361,8 +387,9 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
     try:
         top = ScenarioFile.model_validate(data)
     except ValidationError as exc:
-        _raise_validation(exc, source, text)
+        _raise_validation(exc, source, text, data=data)
         raise  # unreachable
+    _check_plant(top, source, text)
     ctrls = []
     for label, table in top.controllers.items():
         if not re.fullmatch(r"[A-Za-z0-9_-]{1,40}", label):
@@ -386,7 +413,7 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         try:
             params = cls.Params.model_validate(body)
         except ValidationError as exc:
-            _raise_validation(exc, source, text, ("controllers", label))
+            _raise_validation(exc, source, text, ("controllers", label), data=body)
             raise
         ctrls.append(ControllerSpec(label, name, cls, params))
     dists = []
@@ -406,7 +433,7 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         try:
             params = cls.Params.model_validate(dict(table))
         except ValidationError as exc:
-            _raise_validation(exc, source, text, ("disturbances", i))
+            _raise_validation(exc, source, text, ("disturbances", i), data=dict(table))
             raise
         if params.t_end is not None and params.t_end <= params.t_start:
             raise ConfigError(
@@ -415,6 +442,25 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
             )
         dists.append(DisturbanceSpec(kind, cls, params))
     return Scenario(top, tuple(ctrls), tuple(dists), source=source, text=text, raw=raw)
+
+
+def _check_plant(top: ScenarioFile, source: str, text: str) -> None:
+    """The plant inertia must be a physical rigid body (MuJoCo refuses A + B < C)."""
+    from quad_ctrl.model import base_inertia
+
+    plant = top.plant
+    if plant.inertia is not None:
+        j, key = tuple(plant.inertia), "plant.inertia"
+    else:
+        j = tuple(float(b * f) for b, f in zip(base_inertia(), plant.scale3(), strict=True))
+        key = "plant.inertia_scale"
+    a, b, c = j
+    if a + b < c or a + c < b or b + c < a:
+        raise ConfigError(
+            f"{_where(source, text, tuple(key.split('.')))}: {key}: the plant inertia "
+            f"{[round(x, 9) for x in j]} kg m^2 is not a rigid body (needs Jx + Jy >= Jz and "
+            "every other pairing; MuJoCo refuses it)"
+        )
 
 
 def _where(source: str, text: str, loc: tuple[str | int, ...]) -> str:

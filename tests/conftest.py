@@ -23,6 +23,7 @@ PAPER = SCENARIOS / "paper.toml"
 class ScriptedParams(ControllerParams):
     torque: tuple[float, float, float] = (0.0, 0.0, 0.0)
     nan_after: float | None = Field(default=None, ge=0)
+    raise_after: float | None = Field(default=None, ge=0)
 
 
 class ScriptedController(Controller):
@@ -37,6 +38,8 @@ class ScriptedController(Controller):
 
     def compute(self, obs):
         ScriptedController.seen.append(obs)
+        if self.params.raise_after is not None and obs.t >= self.params.raise_after - 1e-12:
+            raise RuntimeError("plugin bug")
         tau = np.tile(np.asarray(self.params.torque, float), (obs.gyro_body.shape[0], 1))
         if self.params.nan_after is not None and obs.t >= self.params.nan_after - 1e-12:
             tau[:, 1] = np.nan

@@ -59,6 +59,22 @@ def test_nan_controller_output_ends_the_run_named():
     assert len(r.t) == 500 and np.all(np.isfinite(r.torque_body))
 
 
+def test_raising_controller_ends_its_run_named(capsys):
+    from quad_ctrl.cli import main
+
+    text = scenario_text(
+        controllers='[controllers.c]\ncontroller = "test_scripted"\nraise_after = 0.25\n'
+    )
+    r = run(parse_scenario(text), "c")
+    assert r.termination == "controller_error" and r.termination_time == pytest.approx(0.25)
+    assert "RuntimeError: plugin bug" in r.message and len(r.t) == 250
+    with open("s.toml", "w") as fh:
+        fh.write(text)
+    assert main(["run", "s.toml", "--out", "o"]) == 1
+    err = capsys.readouterr().err
+    assert "controller_error" in err and "Traceback" not in err
+
+
 def test_nan_disturbance_ends_the_run_named():
     dist = '[[disturbances]]\ntype = "test_nan_after"\nframe = "body"\nafter = 0.3\n'
     r = run(parse_scenario(scenario_text(controllers=ZERO, disturbances=dist)), "c")

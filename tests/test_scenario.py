@@ -164,6 +164,79 @@ CORPUS = [
         "label",
     ),
     ("empty_controllers", TEXT.split("[controllers.hinf]")[0], "controllers", "missing"),
+    (
+        "short_scale",
+        mutate("inertia_scale = 1.4", "inertia_scale = [1.4, 1.4]"),
+        "plant.inertia_scale",
+        "too few",
+    ),
+    (
+        "zero_scale_item",
+        mutate("inertia_scale = 1.4", "inertia_scale = [1.4, 1.4, 0.0]"),
+        "plant.inertia_scale[2]",
+        "greater than 0",
+    ),
+    (
+        "unphysical_inertia",
+        mutate("inertia_scale = 1.4", "inertia = [0.001, 0.001, 0.01]"),
+        "plant.inertia",
+        "not a rigid body",
+    ),
+    (
+        "unphysical_scale",
+        mutate("inertia_scale = 1.4", "inertia_scale = [1.0, 1.0, 3.0]"),
+        "plant.inertia_scale",
+        "not a rigid body",
+    ),
+    (
+        "both_inertias",
+        mutate("inertia_scale = 1.4", "inertia_scale = 1.4\ninertia = [0.005, 0.005, 0.01]"),
+        "plant.inertia",
+        "not both",
+    ),
+    (
+        "ctrl_not_table",
+        TEXT.split("[controllers.hinf]")[0] + "[controllers]\nhinf = 3\n",
+        "controllers.hinf",
+        "valid dictionary",
+    ),
+    (
+        "dist_not_tables",
+        "disturbances = [1, 2]\n"
+        + TEXT.split("[[disturbances]]")[0]
+        + "[controllers.hinf]"
+        + TEXT.split("[controllers.hinf]")[1],
+        "disturbances[0]",
+        "valid dictionary",
+    ),
+    ("float_seed", mutate("seed = 0", "seed = 1.5"), "seed", "valid integer"),
+    ("date_seed", mutate("seed = 0", "seed = 1979-05-27T07:32:00Z"), "seed", "valid integer"),
+    ("int_name", mutate('name = "paper"', "name = 5"), "name", "valid string"),
+    (
+        "underflow_step",
+        mutate("timestep = 0.001 ", "timestep = 1e-400 "),
+        "physics.timestep",
+        "greater than 0",
+    ),
+    ("overflow_gain", mutate("a = 2.1708", "a = 1e309"), "controllers.hinf.a", "finite"),
+    (
+        "scalar_for_vector",
+        mutate("euler_zyx = [0.25, 0.25, 0.25]", "euler_zyx = 0.25"),
+        "initial.euler_zyx",
+        "valid tuple",
+    ),
+    (
+        "nested_unknown",
+        mutate("[controllers.composite]", "[controllers.hinf.sub]\nx = 1\n[controllers.composite]"),
+        "controllers.hinf.sub",
+        "unknown key",
+    ),
+    (
+        "array_of_controllers",
+        mutate("[controllers.hinf]", "[[controllers]]"),
+        "controllers",
+        "valid dictionary",
+    ),
 ]
 
 

@@ -23,6 +23,7 @@ NONFINITE_STATE = 4
 OUT_OF_ENVELOPE = 5
 CONTROLLER_NONFINITE = 6
 DISTURBANCE_NONFINITE = 7
+CONTROLLER_ERROR = 8  # a Python controller raised (set by the runner, not the kernel)
 
 # --- integer config layout (iadr) ----------------------------------------------------------------
 I_GYRO, I_ACCEL, I_QUAT, I_QPOS_QUAT, I_QVEL_ROT, I_BODY = 0, 1, 2, 3, 4, 5
