@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from quad_ctrl.rotations import geodesic_angle, quat_to_matrix, vee_y
+from quad_ctrl.rotations import geodesic_angle, quat_conj, quat_mul, quat_to_matrix, vee_y
 
 __all__ = ["Metrics", "compute_metrics"]
 
@@ -33,6 +33,8 @@ class Metrics:
         l2_ratio: ||z||_2 / ||d||_2 with z = [Y; omega; u] [-] (None if d = 0). The paper's
             runs start away from rest, so this is not the zero-state gain of eq. (6).
         final_error: e at the last control step [rad].
+        time_saturated: time the mixer could not meet the request [s] (None for ideal torque).
+        saturation_counts: control steps each rotor sat on a limit (None for ideal torque).
     """
 
     iae: float
@@ -46,6 +48,8 @@ class Metrics:
     observer_rms: float | None
     l2_ratio: float | None
     final_error: float
+    time_saturated: float | None = None
+    saturation_counts: list[int] | None = None
 
     def to_json(self) -> dict[str, Any]:
         """Plain dict (None for missing values)."""
@@ -62,13 +66,16 @@ def compute_metrics(
     dhat_body: F64 | None,
     dt: float,
     settling_band: float,
+    quat_ref_wxyz: F64 | None = None,
+    saturated: NDArray[np.bool_] | None = None,
+    saturation_counts: NDArray[np.int64] | None = None,
     **_: Any,
 ) -> Metrics:
     """Metrics of one run from its control-step arrays (see :class:`Metrics`)."""
     if t.size == 0:
         nan = float("nan")
-        return Metrics(nan, nan, nan, nan, None, settling_band, nan, nan, None, None, nan)
-    e = geodesic_angle(quat_wxyz)
+        return Metrics(nan, nan, nan, nan, None, settling_band, nan, nan, None, None, nan)  # empty
+    e = geodesic_angle(quat_wxyz, quat_ref_wxyz)
     u2 = np.sum(torque_body**2, axis=1)
     outside = np.nonzero(e > settling_band)[0]
     if outside.size == 0:
@@ -80,7 +87,8 @@ def compute_metrics(
     obs = None
     if dhat_body is not None:
         obs = float(np.sqrt(np.mean(np.sum((dist_body - dhat_body) ** 2, axis=1))))
-    y = vee_y(quat_to_matrix(quat_wxyz))
+    q_err = quat_wxyz if quat_ref_wxyz is None else quat_mul(quat_conj(quat_ref_wxyz), quat_wxyz)
+    y = vee_y(quat_to_matrix(q_err))
     z2 = np.sum(y**2, axis=1) + np.sum(omega_body**2, axis=1) + u2
     d2 = float(np.sum(dist_body**2) * dt)
     l2 = float(np.sqrt(np.sum(z2) * dt / d2)) if d2 > 0 else None
@@ -96,4 +104,8 @@ def compute_metrics(
         observer_rms=obs,
         l2_ratio=l2,
         final_error=float(e[-1]),
+        time_saturated=None if saturated is None else float(np.sum(saturated) * dt),
+        saturation_counts=None
+        if saturation_counts is None
+        else [int(c) for c in saturation_counts],
     )

@@ -35,6 +35,10 @@ def build_model(
     inertia: tuple[float, float, float] | None = None,
     timestep: float | None = None,
     integrator: str | None = None,
+    rotor_time_constant: float | None = None,
+    rotor_delay: float = 0.0,
+    payload_mass: float = 0.0,
+    payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> mujoco.MjModel:
     """Compile the quadrotor scene with the requested mount and plant inertia.
 
@@ -46,6 +50,11 @@ def build_model(
             ``inertia_scale``).
         timestep: physics step [s] (default: the MJCF's).
         integrator: ``"RK4"``, ``"Euler"``, ``"implicit"`` or ``"implicitfast"``.
+        rotor_time_constant: first-order motor lag [s] (0: none; default: the MJCF's).
+        rotor_delay: transport delay of the rotor commands [s], rounded to whole physics steps
+            (MuJoCo actuator ``delay`` with an ``nsample`` history buffer).
+        payload_mass: a point payload [kg] added as a welded child body ``payload``.
+        payload_offset: its position in the body frame [m].
 
     Returns:
         The compiled model. MuJoCo's own compile error (e.g. "inertia must satisfy A + B >= C")
@@ -69,6 +78,40 @@ def build_model(
         raise ValueError(f"unknown mount {mount!r}; valid: free, stand")
     if timestep is not None:
         spec.option.timestep = timestep
+    h = spec.option.timestep
+    for name in ROTORS:
+        act = spec.actuator(name)
+        if rotor_time_constant is not None:
+            if rotor_time_constant > 0:
+                act.dyntype = mujoco.mjtDyn.mjDYN_FILTEREXACT
+                act.dynprm[0] = rotor_time_constant
+            else:
+                act.dyntype = mujoco.mjtDyn.mjDYN_NONE
+        if rotor_delay > 0:
+            nsample = max(1, round(rotor_delay / h))
+            act.nsample = nsample
+            act.delay = nsample * h
+    if rotor_time_constant is not None and rotor_time_constant <= 0:
+        key = spec.key("hover")
+        key.act = []
+    if payload_mass > 0:
+        # a solid 2 cm sphere, welded to the body: mass and centre of mass change in the model
+        r = 0.02
+        j = 0.4 * payload_mass * r * r
+        pay = body.add_body(name="payload", pos=list(payload_offset))
+        pay.mass = payload_mass
+        pay.inertia = [j, j, j]
+        pay.explicitinertial = True
+        pay.add_geom(
+            name="payload",
+            type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            size=[r, 0, 0],
+            contype=0,
+            conaffinity=0,
+            group=2,
+            density=0,
+            rgba=[0.9, 0.5, 0.1, 1],
+        )
     if integrator is not None:
         spec.option.integrator = _INTEGRATORS[integrator]
     return spec.compile()

@@ -80,6 +80,14 @@ class RunResult:
         rotor_thrust: (N, 4) rotor thrusts [N] or None (ideal torque actuation).
         plant_inertia, controller_inertia: diagonals [kg m^2] (controller's may be None).
         metrics: the run's metrics; wall_time_s: wall-clock time of the loop [s].
+        quat_ref_wxyz: (N, 4) attitude reference.
+        quat_meas_wxyz, quat_est_wxyz: (N, 4) attitude sensor (with noise) and estimator output
+            (equal to the sensor without an estimator).
+        gyro_meas_body: (N, 3) gyro reading the controller got (noise and bias included).
+        rotor_thrust_actual: (N, 4) thrust MuJoCo's rotors produced in the last physics step
+            (after lag, delay and faults) [N]; thrust_collective: (N,) requested collective [N].
+        saturated: (N,) the mixer could not meet the request; saturation_counts: (4,) control
+            steps each rotor sat on a limit.
     """
 
     label: str
@@ -100,6 +108,14 @@ class RunResult:
     controller_inertia: F64 | None
     metrics: Metrics
     wall_time_s: float = field(default=0.0, compare=False)
+    quat_ref_wxyz: F64 | None = None
+    quat_meas_wxyz: F64 | None = None
+    quat_est_wxyz: F64 | None = None
+    gyro_meas_body: F64 | None = None
+    rotor_thrust_actual: F64 | None = None
+    thrust_collective: F64 | None = None
+    saturated: NDArray[np.bool_] | None = None
+    saturation_counts: NDArray[np.int64] | None = None
 
     @property
     def completed(self) -> bool:
@@ -123,8 +139,34 @@ class RunResult:
 
     @property
     def att_err(self) -> F64:
-        """(N,) geodesic attitude error to the identity [rad]."""
-        return rotations.geodesic_angle(self.quat_wxyz)
+        """(N,) geodesic attitude error to the reference [rad]."""
+        return rotations.geodesic_angle(self.quat_wxyz, self.quat_ref_wxyz)
+
+
+def sensor_noise(cfg: Any, n_rows: int, rng: np.random.Generator) -> F64:
+    """Seeded noise per control step (n_rows, 9): gyro (noise + bias), attitude rotvec, accel."""
+    out = np.zeros((n_rows, K.N_LEN))
+    bias = np.asarray(cfg.gyro_bias, dtype=float)
+    if cfg.gyro_bias_std > 0:
+        bias = bias + rng.normal(0.0, cfg.gyro_bias_std, 3)
+    if cfg.gyro_noise_std > 0:
+        out[:, K.N_GYRO : K.N_GYRO + 3] = rng.normal(0.0, cfg.gyro_noise_std, (n_rows, 3))
+    out[:, K.N_GYRO : K.N_GYRO + 3] += bias
+    if cfg.attitude_noise_std > 0:
+        out[:, K.N_ATT : K.N_ATT + 3] = rng.normal(0.0, cfg.attitude_noise_std, (n_rows, 3))
+    if cfg.accel_noise_std > 0:
+        out[:, K.N_ACCEL : K.N_ACCEL + 3] = rng.normal(0.0, cfg.accel_noise_std, (n_rows, 3))
+    return out
+
+
+def reference_track(scenario: Scenario, n_rows: int) -> F64:
+    """Attitude reference per control step (n_rows, 4): identity, then the step of [reference]."""
+    ref = scenario.file.reference
+    out = np.tile([1.0, 0.0, 0.0, 0.0], (n_rows, 1))
+    if any(v != 0.0 for v in ref.euler_zyx):
+        t = np.arange(n_rows) * scenario.file.control.period
+        out[t >= ref.t_step - 1e-12] = rotations.euler_zyx_to_quat(ref.euler_zyx)
+    return out
 
 
 def initial_state(scenario: Scenario) -> tuple[F64, F64]:
@@ -161,6 +203,10 @@ class Simulation:
             inertia_scale=None if inertia is not None else sf.plant.scale3(),
             timestep=sf.physics.timestep,
             integrator=sf.physics.integrator,
+            rotor_time_constant=sf.rotors.time_constant,
+            rotor_delay=sf.rotors.delay,
+            payload_mass=sf.plant.payload_mass,
+            payload_offset=sf.plant.payload_offset,
         )
         self.quad = QuadModel.from_model(self.model)
         self.data = mujoco.MjData(self.model)
@@ -186,6 +232,11 @@ class Simulation:
             dist.reset(rng)
         t_steps = np.arange(self.n_steps + 1) * self.h
         self.dist_body, self.dist_world = sum_by_frame(self.disturbances, t_steps)
+        self.noise = sensor_noise(sf.sensors, self.n_rows + 1, rng)
+        self.qref = reference_track(scenario, self.n_rows + 1)
+        self.faults = sorted(
+            ((round(f.t / self.h), f) for f in sf.faults), key=lambda x: (x[0], x[1].rotor)
+        )
         self._arm()
 
     def _arm(self) -> None:
@@ -199,6 +250,12 @@ class Simulation:
             assert self.mixer is not None
             f, _ = self.mixer.allocate(self.thrust, np.zeros(3))
             d.ctrl[list(q.rotor_ids)] = f
+            for aid, fi in zip(q.rotor_ids, f, strict=True):
+                if m.actuator_dyntype[aid] != mujoco.mjtDyn.mjDYN_NONE:
+                    d.act[m.actuator_actadr[aid]] = fi
+                ns = int(m.actuator_history[aid, 0])
+                if ns > 0:  # a delayed rotor starts from a history of the hover command
+                    mujoco.mj_initCtrlHistory(m, d, aid, None, np.full((ns, 1), fi))
         mujoco.mj_forward(m, d)
         self.controller.reset()
         iadr = np.zeros(K.I_LEN, dtype=np.int64)
@@ -212,12 +269,33 @@ class Simulation:
         iadr[K.I_ACTUATION] = K.ACT_ROTORS if self.rotors else K.ACT_TORQUE
         iadr[K.I_ROTOR0 : K.I_ROTOR0 + 4] = q.rotor_ids
         iadr[K.I_TORQUE0 : K.I_TORQUE0 + 3] = q.torque_ids
+        sf = self.scenario.file
+        dyn = any(
+            m.actuator_dyntype[a] != mujoco.mjtDyn.mjDYN_NONE or m.actuator_history[a, 0] > 0
+            for a in q.rotor_ids
+        )
+        iadr[K.I_ROTOR_DYN] = 1 if (dyn or sf.faults) else 0
+        iadr[K.I_MIXER] = K.MIX_PRIORITIZED if sf.rotors.mixer == "prioritized" else K.MIX_CLIP
+        iadr[K.I_ALT] = 1 if sf.altitude is not None else 0
+        iadr[K.I_POS] = int(m.sensor("pos").adr[0])
+        iadr[K.I_VEL] = int(m.sensor("vel").adr[0])
+        iadr[K.I_EST] = 1 if sf.sensors.estimator == "complementary" else 0
         self.iadr = iadr
         fcfg = np.zeros(K.F_LEN)
         fcfg[K.F_H] = self.h
-        fcfg[K.F_OMEGA_MAX] = self.scenario.file.limits.omega_max
+        fcfg[K.F_OMEGA_MAX] = sf.limits.omega_max
         fcfg[K.F_THRUST] = self.thrust
+        fcfg[K.F_MASS] = float(np.sum(m.body_mass))
+        fcfg[K.F_G] = float(np.linalg.norm(m.opt.gravity))
+        if sf.altitude is not None:
+            fcfg[K.F_ZREF], fcfg[K.F_KPZ], fcfg[K.F_KDZ] = (
+                sf.altitude.z_ref,
+                sf.altitude.kp,
+                sf.altitude.kd,
+            )
+        fcfg[K.F_KACC], fcfg[K.F_KHEAD] = sf.sensors.k_acc, sf.sensors.k_heading
         self.fcfg = fcfg
+        self.cparams[K.P_DT] = sf.control.period
         lims = np.empty((7, 2))
         for j, aid in enumerate((*q.rotor_ids, *q.torque_ids)):
             if m.actuator_ctrllimited[aid]:
@@ -231,6 +309,8 @@ class Simulation:
             self.alloc, self.alloc_inv = np.zeros((4, 4)), np.zeros((4, 4))
         self.cstate = np.zeros(K.S_LEN)
         self.cmd_ext = np.zeros(6)
+        self.meas = np.zeros(K.M_LEN)
+        self.satcount = np.zeros(5, dtype=np.int64)
         self.log = np.zeros((self.n_rows, K.L_LEN))
         self.info = np.zeros(4, dtype=np.int64)
         self.error = ""
@@ -238,26 +318,16 @@ class Simulation:
     def _args(self) -> tuple[Any, ...]:
         d = self.data
         return (
-            d.sensordata,
-            d.qpos,
-            d.qvel,
-            d.ctrl,
-            d.qfrc_applied,
-            d.xfrc_applied,
-            d.warning.number,
-            self.iadr,
-            self.fcfg,
-            self.cparams,
-            self.cstate,
-            self.cmd_ext,
-            self.dist_body,
-            self.dist_world,
-            self.alloc,
-            self.alloc_inv,
-            self.lims,
-            self.log,
-            self.info,
-        )
+            d.sensordata, d.qpos, d.qvel, d.ctrl, d.qfrc_applied, d.xfrc_applied,
+            d.warning.number, d.actuator_force, self.iadr, self.fcfg, self.cparams, self.cstate,
+            self.cmd_ext, self.dist_body, self.dist_world, self.alloc, self.alloc_inv, self.lims,
+            self.noise, self.qref, self.meas, self.satcount, self.log, self.info,
+        )  # fmt: skip
+
+    def _apply_fault(self, fault: Any) -> None:
+        """Loss of effectiveness: scale the rotor's gain (the force MuJoCo applies)."""
+        aid = self.quad.rotor_ids[fault.rotor - 1]
+        self.model.actuator_gainprm[aid, 0] *= fault.effectiveness
 
     def step_loop(self) -> int:
         """Run the physics loop to the end or the first failure; returns the status code."""
@@ -267,28 +337,38 @@ class Simulation:
         step = mujoco.mj_step
         n = self.n_steps
         status = K.OK
+        faults = list(self.faults)
+        next_fault = faults[0][0] if faults else -1
         if self.mode == K.MODE_INTERNAL:
             for i in range(n + 1):
+                if i == next_fault:
+                    while faults and faults[0][0] == i:
+                        self._apply_fault(faults.pop(0)[1])
+                    next_fault = faults[0][0] if faults else -1
                 status = kern(i, K.PH_FULL, d.time, *a)
                 if status:
                     break
                 step(m, d)
             return status
-        sd, q = d.sensordata, self.quad
-        ref = np.array([[1.0, 0.0, 0.0, 0.0]])
+        meas = self.meas
         for i in range(n + 1):
+            if i == next_fault:
+                while faults and faults[0][0] == i:
+                    self._apply_fault(faults.pop(0)[1])
+                next_fault = faults[0][0] if faults else -1
             status = kern(i, K.PH_CHECK, d.time, *a)
             if status:
                 break
             if i % self.n_sub == 0:
+                row = i // self.n_sub
                 obs = Observation(
-                    gyro_body=sd[q.gyro_adr : q.gyro_adr + 3].reshape(1, 3).copy(),
-                    quat_wxyz=sd[q.quat_adr : q.quat_adr + 4].reshape(1, 4).copy(),
-                    accel_body=sd[q.accel_adr : q.accel_adr + 3].reshape(1, 3).copy(),
+                    gyro_body=meas[K.M_GYRO : K.M_GYRO + 3].reshape(1, 3).copy(),
+                    quat_wxyz=meas[K.M_QUAT : K.M_QUAT + 4].reshape(1, 4).copy(),
+                    accel_body=meas[K.M_ACCEL : K.M_ACCEL + 3].reshape(1, 3).copy(),
                     torque_applied_body=self.cstate[K.S_TAUPREV0 : K.S_TAUPREV0 + 3]
                     .reshape(1, 3)
                     .copy(),
-                    quat_ref_wxyz=ref,
+                    quat_ref_wxyz=self.qref[row : row + 1].copy(),
                     dt=self.scenario.file.control.period,
                     t=i * self.h,
                 )
@@ -340,6 +420,17 @@ class Simulation:
         pos = log[:, K.L_POS : K.L_POS + 3].copy()
         if self.quad.mount == "stand":
             pos[:] = self.model.body_pos[self.quad.body_id]
+        rows_ref = self.qref[:rows].copy()
+        extra = dict(
+            quat_ref_wxyz=rows_ref,
+            quat_meas_wxyz=log[:, K.L_QMEAS : K.L_QMEAS + 4].copy(),
+            quat_est_wxyz=log[:, K.L_QEST : K.L_QEST + 4].copy(),
+            gyro_meas_body=log[:, K.L_GYRO : K.L_GYRO + 3].copy(),
+            rotor_thrust_actual=log[:, K.L_FACT : K.L_FACT + 4].copy() if self.rotors else None,
+            thrust_collective=log[:, K.L_THRUST].copy() if self.rotors else None,
+            saturated=log[:, K.L_SAT] > 0.5 if self.rotors else None,
+            saturation_counts=self.satcount[:4].copy() if self.rotors else None,
+        )
         res_arrays = dict(
             t=log[:, K.L_T].copy(),
             quat_wxyz=log[:, K.L_QUAT : K.L_QUAT + 4].copy(),
@@ -354,6 +445,9 @@ class Simulation:
         metrics = compute_metrics(
             dt=self.scenario.file.control.period,
             settling_band=self.scenario.file.metrics.settling_band,
+            quat_ref_wxyz=rows_ref,
+            saturated=extra["saturated"],
+            saturation_counts=extra["saturation_counts"],
             **res_arrays,
         )
         ci = ctrl.nominal_inertia()
@@ -368,6 +462,7 @@ class Simulation:
             metrics=metrics,
             wall_time_s=wall,
             **res_arrays,
+            **extra,
         )
 
 

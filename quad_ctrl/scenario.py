@@ -24,6 +24,7 @@ from quad_ctrl.errors import ConfigError, UnknownPluginError
 __all__ = ["Scenario", "ScenarioFile", "load_scenario", "parse_scenario"]
 
 Positive = Annotated[float, Field(gt=0)]
+NonNeg = Annotated[float, Field(ge=0)]
 Vec3 = tuple[float, float, float]
 _MAX_BYTES = 1_000_000
 
@@ -64,13 +65,20 @@ class Vehicle(_Strict):
 
 
 class Plant(_Strict):
-    """``[plant]``: the simulated vehicle's inertia (the controller keeps its own nominal J)."""
+    """``[plant]``: the simulated vehicle's inertia and payload (the controller keeps its J)."""
 
     inertia_scale: Positive | tuple[Positive, Positive, Positive] = Field(
         default=1.0, description="factor(s) on the MJCF inertia (x, y, z) [-]"
     )
     inertia: tuple[Positive, Positive, Positive] | None = Field(
         default=None, description="explicit plant diagonal inertia [kg m^2]; overrides the MJCF"
+    )
+    payload_mass: Annotated[float, Field(ge=0, le=5)] = Field(
+        default=0.0, description="point payload rigidly attached to the body [kg] (MjSpec edit)"
+    )
+    payload_offset: Vec3 = Field(
+        default=(0.0, 0.0, 0.0),
+        description="payload position in the body frame [m] (moves the CoM off the pivot)",
     )
 
     @model_validator(mode="after")
@@ -106,6 +114,93 @@ class Initial(_Strict):
                 "@omega_body: give initial.euler_rates_zyx or initial.omega_body, not both"
             )
         return self
+
+
+class Reference(_Strict):
+    """``[reference]``: the attitude reference (identity by default), optionally a step."""
+
+    euler_zyx: Vec3 = Field(
+        default=(0.0, 0.0, 0.0), description="[yaw, pitch, roll] reference after t_step [rad]"
+    )
+    t_step: NonNeg = Field(default=0.0, description="time the reference steps to euler_zyx [s]")
+
+
+class Rotors(_Strict):
+    """``[rotors]``: rotor dynamics and allocation (actuation = 'rotors')."""
+
+    time_constant: NonNeg | None = Field(
+        default=None, le=1.0, description="first-order motor lag [s]; 0: none; default: the MJCF's"
+    )
+    delay: NonNeg = Field(
+        default=0.0, le=0.5, description="transport delay of the rotor command [s] (whole steps)"
+    )
+    mixer: Literal["clip", "prioritized"] = Field(
+        default="clip",
+        description="'clip': pseudo-inverse + clipping; 'prioritized': roll/pitch first",
+    )
+
+
+class Fault(_Strict):
+    """``[[faults]]``: a rotor loss of effectiveness injected at a time."""
+
+    type: Literal["rotor_loss"] = Field(description="fault kind")
+    rotor: Annotated[int, Field(ge=1, le=4)] = Field(description="rotor number 1..4")
+    effectiveness: Annotated[float, Field(ge=0, le=1)] = Field(
+        description="remaining thrust fraction [-] (0: rotor off)"
+    )
+    t: NonNeg = Field(description="injection time [s]")
+
+
+class Sensors(_Strict):
+    """``[sensors]``: seeded sensor noise and the attitude estimator (MuJoCo applies none)."""
+
+    gyro_noise_std: NonNeg = Field(
+        default=0.0, le=10, description="white gyro noise per axis [rad/s]"
+    )
+    gyro_bias: Vec3 = Field(default=(0.0, 0.0, 0.0), description="constant gyro bias [rad/s]")
+    gyro_bias_std: NonNeg = Field(
+        default=0.0, le=1, description="random constant gyro bias drawn per run [rad/s]"
+    )
+    attitude_noise_std: NonNeg = Field(
+        default=0.0, le=1, description="attitude-sensor noise, rotation angle per axis [rad]"
+    )
+    accel_noise_std: NonNeg = Field(default=0.0, le=50, description="accelerometer noise [m/s^2]")
+    estimator: Literal["none", "complementary"] = Field(
+        default="none",
+        description="'none': the controller gets the (noisy) attitude sensor; 'complementary': a "
+        "gyro + accelerometer complementary filter with the attitude sensor as heading aid",
+    )
+    k_acc: NonNeg = Field(default=1.0, le=100, description="filter gain on the accelerometer [1/s]")
+    k_heading: NonNeg = Field(default=0.5, le=100, description="filter gain on heading [1/s]")
+
+
+class Altitude(_Strict):
+    """``[altitude]``: outer altitude hold for free flight (collective thrust, tilt-compensated)."""
+
+    z_ref: float = Field(default=1.0, ge=0, le=100, description="altitude to hold [m]")
+    kp: NonNeg = Field(default=4.0, le=1000, description="altitude gain [1/s^2]")
+    kd: NonNeg = Field(default=3.0, le=1000, description="vertical-velocity gain [1/s]")
+
+
+class Acceptance(_Strict):
+    """``[acceptance]``: criteria every controller's run is checked against (exit 1 if failed)."""
+
+    max_att_err: Positive | None = Field(
+        default=None, description="peak attitude error limit [rad]"
+    )
+    max_att_err_after: NonNeg = Field(
+        default=0.0, description="evaluate max_att_err from this time on [s] (e.g. after a step)"
+    )
+    max_final_error: Positive | None = Field(
+        default=None, description="final attitude error limit [rad]"
+    )
+    max_settling_time: Positive | None = Field(default=None, description="settling-time limit [s]")
+    max_time_saturated: NonNeg | None = Field(
+        default=None, description="limit on time with a saturated rotor [s]"
+    )
+    max_altitude_error: Positive | None = Field(
+        default=None, description="peak |z - z_ref| limit in free flight [m]"
+    )
 
 
 class Limits(_Strict):
@@ -144,6 +239,15 @@ class ScenarioFile(_Strict):
     initial: Initial = Initial()
     limits: Limits = Limits()
     metrics: MetricsCfg = MetricsCfg()
+    reference: Reference = Reference()
+    rotors: Rotors = Rotors()
+    faults: tuple[Fault, ...] = Field(default=(), description="[[faults]]: injected faults")
+    sensors: Sensors = Sensors()
+    altitude: Altitude | None = Field(
+        default=None,
+        description="[altitude]: altitude hold (required for mount = 'free' with rotors)",
+    )
+    acceptance: Acceptance = Acceptance()
     controllers: dict[str, dict[str, Any]] = Field(
         min_length=1,
         description="[controllers.<label>]: one table per controller to run; key 'controller' "
@@ -165,6 +269,27 @@ class ScenarioFile(_Strict):
             raise ValueError(
                 f"@duration: {self.duration} s is shorter than "
                 f"control.period = {self.control.period} s"
+            )
+        if self.faults and self.vehicle.actuation != "rotors":
+            raise ValueError("@faults: rotor faults need actuation = 'rotors'")
+        for f in self.faults:
+            if f.t >= self.duration:
+                raise ValueError(
+                    f"@faults: fault at t = {f.t} s is after duration = {self.duration} s"
+                )
+        if self.altitude is not None and (
+            self.vehicle.mount != "free" or self.vehicle.actuation != "rotors"
+        ):
+            raise ValueError(
+                "@altitude: the altitude hold needs mount = 'free' and actuation = 'rotors'"
+            )
+        if (
+            self.vehicle.mount == "free"
+            and self.vehicle.actuation == "rotors"
+            and self.altitude is None
+        ):
+            raise ValueError(
+                "@altitude: free flight through rotors needs an [altitude] table (altitude hold)"
             )
         if self.vehicle.collective_thrust is not None and self.vehicle.actuation != "rotors":
             raise ValueError(

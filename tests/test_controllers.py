@@ -119,7 +119,6 @@ def test_composite_observer_first_step_and_update():
         (HinfController, {"gamma": 1.0}, "greater than 1"),
         (HinfController, {"a": 0.01, "b": 2.0, "c": 1.0}, "a c > b\\^2 J_max"),
         (CompositeController, {"lambda": 0.0}, "greater than 0"),
-        (HinfController, {"quat_ref_wxyz": (1.0, 1.0, 0.0, 0.0)}, "unit norm"),
     ],
 )
 def test_gain_checks(cls, bad, match):

@@ -10,7 +10,9 @@ from quad_ctrl.errors import MixerError
 from quad_ctrl.mixer import Mixer
 from quad_ctrl.model import QuadModel, build_model
 
-MODEL = build_model("free")
+# The allocation is geometry (sites and gears); the lag-free rotors let mj_forward show the
+# force of a ctrl at once (with the MJCF's motor lag the force reaches it only in steady state).
+MODEL = build_model("free", rotor_time_constant=0.0)
 QUAD = QuadModel.from_model(MODEL)
 MIXER = Mixer.from_model(MODEL)
 

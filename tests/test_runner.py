@@ -161,9 +161,12 @@ def test_rotor_run_records_thrusts_within_limits_and_applied_torque():
     inside = np.all((r.rotor_thrust > 0) & (r.rotor_thrust < 4), axis=1)
     assert inside.mean() > 0.9  # the initial tilt saturates a few steps; the rest is feasible
     np.testing.assert_allclose(r.rotor_thrust[inside].sum(axis=1), 0.74 * 9.81, rtol=1e-9)
-    np.testing.assert_allclose(r.torque_body[inside], r.torque_cmd_body[inside], atol=1e-12)
     from quad_ctrl.mixer import Mixer
     from quad_ctrl.model import build_model
 
     alloc = Mixer.from_model(build_model("stand")).alloc
-    np.testing.assert_allclose(r.torque_body, r.rotor_thrust @ alloc[1:].T, atol=1e-12)
+    # the commanded thrusts produce the commanded torque where the mixer is unsaturated
+    np.testing.assert_allclose(r.rotor_thrust[inside] @ alloc[1:].T, r.torque_cmd_body[inside], atol=1e-12)
+    # the applied torque is what MuJoCo's lagged rotors produced
+    np.testing.assert_allclose(r.torque_body[1:], r.rotor_thrust_actual[1:] @ alloc[1:].T, atol=1e-12)
+    assert r.metrics.saturation_counts is not None and r.metrics.time_saturated is not None

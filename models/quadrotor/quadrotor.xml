@@ -26,8 +26,13 @@
         <geom group="3" density="0" condim="3"/>
       </default>
       <default class="rotor">
-        <!-- 0..4 N per rotor: thrust-to-weight 2.2 for 0.74 kg (hover 1.815 N per rotor). -->
-        <motor ctrlrange="0 4"/>
+        <!-- 0..4 N per rotor: thrust-to-weight 2.2 for 0.74 kg (hover 1.815 N per rotor).
+             First-order motor lag: filterexact with time constant 0.02 s (spin-up time constants
+             of 7-9 inch props on 2212-class motors are 15-40 ms in published bench tests);
+             actearly makes the force use the updated state (a pure first-order lag from ctrl).
+             Scenarios may change it ([rotors] time_constant) and add a transport delay. -->
+        <general ctrlrange="0 4" dyntype="filterexact" dynprm="0.02" actearly="true"
+                 gaintype="fixed" gainprm="1"/>
       </default>
       <default class="ideal_torque">
         <!-- Ideal body torque at the CoM, no limit: the paper's set-up (labelled as such). -->
@@ -91,10 +96,10 @@
   <actuator>
     <!-- Rotor i: thrust along body +z at its site, plus yaw reaction torque +-k per newton.
          k = 0.02 m (drag-to-thrust coefficient ratio c_Q/c_T of a 7-8 inch propeller). -->
-    <motor name="rotor1" class="rotor" site="rotor1" gear="0 0 1 0 0 -0.02"/>
-    <motor name="rotor2" class="rotor" site="rotor2" gear="0 0 1 0 0 0.02"/>
-    <motor name="rotor3" class="rotor" site="rotor3" gear="0 0 1 0 0 -0.02"/>
-    <motor name="rotor4" class="rotor" site="rotor4" gear="0 0 1 0 0 0.02"/>
+    <general name="rotor1" class="rotor" site="rotor1" gear="0 0 1 0 0 -0.02"/>
+    <general name="rotor2" class="rotor" site="rotor2" gear="0 0 1 0 0 0.02"/>
+    <general name="rotor3" class="rotor" site="rotor3" gear="0 0 1 0 0 -0.02"/>
+    <general name="rotor4" class="rotor" site="rotor4" gear="0 0 1 0 0 0.02"/>
     <!-- Ideal body torques at the centre of mass (the imu site frame is the body frame). -->
     <motor name="torque_x" class="ideal_torque" site="imu" gear="0 0 0 1 0 0"/>
     <motor name="torque_y" class="ideal_torque" site="imu" gear="0 0 0 0 1 0"/>
@@ -105,10 +110,15 @@
     <gyro name="gyro" site="imu"/>
     <accelerometer name="accel" site="imu"/>
     <framequat name="quat" objtype="site" objname="imu"/>
+    <!-- Position and velocity of the IMU in the world (what a motion-capture or GNSS/baro fix
+         gives); used by the free-flight altitude hold. -->
+    <framepos name="pos" objtype="site" objname="imu"/>
+    <framelinvel name="vel" objtype="site" objname="imu"/>
   </sensor>
 
   <keyframe>
     <!-- Hover: each rotor carries m g / 4 = 0.74 * 9.81 / 4 = 1.81485 N. -->
-    <key name="hover" qpos="0 0 1 1 0 0 0" ctrl="1.81485 1.81485 1.81485 1.81485 0 0 0"/>
+    <key name="hover" qpos="0 0 1 1 0 0 0" ctrl="1.81485 1.81485 1.81485 1.81485 0 0 0"
+         act="1.81485 1.81485 1.81485 1.81485"/>
   </keyframe>
 </mujoco>

@@ -28,12 +28,15 @@ CONTROLLER_ERROR = 8  # a Python controller raised (set by the runner, not the k
 # --- integer config layout (iadr) ----------------------------------------------------------------
 I_GYRO, I_ACCEL, I_QUAT, I_QPOS_QUAT, I_QVEL_ROT, I_BODY = 0, 1, 2, 3, 4, 5
 I_NSUB, I_NSTEPS, I_MODE, I_ACTUATION, I_ROTOR0, I_TORQUE0 = 6, 7, 8, 9, 10, 14
-I_LEN = 17
+I_ROTOR_DYN, I_MIXER, I_ALT, I_POS, I_VEL, I_EST = 17, 18, 19, 20, 21, 22
+I_LEN = 23
+MIX_CLIP, MIX_PRIORITIZED = 0, 1
 MODE_INTERNAL, MODE_EXTERNAL = 0, 1
 ACT_TORQUE, ACT_ROTORS = 0, 1
 
 # --- float config layout (fcfg) ------------------------------------------------------------------
-F_H, F_OMEGA_MAX, F_THRUST, F_LEN = 0, 1, 2, 3
+F_H, F_OMEGA_MAX, F_THRUST, F_MASS, F_G, F_ZREF, F_KPZ, F_KDZ, F_KACC, F_KHEAD = range(10)
+F_LEN = 10
 
 # --- controller params (cparams) for the H-infinity family ---------------------------------------
 P_A, P_B, P_LAM, P_J0, P_OBS, P_QREF0, P_DT, P_LEN = 0, 1, 2, 3, 6, 7, 11, 12
@@ -41,18 +44,13 @@ P_A, P_B, P_LAM, P_J0, P_OBS, P_QREF0, P_DT, P_LEN = 0, 1, 2, 3, 6, 7, 11, 12
 S_Z0, S_WPREV0, S_INIT, S_DHAT0, S_TAUPREV0, S_LEN = 0, 3, 6, 7, 10, 13
 
 # --- log columns ---------------------------------------------------------------------------------
-L_T, L_QUAT, L_OMEGA, L_TAUCMD, L_TAU, L_D, L_DHAT, L_F, L_POS, L_LEN = (
-    0,
-    1,
-    5,
-    8,
-    11,
-    14,
-    17,
-    20,
-    24,
-    27,
-)
+L_T, L_QUAT, L_OMEGA, L_TAUCMD, L_TAU, L_D, L_DHAT, L_F, L_POS = 0, 1, 5, 8, 11, 14, 17, 20, 24
+L_QMEAS, L_QEST, L_FACT, L_THRUST, L_SAT, L_GYRO = 27, 31, 35, 39, 40, 41
+L_LEN = 44
+# --- measurement buffer (meas): what the controller sees --------------------------------------
+M_GYRO, M_QUAT, M_ACCEL, M_QMEAS, M_QEST, M_LEN = 0, 3, 7, 10, 14, 18
+# --- per-control-step sensor noise (noise): gyro (incl. bias), attitude rotation vector, accel ---
+N_GYRO, N_ATT, N_ACCEL, N_LEN = 0, 3, 6, 9
 
 # --- phases of step_kernel -----------------------------------------------------------------------
 PH_FULL, PH_CHECK, PH_APPLY = 0, 1, 2
@@ -88,9 +86,33 @@ def error_quat(q: np.ndarray, qref: np.ndarray, out: np.ndarray) -> None:
 
 
 @numba.njit(cache=True)
+def quat_mul_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """Set out = a * b (Hamilton, w first); ``out`` must not alias ``a`` or ``b``."""
+    out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
+    out[1] = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
+    out[2] = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1]
+    out[3] = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
+
+
+@numba.njit(cache=True)
+def rotvec_to_quat(v0: float, v1: float, v2: float, out: np.ndarray) -> None:
+    """Unit quaternion of the rotation vector (v0, v1, v2) [rad]."""
+    ang = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+    if ang < 1e-12:
+        out[0], out[1], out[2], out[3] = 1.0, 0.5 * v0, 0.5 * v1, 0.5 * v2
+    else:
+        sa = math.sin(0.5 * ang) / ang
+        out[0], out[1], out[2], out[3] = math.cos(0.5 * ang), v0 * sa, v1 * sa, v2 * sa
+    n = math.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2 + out[3] ** 2)
+    for j in range(4):
+        out[j] /= n
+
+
+@numba.njit(cache=True)
 def hinf_family_update(
     gyro: np.ndarray,
     quat: np.ndarray,
+    qref: np.ndarray,
     tau_prev: np.ndarray,
     params: np.ndarray,
     state: np.ndarray,
@@ -107,14 +129,15 @@ def hinf_family_update(
     Args:
         gyro: (3,) body rate [rad/s].
         quat: (4,) attitude (w, x, y, z).
+        qref: (4,) attitude reference (w, x, y, z).
         tau_prev: (3,) applied body torque of the previous period [N m].
-        params: (P_LEN,) a, b, lambda, J (3), observer flag, q_ref (4), dt.
+        params: (P_LEN,) a, b, lambda, J (3), observer flag, (unused q_ref slot), dt.
         state: (S_LEN,) observer state z, previous omega, init flag, dhat, tau_prev (written).
         out_tau: (3,) commanded body torque [N m] (written).
     """
     a, b, lam = params[P_A], params[P_B], params[P_LAM]
     qe = np.empty(4)
-    error_quat(quat, params[P_QREF0 : P_QREF0 + 4], qe)
+    error_quat(quat, qref, qe)
     r = np.empty((3, 3))
     quat_to_mat(qe, r)
     y0 = r[1, 2] - r[2, 1]
@@ -161,6 +184,7 @@ def hinf_family_update(
 def hinf_family_batch(
     gyro: np.ndarray,
     quat: np.ndarray,
+    qref: np.ndarray,
     tau_prev: np.ndarray,
     params: np.ndarray,
     state: np.ndarray,
@@ -168,7 +192,7 @@ def hinf_family_batch(
 ) -> None:
     """:func:`hinf_family_update` over a leading batch axis (arrays (B, ...))."""
     for k in range(gyro.shape[0]):
-        hinf_family_update(gyro[k], quat[k], tau_prev[k], params, state[k], out_tau[k])
+        hinf_family_update(gyro[k], quat[k], qref[k], tau_prev[k], params, state[k], out_tau[k])
 
 
 @numba.njit(cache=True)
@@ -205,6 +229,194 @@ def mix(
 
 
 @numba.njit(cache=True)
+def _fit_scale(base: np.ndarray, extra: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
+    """Largest s in [0, 1] with lo <= base + s extra <= hi (base already within limits)."""
+    s = 1.0
+    for i in range(base.shape[0]):
+        if extra[i] > 0.0:
+            room = hi[i] - base[i]
+            if extra[i] * s > room:
+                s = max(0.0, room / extra[i])
+        elif extra[i] < 0.0:
+            room = lo[i] - base[i]
+            if extra[i] * s < room:
+                s = max(0.0, room / extra[i])
+    return s
+
+
+@numba.njit(cache=True)
+def mix_prioritized(
+    thrust: float,
+    tau: np.ndarray,
+    alloc_inv: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    out_f: np.ndarray,
+) -> bool:
+    """Saturation-aware allocation: roll and pitch first, then yaw, then collective thrust.
+
+    1. f_rp = A^+ [0, tau_x, tau_y, 0]; if its spread exceeds the rotor range it is scaled down.
+    2. The collective is placed so that T is met if possible, otherwise shifted (within limits)
+       so that the roll/pitch part fits: roll/pitch wins over thrust.
+    3. Yaw A^+ [0, 0, 0, tau_z] is added with the largest scale that fits: yaw gives way first.
+    Output is always finite and within [lo, hi] for any finite request; returns True if any part
+    of the request was not met.
+    """
+    n = out_f.shape[0]
+    t = min(max(thrust, -_BIG), _BIG)
+    tx = min(max(tau[0], -_BIG), _BIG)
+    ty = min(max(tau[1], -_BIG), _BIG)
+    tz = min(max(tau[2], -_BIG), _BIG)
+    f_rp = np.empty(n)
+    f_t = np.empty(n)
+    f_y = np.empty(n)
+    for i in range(n):
+        f_rp[i] = alloc_inv[i, 1] * tx + alloc_inv[i, 2] * ty
+        f_t[i] = alloc_inv[i, 0] * t
+        f_y[i] = alloc_inv[i, 3] * tz
+    sat = False
+    # 1. roll/pitch spread must fit the tightest rotor range
+    span = np.inf
+    for i in range(n):
+        span = min(span, hi[i] - lo[i])
+    rp_max, rp_min = -np.inf, np.inf
+    for i in range(n):
+        rp_max = max(rp_max, f_rp[i])
+        rp_min = min(rp_min, f_rp[i])
+    spread = rp_max - rp_min
+    if spread > span:
+        k = span / spread
+        for i in range(n):
+            f_rp[i] *= k
+        sat = True
+    # 2. collective: the offset c added to every rotor (f = f_t + f_rp + shift), keep within limits
+    shift_lo, shift_hi = -np.inf, np.inf
+    for i in range(n):
+        base = f_t[i] + f_rp[i]
+        shift_lo = max(shift_lo, lo[i] - base)
+        shift_hi = min(shift_hi, hi[i] - base)
+    shift = 0.0
+    if shift_lo > 0.0:
+        shift = shift_lo
+    elif shift_hi < 0.0:
+        shift = shift_hi
+    if shift_lo > shift_hi:  # cannot happen after step 1 for equal thrust columns; be safe
+        shift = 0.5 * (shift_lo + shift_hi)
+    if shift != 0.0:
+        sat = True
+    for i in range(n):
+        out_f[i] = min(max(f_t[i] + f_rp[i] + shift, lo[i]), hi[i])
+    # 3. yaw with the largest scale that fits
+    s = _fit_scale(out_f, f_y, lo, hi)
+    if s < 1.0:
+        sat = True
+    for i in range(n):
+        out_f[i] = min(max(out_f[i] + s * f_y[i], lo[i]), hi[i])
+    return sat
+
+
+@numba.njit(cache=True)
+def cf_update(
+    q_est: np.ndarray,
+    gyro: np.ndarray,
+    accel: np.ndarray,
+    q_meas: np.ndarray,
+    dt: float,
+    k_acc: float,
+    k_head: float,
+) -> None:
+    """Explicit complementary filter on SO(3) (Mahony et al. 2008), in place on ``q_est``.
+
+    omega_c = k_acc (a_m x v_hat) + k_head (h_m x h_hat), where v_hat = R_est^T e_z is the
+    predicted direction of the specific force at rest or hover, a_m the normalised
+    accelerometer reading, h the world x axis projected on the horizontal plane and seen in the
+    body frame (h_m from the attitude sensor, a heading aid like a magnetometer), and
+    q_est <- q_est * exp((gyro + omega_c) dt / 2). Gains [1/s]; 0 disables an aid.
+    """
+    r = np.empty((3, 3))
+    quat_to_mat(q_est, r)
+    wc0, wc1, wc2 = 0.0, 0.0, 0.0
+    an = math.sqrt(accel[0] ** 2 + accel[1] ** 2 + accel[2] ** 2)
+    if k_acc > 0.0 and an > 1e-6:
+        ax, ay, az = accel[0] / an, accel[1] / an, accel[2] / an
+        vx, vy, vz = r[2, 0], r[2, 1], r[2, 2]  # R^T e_z
+        wc0 += k_acc * (ay * vz - az * vy)
+        wc1 += k_acc * (az * vx - ax * vz)
+        wc2 += k_acc * (ax * vy - ay * vx)
+    if k_head > 0.0:
+        rm = np.empty((3, 3))
+        quat_to_mat(q_meas, rm)
+        # world x axis in body, projected so that only heading is corrected
+        hx, hy, hz = rm[0, 0], rm[0, 1], rm[0, 2]
+        ex, ey, ez = r[0, 0], r[0, 1], r[0, 2]
+        c0 = hy * ez - hz * ey
+        c1 = hz * ex - hx * ez
+        c2 = hx * ey - hy * ex
+        # keep the component along the body's estimate of world z (heading only)
+        vx, vy, vz = r[2, 0], r[2, 1], r[2, 2]
+        dot = c0 * vx + c1 * vy + c2 * vz
+        wc0 += k_head * dot * vx
+        wc1 += k_head * dot * vy
+        wc2 += k_head * dot * vz
+    dq = np.empty(4)
+    rotvec_to_quat((gyro[0] + wc0) * dt, (gyro[1] + wc1) * dt, (gyro[2] + wc2) * dt, dq)
+    out = np.empty(4)
+    quat_mul_into(q_est, dq, out)
+    n = math.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2 + out[3] ** 2)
+    for j in range(4):
+        q_est[j] = out[j] / n
+
+
+@numba.njit(cache=True)
+def measure(
+    i: int,
+    sd: np.ndarray,
+    iadr: np.ndarray,
+    fcfg: np.ndarray,
+    noise: np.ndarray,
+    meas: np.ndarray,
+    dt_ctrl: float,
+) -> None:
+    """Fill ``meas`` with what the controller sees at control step ``i // nsub``.
+
+    gyro and accelerometer with their seeded noise (the gyro's includes its bias), the attitude
+    sensor rotated by its noise, and (if enabled) the complementary-filter estimate; the
+    quaternion given to the controller is the measured one, or the estimate with I_EST = 1.
+    """
+    row = i // iadr[I_NSUB]
+    g0, a0, q0 = iadr[I_GYRO], iadr[I_ACCEL], iadr[I_QUAT]
+    for j in range(3):
+        meas[M_GYRO + j] = sd[g0 + j] + noise[row, N_GYRO + j]
+        meas[M_ACCEL + j] = sd[a0 + j] + noise[row, N_ACCEL + j]
+    dq = np.empty(4)
+    rotvec_to_quat(noise[row, N_ATT], noise[row, N_ATT + 1], noise[row, N_ATT + 2], dq)
+    qm = np.empty(4)
+    quat_mul_into(sd[q0 : q0 + 4], dq, qm)
+    for j in range(4):
+        meas[M_QMEAS + j] = qm[j]
+    if iadr[I_EST] != 0:
+        if row == 0:
+            for j in range(4):
+                meas[M_QEST + j] = qm[j]
+        else:
+            cf_update(
+                meas[M_QEST : M_QEST + 4],
+                meas[M_GYRO : M_GYRO + 3],
+                meas[M_ACCEL : M_ACCEL + 3],
+                qm,
+                dt_ctrl,
+                fcfg[F_KACC],
+                fcfg[F_KHEAD],
+            )
+        for j in range(4):
+            meas[M_QUAT + j] = meas[M_QEST + j]
+    else:
+        for j in range(4):
+            meas[M_QEST + j] = qm[j]
+            meas[M_QUAT + j] = qm[j]
+
+
+@numba.njit(cache=True)
 def step_kernel(
     i: int,
     phase: int,
@@ -216,6 +428,7 @@ def step_kernel(
     qfrc: np.ndarray,
     xfrc: np.ndarray,
     warn: np.ndarray,
+    act_force: np.ndarray,
     iadr: np.ndarray,
     fcfg: np.ndarray,
     cparams: np.ndarray,
@@ -226,6 +439,10 @@ def step_kernel(
     alloc: np.ndarray,
     alloc_inv: np.ndarray,
     lims: np.ndarray,
+    noise: np.ndarray,
+    qref: np.ndarray,
+    meas: np.ndarray,
+    satcount: np.ndarray,
     log: np.ndarray,
     info: np.ndarray,
 ) -> int:
@@ -235,9 +452,11 @@ def step_kernel(
 
     1. health of the state the previous step produced: MuJoCo warning counters, time equal to
        i h (MuJoCo resets a diverged state to t = 0 silently), finite state, |omega| envelope;
+       on control steps also the measurement (noise, estimator) into ``meas``;
     2. on control steps (i % nsub == 0): the controller update (internal H-infinity family, or
-       the command a Python controller put in ``cmd_ext``), finiteness of the command, mapping
-       to actuators (ideal torque or mixer), and one log row of the true state;
+       the command a Python controller put in ``cmd_ext``), finiteness of the command, the
+       collective thrust (fixed, or the altitude hold with tilt compensation), mapping to
+       actuators (ideal torque or mixer), saturation counts, and one log row of the true state;
     3. the disturbance of step i: finiteness, then body part into the rotational dofs of
        qfrc_applied (body frame for ball and free joints) and world part into xfrc_applied.
 
@@ -245,6 +464,7 @@ def step_kernel(
     """
     h = fcfg[F_H]
     nsub = iadr[I_NSUB]
+    ctrl_step = i % nsub == 0
     if phase != PH_APPLY:
         # -- 1. health of the last step ----------------------------------------------------------
         for w in range(warn.shape[0]):
@@ -258,7 +478,6 @@ def step_kernel(
             info[1] = i
             info[2] = -1
             return DIVERGED
-        wn = 0.0
         for k in range(qvel.shape[0]):
             if not math.isfinite(qvel[k]):
                 info[0] = NONFINITE_STATE
@@ -282,21 +501,22 @@ def step_kernel(
             info[0] = COMPLETED
             info[1] = i
             return COMPLETED
+        if ctrl_step:
+            measure(i, sd, iadr, fcfg, noise, meas, cparams[P_DT])
         if phase == PH_CHECK:
             return OK
     # -- 2. control update ------------------------------------------------------------------------
-    if i % nsub == 0:
+    if ctrl_step:
         row = i // nsub
         r = np.empty((3, 3))
         qa = iadr[I_QPOS_QUAT]
         quat_to_mat(qpos[qa : qa + 4], r)
         tau_cmd = np.empty(3)
         if iadr[I_MODE] == MODE_INTERNAL:
-            g0 = iadr[I_GYRO]
-            q0 = iadr[I_QUAT]
             hinf_family_update(
-                sd[g0 : g0 + 3],
-                sd[q0 : q0 + 4],
+                meas[M_GYRO : M_GYRO + 3],
+                meas[M_QUAT : M_QUAT + 4],
+                qref[row],
                 cstate[S_TAUPREV0 : S_TAUPREV0 + 3],
                 cparams,
                 cstate,
@@ -314,19 +534,45 @@ def step_kernel(
                 return CONTROLLER_NONFINITE
         tau_app = np.empty(3)
         f = np.zeros(4)
+        thrust = fcfg[F_THRUST]
+        sat = False
         if iadr[I_ACTUATION] == ACT_TORQUE:
             for j in range(3):
                 u = min(max(tau_cmd[j], lims[4 + j, 0]), lims[4 + j, 1])
                 ctrl[iadr[I_TORQUE0 + j]] = u
                 tau_app[j] = u
         else:
-            mix(fcfg[F_THRUST], tau_cmd, alloc_inv, lims[0:4, 0], lims[0:4, 1], f)
+            if iadr[I_ALT] != 0:
+                # altitude hold with tilt compensation, from the position/velocity sensors and
+                # the attitude the controller sees: T = m (g + kp (z_ref - z) - kd vz) / cos(tilt)
+                rm = np.empty((3, 3))
+                quat_to_mat(meas[M_QUAT : M_QUAT + 4], rm)
+                z = sd[iadr[I_POS] + 2]
+                vz = sd[iadr[I_VEL] + 2]
+                acc = fcfg[F_G] + fcfg[F_KPZ] * (fcfg[F_ZREF] - z) - fcfg[F_KDZ] * vz
+                cos_tilt = max(rm[2, 2], 0.5)
+                thrust = fcfg[F_MASS] * max(acc, 0.0) / cos_tilt
+            if iadr[I_MIXER] == MIX_PRIORITIZED:
+                sat = mix_prioritized(thrust, tau_cmd, alloc_inv, lims[0:4, 0], lims[0:4, 1], f)
+            else:
+                sat = mix(thrust, tau_cmd, alloc_inv, lims[0:4, 0], lims[0:4, 1], f)
             for j in range(4):
                 ctrl[iadr[I_ROTOR0 + j]] = f[j]
+                if f[j] <= lims[j, 0] + 1e-12 or f[j] >= lims[j, 1] - 1e-12:
+                    satcount[j] += 1
+            if sat:
+                satcount[4] += 1
             for j in range(3):
                 s = 0.0
                 for k in range(4):
-                    s += alloc[j + 1, k] * f[k]
+                    # with motor lag / delay / faults the torque applied over the last period is
+                    # what MuJoCo's actuators produced, not what was asked
+                    fk = (
+                        act_force[iadr[I_ROTOR0 + k]]
+                        if (iadr[I_ROTOR_DYN] != 0 and row > 0)
+                        else f[k]
+                    )
+                    s += alloc[j + 1, k] * fk
                 tau_app[j] = s
         for j in range(3):
             cstate[S_TAUPREV0 + j] = tau_app[j]
@@ -336,6 +582,11 @@ def step_kernel(
             for j in range(4):
                 lr[L_QUAT + j] = qpos[qa + j]
                 lr[L_F + j] = f[j]
+                lr[L_QMEAS + j] = meas[M_QMEAS + j]
+                lr[L_QEST + j] = meas[M_QEST + j]
+                lr[L_FACT + j] = act_force[iadr[I_ROTOR0 + j]] if row > 0 else f[j]
+            lr[L_THRUST] = thrust
+            lr[L_SAT] = 1.0 if sat else 0.0
             if qa >= 3:  # free joint: world position precedes the quaternion
                 for j in range(3):
                     lr[L_POS + j] = qpos[qa - 3 + j]
@@ -345,6 +596,7 @@ def step_kernel(
                 lr[L_TAUCMD + j] = tau_cmd[j]
                 lr[L_TAU + j] = tau_app[j]
                 lr[L_DHAT + j] = cstate[S_DHAT0 + j]
+                lr[L_GYRO + j] = meas[M_GYRO + j]
                 # true disturbance in the body frame: body part + R^T world part
                 lr[L_D + j] = dist_body[i, j] + (
                     r[0, j] * dist_world[i, 0]

@@ -48,9 +48,6 @@ class HinfParams(ControllerParams):
         default=PAPER_INERTIA,
         description="controller's nominal diagonal inertia J (x, y, z) [kg m^2]",
     )
-    quat_ref_wxyz: tuple[float, float, float, float] = Field(
-        default=(1.0, 0.0, 0.0, 0.0), description="attitude reference (w, x, y, z), unit norm"
-    )
 
     @model_validator(mode="after")
     def _check_gains(self) -> HinfParams:
@@ -61,9 +58,6 @@ class HinfParams(ControllerParams):
                 f"@a: gain condition a c > b^2 J_max fails: a={self.a}, c={c:.6g}, b={self.b}, "
                 f"J_max={j_max} ({self.a * c:.6g} <= {self.b**2 * j_max:.6g})"
             )
-        n = float(np.linalg.norm(self.quat_ref_wxyz))
-        if abs(n - 1.0) > 1e-6:
-            raise ValueError(f"@quat_ref_wxyz: must have unit norm, has {n:.9g}")
         return self
 
     @property
@@ -92,7 +86,6 @@ class _HinfFamily(Controller):
         p[K.P_A], p[K.P_B], p[K.P_LAM] = params.a, params.b, lam
         p[K.P_J0 : K.P_J0 + 3] = params.inertia_nominal
         p[K.P_OBS] = self._observer
-        p[K.P_QREF0 : K.P_QREF0 + 4] = params.quat_ref_wxyz
         p[K.P_DT] = self.dt
         self._kparams = p
         self._state = np.zeros((self.batch_size, K.S_LEN))
@@ -108,26 +101,9 @@ class _HinfFamily(Controller):
         tau_prev = np.ascontiguousarray(obs.torque_applied_body, dtype=np.float64)
         if gyro.shape != (self.batch_size, 3):
             raise ValueError(f"gyro_body must be ({self.batch_size}, 3), got {gyro.shape}")
+        qref = np.ascontiguousarray(obs.quat_ref_wxyz, dtype=np.float64)
         out = np.empty((self.batch_size, 3))
-        params = self._kparams
-        if not np.array_equal(
-            obs.quat_ref_wxyz,
-            np.broadcast_to(params[K.P_QREF0 : K.P_QREF0 + 4], (self.batch_size, 4)),
-        ):
-            # per-call reference (e.g. a step reference): evaluate vehicle by vehicle
-            for k in range(self.batch_size):
-                pk = params.copy()
-                pk[K.P_QREF0 : K.P_QREF0 + 4] = obs.quat_ref_wxyz[k]
-                K.hinf_family_batch(
-                    gyro[k : k + 1],
-                    quat[k : k + 1],
-                    tau_prev[k : k + 1],
-                    pk,
-                    self._state[k : k + 1],
-                    out[k : k + 1],
-                )
-        else:
-            K.hinf_family_batch(gyro, quat, tau_prev, params, self._state, out)
+        K.hinf_family_batch(gyro, quat, qref, tau_prev, self._kparams, self._state, out)
         dhat = self._state[:, K.S_DHAT0 : K.S_DHAT0 + 3].copy() if self.has_observer else None
         return Command(torque_body=out, dhat_body=dhat)
 
