@@ -167,13 +167,31 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.plots:
         same = Path(args.plots).resolve() == out.path.resolve()
         plots = out if same else OutputDir(args.plots, force=args.force)
+    from quad_ctrl.acceptance import evaluate
+    from quad_ctrl.authority import authority_report
+
+    authority = authority_report(sc)
+    if authority is not None:
+        for axis, a in authority["axes"].items():
+            if a["exceeded"]:
+                print(
+                    f"quad-ctrl: warning: disturbance peak {a['disturbance']:.3g} N m about {axis} "
+                    f"exceeds the rotors' authority {a['authority']:.3g} N m around hover "
+                    f"({a['ratio']:.2f}x): no controller can reject it",
+                    file=sys.stderr,
+                )
     results = {}
     for lab in labels:
         results[lab] = Simulation(sc, sc.controller(lab)).run()
+    acceptance = {lab: evaluate(sc, r) for lab, r in results.items()}
     staging = Staging()
     try:
         written = write_csvs(out, results, staging)
         artifacts: dict[str, object] = {}
+        if authority is not None:
+            artifacts["authority"] = authority
+        if any(acceptance.values()):
+            artifacts["acceptance"] = acceptance
         plot_names: list[str] = []
         if plots is not None:
             from quad_ctrl.plots import series_from_result, write_figures
@@ -211,12 +229,29 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(format_table(results))
     print(f"wrote {out.path}/summary.json and {len(results)} CSV file(s)")
     for key, value in artifacts.items():
+        if key in ("authority", "acceptance"):
+            continue
         shown = value["path"] if isinstance(value, dict) else value
         print(f"wrote {key}: {shown if not isinstance(shown, list) else ', '.join(shown)}")
     failed = [r for r in results.values() if not r.completed]
     for r in failed:
         print(f"quad-ctrl: {r.label}: {r.termination}: {r.message}", file=sys.stderr)
-    return EXIT_RUN_FAILED if failed else EXIT_OK
+    rejected = []
+    for lab, crit in acceptance.items():
+        for name, c in crit.items():
+            mark = "pass" if c["pass"] else "FAIL"
+            print(
+                f"acceptance {lab:<12} {name:<20} {_num(c['value']):>10} <= {c['limit']:<8g} {mark}"
+            )
+            if not c["pass"]:
+                rejected.append(f"{lab}.{name}")
+    if rejected:
+        print(f"quad-ctrl: acceptance failed: {', '.join(rejected)}", file=sys.stderr)
+    return EXIT_RUN_FAILED if (failed or rejected) else EXIT_OK
+
+
+def _num(v: object) -> str:
+    return "-" if v is None else f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
@@ -242,6 +277,8 @@ def _cmd_list(args: argparse.Namespace) -> int:
         "controllers": CONTROLLERS.names(),
         "disturbances": DISTURBANCES.names(),
         "scenarios": list(shipped_scenarios()),
+        # model edits a scenario can make (MjSpec), besides the torque disturbances above
+        "model_effects": ["payload", "inertia", "rotor_loss", "motor_lag", "rotor_delay"],
     }
     if args.json:
         print(json.dumps(data))

@@ -62,8 +62,33 @@ CSV_COLUMNS: dict[str, str] = {
     "quat_x": "-, quaternion x",
     "quat_y": "-, quaternion y",
     "quat_z": "-, quaternion z",
+    "quat_meas_w": "-, attitude sensor reading w (with its noise)",
+    "quat_meas_x": "-, attitude sensor x",
+    "quat_meas_y": "-, attitude sensor y",
+    "quat_meas_z": "-, attitude sensor z",
+    "quat_est_w": "-, attitude estimate w (the sensor itself without an estimator)",
+    "quat_est_x": "-, attitude estimate x",
+    "quat_est_y": "-, attitude estimate y",
+    "quat_est_z": "-, attitude estimate z",
+    "roll_meas": "rad, ZYX roll of the attitude sensor reading",
+    "pitch_meas": "rad, ZYX pitch of the attitude sensor reading",
+    "yaw_meas": "rad, ZYX yaw of the attitude sensor reading",
+    "roll_est": "rad, ZYX roll of the attitude estimate",
+    "pitch_est": "rad, ZYX pitch of the attitude estimate",
+    "yaw_est": "rad, ZYX yaw of the attitude estimate",
+    "gyro_x": "rad/s, gyro reading x the controller got (noise and bias included)",
+    "gyro_y": "rad/s, gyro reading y",
+    "gyro_z": "rad/s, gyro reading z",
+    "pos_x": "m, CoM position x (world)",
+    "pos_y": "m, CoM position y (world)",
+    "pos_z": "m, CoM position z (world)",
 }
-ROTOR_COLUMNS = {f"f{i}": f"N, thrust of rotor{i}" for i in range(1, 5)}
+ROTOR_COLUMNS = {
+    **{f"f{i}": f"N, thrust commanded to rotor{i} (mixer output)" for i in range(1, 5)},
+    **{f"f{i}_act": f"N, thrust rotor{i} produced in the last physics step" for i in range(1, 5)},
+    "thrust_cmd": "N, collective thrust requested (fixed, or the altitude hold's)",
+    "saturated": "-, 1 if the mixer could not meet the request",
+}
 
 
 def csv_columns(result: RunResult) -> list[str]:
@@ -86,14 +111,30 @@ def _csv_text(result: RunResult) -> str:
         result.dist_body,
     ]
     before = np.hstack(parts) if len(result.t) else np.zeros((0, 17))
-    after_parts = [result.quat_wxyz]
+    n = len(result.t)
+    qm = result.quat_meas_wxyz if result.quat_meas_wxyz is not None else result.quat_wxyz
+    qe = result.quat_est_wxyz if result.quat_est_wxyz is not None else qm
+    gm = result.gyro_meas_body if result.gyro_meas_body is not None else result.omega_body
+    after_parts = [
+        result.quat_wxyz,
+        qm,
+        qe,
+        quat_to_rpy(qm) if n else np.zeros((0, 3)),
+        quat_to_rpy(qe) if n else np.zeros((0, 3)),
+        gm,
+        result.pos_world,
+    ]
     if result.rotor_thrust is not None:
-        after_parts.append(result.rotor_thrust)
-    after = (
-        np.hstack(after_parts)
-        if len(result.t)
-        else np.zeros((0, 4 + 4 * (result.rotor_thrust is not None)))
-    )
+        fa = (
+            result.rotor_thrust_actual
+            if result.rotor_thrust_actual is not None
+            else result.rotor_thrust
+        )
+        tc = result.thrust_collective if result.thrust_collective is not None else np.zeros(n)
+        sat = result.saturated if result.saturated is not None else np.zeros(n, dtype=bool)
+        after_parts += [result.rotor_thrust, fa, tc[:, None], sat[:, None].astype(float)]
+    n_after = sum(p.shape[1] for p in after_parts)
+    after = np.hstack(after_parts) if n else np.zeros((0, n_after))
     g = "%.12g"
     if result.dhat_body is not None:
         mat = np.hstack([before, result.dhat_body, after])
@@ -327,7 +368,12 @@ def write_summary(
     names = [*written, "summary.json"]
     summary = summary_dict(scenario, results, names)
     if artifacts:
-        summary["artifacts"] = artifacts
+        artifacts = dict(artifacts)
+        for key in ("authority", "acceptance"):  # top-level keys of summary.json
+            if key in artifacts:
+                summary[key] = artifacts.pop(key)
+        if artifacts:
+            summary["artifacts"] = artifacts
     text = json.dumps(summary, indent=2, allow_nan=False) + "\n"
     if staging is not None:
         staging.write_text(out.path / "summary.json", text)

@@ -10,7 +10,13 @@ from quad_ctrl.controllers import CompositeController, HinfController
 from quad_ctrl.errors import UnknownPluginError
 
 PAPER_GAINS = {"a": 2.1708, "b": 2.0, "inertia_nominal": (0.004, 0.004, 0.0084)}
-PARAMS = {"hinf": PAPER_GAINS, "composite": {**PAPER_GAINS, "lambda": 1.0}}
+PARAMS = {
+    "hinf": PAPER_GAINS,
+    "composite": {**PAPER_GAINS, "lambda": 1.0},
+    "pid": {"kp": (0.4, 0.4, 0.4), "ki": (0.5, 0.5, 0.5), "kd": (0.1, 0.1, 0.1)},
+    "geometric": {"k_R": 0.4, "k_Omega": 0.1},
+    "lqr": {"q_att": (25.0, 25.0, 25.0), "q_rate": (0.25, 0.25, 0.25), "r": (400.0, 400.0, 400.0)},
+}
 
 
 def make(name, batch=1, dt=0.001):

@@ -166,7 +166,11 @@ def test_rotor_run_records_thrusts_within_limits_and_applied_torque():
 
     alloc = Mixer.from_model(build_model("stand")).alloc
     # the commanded thrusts produce the commanded torque where the mixer is unsaturated
-    np.testing.assert_allclose(r.rotor_thrust[inside] @ alloc[1:].T, r.torque_cmd_body[inside], atol=1e-12)
+    np.testing.assert_allclose(
+        r.rotor_thrust[inside] @ alloc[1:].T, r.torque_cmd_body[inside], atol=1e-12
+    )
     # the applied torque is what MuJoCo's lagged rotors produced
-    np.testing.assert_allclose(r.torque_body[1:], r.rotor_thrust_actual[1:] @ alloc[1:].T, atol=1e-12)
+    np.testing.assert_allclose(
+        r.torque_body[1:], r.rotor_thrust_actual[1:] @ alloc[1:].T, atol=1e-12
+    )
     assert r.metrics.saturation_counts is not None and r.metrics.time_saturated is not None

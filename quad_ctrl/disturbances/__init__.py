@@ -7,7 +7,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from quad_ctrl.disturbances import profiles as _profiles  # noqa: F401  (registers built-ins)
+from quad_ctrl.disturbances import library as _library  # noqa: F401  (registers built-ins)
+from quad_ctrl.disturbances import profiles as _profiles  # noqa: F401
 from quad_ctrl.disturbances.base import Disturbance, DisturbanceParams
 from quad_ctrl.disturbances.registry import DISTURBANCES
 
