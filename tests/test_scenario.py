@@ -99,13 +99,13 @@ CORPUS = [
         "unknown_controller",
         mutate("[controllers.hinf]", '[controllers.hinf]\ncontroller = "pidd"'),
         "controllers.hinf",
-        "valid: composite, hinf",
+        "valid: composite, geometric, hinf, lqr, pid",
     ),
     (
         "unknown_disturbance",
-        mutate('type = "exp_decay"', 'type = "gust"'),
+        mutate('type = "exp_decay"', 'type = "gusty"'),
         "disturbances[0].type",
-        "valid: constant",
+        "valid: band_limited, chirp, constant",
     ),
     (
         "short_vector",
