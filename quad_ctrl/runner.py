@@ -285,15 +285,16 @@ class Simulation:
         fcfg[K.F_H] = self.h
         fcfg[K.F_OMEGA_MAX] = sf.limits.omega_max
         fcfg[K.F_THRUST] = self.thrust
-        fcfg[K.F_MASS] = float(np.sum(m.body_mass))
+        fcfg[K.F_MASS] = q.mass  # the vehicle's nominal mass: a payload is not known to it
         fcfg[K.F_G] = float(np.linalg.norm(m.opt.gravity))
         if sf.altitude is not None:
-            fcfg[K.F_ZREF], fcfg[K.F_KPZ], fcfg[K.F_KDZ] = (
+            fcfg[K.F_ZREF], fcfg[K.F_KPZ], fcfg[K.F_KDZ], fcfg[K.F_KIZ] = (
                 sf.altitude.z_ref,
                 sf.altitude.kp,
                 sf.altitude.kd,
+                sf.altitude.ki,
             )
-        fcfg[K.F_KACC], fcfg[K.F_KHEAD] = sf.sensors.k_acc, sf.sensors.k_heading
+        fcfg[K.F_KACC], fcfg[K.F_KHEAD] = sf.sensors.k_acc, sf.sensors.k_att
         self.fcfg = fcfg
         self.cparams[K.P_DT] = sf.control.period
         lims = np.empty((7, 2))

@@ -168,10 +168,12 @@ class Sensors(_Strict):
     estimator: Literal["none", "complementary"] = Field(
         default="none",
         description="'none': the controller gets the (noisy) attitude sensor; 'complementary': a "
-        "gyro + accelerometer complementary filter with the attitude sensor as heading aid",
+        "complementary filter of the gyro with accelerometer and attitude-sensor aids",
     )
-    k_acc: NonNeg = Field(default=1.0, le=100, description="filter gain on the accelerometer [1/s]")
-    k_heading: NonNeg = Field(default=0.5, le=100, description="filter gain on heading [1/s]")
+    k_acc: NonNeg = Field(
+        default=1.0, le=100, description="accelerometer tilt-aid gain [1/s] (0 in free flight)"
+    )
+    k_att: NonNeg = Field(default=0.5, le=100, description="attitude-sensor aid gain [1/s]")
 
 
 class Altitude(_Strict):
@@ -180,6 +182,7 @@ class Altitude(_Strict):
     z_ref: float = Field(default=1.0, ge=0, le=100, description="altitude to hold [m]")
     kp: NonNeg = Field(default=4.0, le=1000, description="altitude gain [1/s^2]")
     kd: NonNeg = Field(default=3.0, le=1000, description="vertical-velocity gain [1/s]")
+    ki: NonNeg = Field(default=2.0, le=1000, description="integral gain [1/s^3]")
 
 
 class Acceptance(_Strict):

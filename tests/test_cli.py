@@ -53,9 +53,30 @@ def test_run_writes_summary_and_csvs(short, tmp_path, capsys):
             rows = list(csv.DictReader(fh))
         assert list(rows[0]) == list(CSV_COLUMNS)
         assert list(rows[0])[:24] == [  # the contract of the core issue, in its order
-            "t", "roll", "pitch", "yaw", "att_err", "omega_x", "omega_y", "omega_z",
-            "tau_cmd_x", "tau_cmd_y", "tau_cmd_z", "tau_x", "tau_y", "tau_z", "d_x", "d_y", "d_z",
-            "dhat_x", "dhat_y", "dhat_z", "quat_w", "quat_x", "quat_y", "quat_z",
+            "t",
+            "roll",
+            "pitch",
+            "yaw",
+            "att_err",
+            "omega_x",
+            "omega_y",
+            "omega_z",
+            "tau_cmd_x",
+            "tau_cmd_y",
+            "tau_cmd_z",
+            "tau_x",
+            "tau_y",
+            "tau_z",
+            "d_x",
+            "d_y",
+            "d_z",
+            "dhat_x",
+            "dhat_y",
+            "dhat_z",
+            "quat_w",
+            "quat_x",
+            "quat_y",
+            "quat_z",
         ]
         assert len(rows) == 500
         assert float(rows[1]["t"]) == pytest.approx(0.001)
@@ -92,7 +113,18 @@ def test_rotor_csv_has_thrust_columns(tmp_path):
     p.write_text(text)
     assert main(["run", str(p), "--out", str(tmp_path / "o")]) == 0
     header = (tmp_path / "o" / "c.csv").read_text().splitlines()[0].split(",")
-    assert header[-10:] == ["f1", "f2", "f3", "f4", "f1_act", "f2_act", "f3_act", "f4_act", "thrust_cmd", "saturated"]
+    assert header[-10:] == [
+        "f1",
+        "f2",
+        "f3",
+        "f4",
+        "f1_act",
+        "f2_act",
+        "f3_act",
+        "f4_act",
+        "thrust_cmd",
+        "saturated",
+    ]
 
 
 def test_abnormal_run_exits_1(tmp_path, capsys):

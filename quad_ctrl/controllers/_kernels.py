@@ -35,8 +35,8 @@ MODE_INTERNAL, MODE_EXTERNAL = 0, 1
 ACT_TORQUE, ACT_ROTORS = 0, 1
 
 # --- float config layout (fcfg) ------------------------------------------------------------------
-F_H, F_OMEGA_MAX, F_THRUST, F_MASS, F_G, F_ZREF, F_KPZ, F_KDZ, F_KACC, F_KHEAD = range(10)
-F_LEN = 10
+F_H, F_OMEGA_MAX, F_THRUST, F_MASS, F_G, F_ZREF, F_KPZ, F_KDZ, F_KACC, F_KHEAD, F_KIZ = range(11)
+F_LEN = 11
 
 # --- controller params (cparams) for the H-infinity family ---------------------------------------
 P_A, P_B, P_LAM, P_J0, P_OBS, P_QREF0, P_DT, P_LEN = 0, 1, 2, 3, 6, 7, 11, 12
@@ -48,7 +48,7 @@ L_T, L_QUAT, L_OMEGA, L_TAUCMD, L_TAU, L_D, L_DHAT, L_F, L_POS = 0, 1, 5, 8, 11,
 L_QMEAS, L_QEST, L_FACT, L_THRUST, L_SAT, L_GYRO = 27, 31, 35, 39, 40, 41
 L_LEN = 44
 # --- measurement buffer (meas): what the controller sees --------------------------------------
-M_GYRO, M_QUAT, M_ACCEL, M_QMEAS, M_QEST, M_LEN = 0, 3, 7, 10, 14, 18
+M_GYRO, M_QUAT, M_ACCEL, M_QMEAS, M_QEST, M_ZINT, M_LEN = 0, 3, 7, 10, 14, 18, 19
 # --- per-control-step sensor noise (noise): gyro (incl. bias), attitude rotation vector, accel ---
 N_GYRO, N_ATT, N_ACCEL, N_LEN = 0, 3, 6, 9
 
@@ -327,11 +327,12 @@ def cf_update(
 ) -> None:
     """Explicit complementary filter on SO(3) (Mahony et al. 2008), in place on ``q_est``.
 
-    omega_c = k_acc (a_m x v_hat) + k_head (h_m x h_hat), where v_hat = R_est^T e_z is the
-    predicted direction of the specific force at rest or hover, a_m the normalised
-    accelerometer reading, h the world x axis projected on the horizontal plane and seen in the
-    body frame (h_m from the attitude sensor, a heading aid like a magnetometer), and
-    q_est <- q_est * exp((gyro + omega_c) dt / 2). Gains [1/s]; 0 disables an aid.
+    omega_c = k_acc (a_m x v_hat) + 2 k_att sgn(w) vec(q_est^-1 q_meas), where v_hat =
+    R_est^T e_z is the predicted direction of the specific force when it is gravity (at rest, on
+    the test stand), a_m the normalised accelerometer reading, and q_meas the attitude sensor
+    (a motion-capture or vision aid); q_est <- q_est * exp((gyro + omega_c) dt / 2).
+    Gains [1/s]; 0 disables an aid. In free flight a multirotor's accelerometer measures thrust,
+    not gravity, so its tilt aid misleads: use k_acc = 0 there.
     """
     r = np.empty((3, 3))
     quat_to_mat(q_est, r)
@@ -344,20 +345,14 @@ def cf_update(
         wc1 += k_acc * (az * vx - ax * vz)
         wc2 += k_acc * (ax * vy - ay * vx)
     if k_head > 0.0:
-        rm = np.empty((3, 3))
-        quat_to_mat(q_meas, rm)
-        # world x axis in body, projected so that only heading is corrected
-        hx, hy, hz = rm[0, 0], rm[0, 1], rm[0, 2]
-        ex, ey, ez = r[0, 0], r[0, 1], r[0, 2]
-        c0 = hy * ez - hz * ey
-        c1 = hz * ex - hx * ez
-        c2 = hx * ey - hy * ex
-        # keep the component along the body's estimate of world z (heading only)
-        vx, vy, vz = r[2, 0], r[2, 1], r[2, 2]
-        dot = c0 * vx + c1 * vy + c2 * vz
-        wc0 += k_head * dot * vx
-        wc1 += k_head * dot * vy
-        wc2 += k_head * dot * vz
+        # attitude-sensor aid (motion capture / vision): rotate towards q_meas,
+        # omega_c += 2 k sgn(w) vec(q_est^-1 q_meas)
+        qe = np.empty(4)
+        error_quat(q_meas, q_est, qe)
+        sg = 1.0 if qe[0] >= 0.0 else -1.0
+        wc0 += 2.0 * k_head * sg * qe[1]
+        wc1 += 2.0 * k_head * sg * qe[2]
+        wc2 += 2.0 * k_head * sg * qe[3]
     dq = np.empty(4)
     rotvec_to_quat((gyro[0] + wc0) * dt, (gyro[1] + wc1) * dt, (gyro[2] + wc2) * dt, dq)
     out = np.empty(4)
@@ -533,6 +528,7 @@ def step_kernel(
                 info[2] = j
                 return CONTROLLER_NONFINITE
         tau_app = np.empty(3)
+        tau_ctrl = np.empty(3)
         f = np.zeros(4)
         thrust = fcfg[F_THRUST]
         sat = False
@@ -541,15 +537,19 @@ def step_kernel(
                 u = min(max(tau_cmd[j], lims[4 + j, 0]), lims[4 + j, 1])
                 ctrl[iadr[I_TORQUE0 + j]] = u
                 tau_app[j] = u
+                tau_ctrl[j] = u
         else:
             if iadr[I_ALT] != 0:
-                # altitude hold with tilt compensation, from the position/velocity sensors and
-                # the attitude the controller sees: T = m (g + kp (z_ref - z) - kd vz) / cos(tilt)
+                # altitude hold (PID) with tilt compensation, from the position/velocity sensors
+                # and the attitude the controller sees:
+                # T = m (g + kp ez + ki int(ez) - kd vz) / cos(tilt), ez = z_ref - z, m nominal
                 rm = np.empty((3, 3))
                 quat_to_mat(meas[M_QUAT : M_QUAT + 4], rm)
                 z = sd[iadr[I_POS] + 2]
                 vz = sd[iadr[I_VEL] + 2]
-                acc = fcfg[F_G] + fcfg[F_KPZ] * (fcfg[F_ZREF] - z) - fcfg[F_KDZ] * vz
+                ez = fcfg[F_ZREF] - z
+                meas[M_ZINT] += ez * cparams[P_DT]
+                acc = fcfg[F_G] + fcfg[F_KPZ] * ez + fcfg[F_KIZ] * meas[M_ZINT] - fcfg[F_KDZ] * vz
                 cos_tilt = max(rm[2, 2], 0.5)
                 thrust = fcfg[F_MASS] * max(acc, 0.0) / cos_tilt
             if iadr[I_MIXER] == MIX_PRIORITIZED:
@@ -564,18 +564,22 @@ def step_kernel(
                 satcount[4] += 1
             for j in range(3):
                 s = 0.0
+                sa = 0.0
                 for k in range(4):
-                    # with motor lag / delay / faults the torque applied over the last period is
-                    # what MuJoCo's actuators produced, not what was asked
+                    s += alloc[j + 1, k] * f[k]
+                    # with motor lag / delay / faults the rotors produce something else: log that
                     fk = (
                         act_force[iadr[I_ROTOR0 + k]]
                         if (iadr[I_ROTOR_DYN] != 0 and row > 0)
                         else f[k]
                     )
-                    s += alloc[j + 1, k] * fk
-                tau_app[j] = s
+                    sa += alloc[j + 1, k] * fk
+                # the controller is given the post-saturation command (what flight software
+                # knows); motor lag, delay and faults act as part of the lumped disturbance
+                tau_ctrl[j] = s
+                tau_app[j] = sa
         for j in range(3):
-            cstate[S_TAUPREV0 + j] = tau_app[j]
+            cstate[S_TAUPREV0 + j] = tau_ctrl[j]
         if row < log.shape[0]:
             lr = log[row]
             lr[L_T] = i * h
