@@ -52,7 +52,7 @@ def build_model(
         integrator: ``"RK4"``, ``"Euler"``, ``"implicit"`` or ``"implicitfast"``.
         rotor_time_constant: first-order motor lag [s] (0: none; default: the MJCF's).
         rotor_delay: transport delay of the rotor commands [s], rounded to whole physics steps
-            (MuJoCo actuator ``delay`` with an ``nsample`` history buffer).
+            (MuJoCo actuator ``delay`` with an ``nsample`` history buffer; tested in steps).
         payload_mass: a point payload [kg] added as a welded child body ``payload``.
         payload_offset: its position in the body frame [m].
 
@@ -87,10 +87,12 @@ def build_model(
                 act.dynprm[0] = rotor_time_constant
             else:
                 act.dyntype = mujoco.mjtDyn.mjDYN_NONE
-        if rotor_delay > 0:
-            nsample = max(1, round(rotor_delay / h))
-            act.nsample = nsample
-            act.delay = nsample * h
+        n_delay = round(rotor_delay / h)
+        if n_delay > 0:
+            # measured in MuJoCo 4.0.1: a ZOH history of nsample = n + 1 samples with delay
+            # (n + 1) h makes the force follow ctrl exactly n physics steps later
+            act.nsample = n_delay + 1
+            act.delay = (n_delay + 1) * h
     if rotor_time_constant is not None and rotor_time_constant <= 0:
         key = spec.key("hover")
         key.act = []
@@ -100,6 +102,8 @@ def build_model(
         j = 0.4 * payload_mass * r * r
         pay = body.add_body(name="payload", pos=list(payload_offset))
         pay.mass = payload_mass
+        pay.ipos = [0.0, 0.0, 0.0]
+        pay.iquat = [1.0, 0.0, 0.0, 0.0]
         pay.inertia = [j, j, j]
         pay.explicitinertial = True
         pay.add_geom(
