@@ -37,6 +37,7 @@ def build_model(
     integrator: str | None = None,
     rotor_time_constant: float | None = None,
     rotor_delay: float = 0.0,
+    sensor_delay: float = 0.0,
     payload_mass: float = 0.0,
     payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
 ) -> mujoco.MjModel:
@@ -53,6 +54,8 @@ def build_model(
         rotor_time_constant: first-order motor lag [s] (0: none; default: the MJCF's).
         rotor_delay: transport delay of the rotor commands [s], rounded to whole physics steps
             (MuJoCo actuator ``delay`` with an ``nsample`` history buffer; tested in steps).
+        sensor_delay: delay of the gyro, accelerometer and attitude sensor [s] (whole steps;
+            MuJoCo sensor ``delay`` with an ``nsample`` history).
         payload_mass: a point payload [kg] added as a welded child body ``payload``.
         payload_offset: its position in the body frame [m].
 
@@ -93,6 +96,12 @@ def build_model(
             # (n + 1) h makes the force follow ctrl exactly n physics steps later
             act.nsample = n_delay + 1
             act.delay = (n_delay + 1) * h
+    n_sdelay = round(sensor_delay / h)
+    if n_sdelay > 0:
+        for name in ("gyro", "accel", "quat"):
+            sen = spec.sensor(name)
+            sen.nsample = n_sdelay + 1
+            sen.delay = n_sdelay * h
     if rotor_time_constant is not None and rotor_time_constant <= 0:
         key = spec.key("hover")
         key.act = []

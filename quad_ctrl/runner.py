@@ -205,6 +205,7 @@ class Simulation:
             integrator=sf.physics.integrator,
             rotor_time_constant=sf.rotors.time_constant,
             rotor_delay=sf.rotors.delay,
+            sensor_delay=sf.sensors.delay,
             payload_mass=sf.plant.payload_mass,
             payload_offset=sf.plant.payload_offset,
         )
@@ -257,6 +258,14 @@ class Simulation:
                 if ns > 0:  # a delayed rotor starts from a history of the hover command
                     mujoco.mj_initCtrlHistory(m, d, aid, None, np.full((ns, 1), fi))
         mujoco.mj_forward(m, d)
+        for name in ("gyro", "accel", "quat"):  # a delayed sensor starts from the initial state
+            sid = m.sensor(name).id
+            ns = int(m.sensor_history[sid, 0])
+            if ns > 0:
+                dim = int(m.sensor_dim[sid])
+                now = d.sensordata[m.sensor_adr[sid] : m.sensor_adr[sid] + dim].copy()
+                mujoco.mj_initSensorHistory(m, d, sid, None, np.tile(now, (ns, 1)), 0.0)
+                mujoco.mj_forward(m, d)
         self.controller.reset()
         iadr = np.zeros(K.I_LEN, dtype=np.int64)
         iadr[K.I_GYRO], iadr[K.I_ACCEL], iadr[K.I_QUAT] = q.gyro_adr, q.accel_adr, q.quat_adr
@@ -309,12 +318,14 @@ class Simulation:
         else:
             self.alloc, self.alloc_inv = np.zeros((4, 4)), np.zeros((4, 4))
         self.cstate = np.zeros(K.S_LEN)
-        self.cmd_ext = np.zeros(6)
+        self.cmd_ext = np.zeros(8)  # torque (3), dhat (3), thrust, thrust given
         self.meas = np.zeros(K.M_LEN)
         self.satcount = np.zeros(5, dtype=np.int64)
         self.log = np.zeros((self.n_rows, K.L_LEN))
         self.info = np.zeros(4, dtype=np.int64)
         self.error = ""
+        self._k_rate = np.asarray(sf.rate_loop.k_rate, dtype=float)
+        self._j_rate = np.asarray(sf.rate_loop.inertia, dtype=float)
 
     def _args(self) -> tuple[Any, ...]:
         d = self.data
@@ -375,11 +386,26 @@ class Simulation:
                 )
                 try:
                     cmd = self.controller.compute(obs)
-                    tau = np.asarray(cmd.torque_body, dtype=float).reshape(-1)
+                    if cmd.rate_body is not None:
+                        # inner rate loop: tau = J k (rate_cmd - gyro) + omega x J omega
+                        rate = np.asarray(cmd.rate_body, dtype=float).reshape(-1)
+                        if rate.shape != (3,):
+                            raise ValueError(
+                                f"returned rate of shape {np.shape(cmd.rate_body)}, expected (1, 3)"
+                            )
+                        g = obs.gyro_body[0]
+                        tau = self._j_rate * self._k_rate * (rate - g) + np.cross(
+                            g, self._j_rate * g
+                        )
+                    else:
+                        tau = np.asarray(cmd.torque_body, dtype=float).reshape(-1)
                     if tau.shape != (3,):
                         raise ValueError(
                             f"returned torque of shape {np.shape(cmd.torque_body)}, expected (1, 3)"
                         )
+                    if cmd.thrust is not None:
+                        self.cmd_ext[6] = float(np.asarray(cmd.thrust, dtype=float).reshape(-1)[0])
+                        self.cmd_ext[7] = 1.0
                     dhat = (
                         np.zeros(3)
                         if cmd.dhat_body is None
@@ -390,7 +416,7 @@ class Simulation:
                     self.info[:3] = (K.CONTROLLER_ERROR, i, 0)
                     return K.CONTROLLER_ERROR
                 self.cmd_ext[:3] = tau
-                self.cmd_ext[3:] = dhat
+                self.cmd_ext[3:6] = dhat
             status = kern(i, K.PH_APPLY, d.time, *a)
             if status:
                 break

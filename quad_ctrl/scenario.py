@@ -158,6 +158,9 @@ class Sensors(_Strict):
         default=0.0, le=10, description="white gyro noise per axis [rad/s]"
     )
     gyro_bias: Vec3 = Field(default=(0.0, 0.0, 0.0), description="constant gyro bias [rad/s]")
+    delay: NonNeg = Field(
+        default=0.0, le=0.5, description="delay of gyro, accelerometer and attitude sensor [s]"
+    )
     gyro_bias_std: NonNeg = Field(
         default=0.0, le=1, description="random constant gyro bias drawn per run [rad/s]"
     )
@@ -183,6 +186,17 @@ class Altitude(_Strict):
     kp: NonNeg = Field(default=4.0, le=1000, description="altitude gain [1/s^2]")
     kd: NonNeg = Field(default=3.0, le=1000, description="vertical-velocity gain [1/s]")
     ki: NonNeg = Field(default=2.0, le=1000, description="integral gain [1/s^3]")
+
+
+class RateLoop(_Strict):
+    """``[rate_loop]``: the inner body-rate loop for controllers that command rates."""
+
+    k_rate: tuple[Positive, Positive, Positive] = Field(
+        default=(20.0, 20.0, 20.0), description="rate-loop bandwidth per axis [1/s]"
+    )
+    inertia: tuple[Positive, Positive, Positive] = Field(
+        default=(0.0042, 0.0042, 0.0084), description="inertia the rate loop assumes [kg m^2]"
+    )
 
 
 class Acceptance(_Strict):
@@ -251,6 +265,7 @@ class ScenarioFile(_Strict):
         description="[altitude]: altitude hold (required for mount = 'free' with rotors)",
     )
     acceptance: Acceptance = Acceptance()
+    rate_loop: RateLoop = RateLoop()
     controllers: dict[str, dict[str, Any]] = Field(
         min_length=1,
         description="[controllers.<label>]: one table per controller to run; key 'controller' "

@@ -60,6 +60,34 @@ class NanAfter(Disturbance):
         return out
 
 
+class RateParams(ControllerParams):
+    k_att: float = Field(default=8.0, gt=0)
+    thrust: float | None = Field(default=None, gt=0)
+
+
+class RateController(Controller):
+    """Cascade: body-rate command = -k_att e (rotation vector), for the runner's rate loop."""
+
+    Params = RateParams
+    params: RateParams
+
+    def reset(self) -> None:
+        pass
+
+    def compute(self, obs):
+        from quad_ctrl.controllers.baselines import error_rotvec
+
+        rate = -self.params.k_att * error_rotvec(obs.quat_wxyz, obs.quat_ref_wxyz)
+        thrust = (
+            None
+            if self.params.thrust is None
+            else np.full(obs.gyro_body.shape[0], self.params.thrust)
+        )
+        return Command(rate_body=rate, thrust=thrust)
+
+
+if "test_rate" not in CONTROLLERS:
+    CONTROLLERS.add("test_rate", RateController, origin="tests")
 if "test_scripted" not in CONTROLLERS:
     CONTROLLERS.add("test_scripted", ScriptedController, origin="tests")
 if "test_nan_after" not in DISTURBANCES:

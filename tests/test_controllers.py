@@ -24,6 +24,11 @@ def make(name, batch=1, dt=0.001):
     return cls(cls.Params.model_validate(PARAMS.get(name, {})), dt=dt, batch_size=batch)
 
 
+def out_of(cmd):
+    """The command's vector: a torque, or a body rate for rate-interface controllers."""
+    return cmd.torque_body if cmd.torque_body is not None else cmd.rate_body
+
+
 def obs(batch, seed=0, t=0.0):
     rng = np.random.default_rng(seed)
     q = Rotation.random(batch, random_state=seed).as_quat()[:, [3, 0, 1, 2]]
@@ -46,7 +51,7 @@ def test_output_is_finite_with_batch_shape(name):
     c = make(name, batch=5)
     c.reset()
     cmd = c.compute(obs(5))
-    assert cmd.torque_body.shape == (5, 3) and np.all(np.isfinite(cmd.torque_body))
+    assert out_of(cmd).shape == (5, 3) and np.all(np.isfinite(out_of(cmd)))
     assert (cmd.dhat_body is not None) == c.has_observer
 
 
@@ -56,7 +61,7 @@ def test_reset_restores_deterministic_behaviour_and_no_aliasing(name):
     seqs = []
     for _ in range(2):
         c.reset()
-        outs = [c.compute(obs(3, seed=s, t=s * 0.001)).torque_body for s in range(5)]
+        outs = [out_of(c.compute(obs(3, seed=s, t=s * 0.001))) for s in range(5)]
         assert all(outs[i] is not outs[i + 1] for i in range(4))
         seqs.append(np.array(outs))
     np.testing.assert_array_equal(seqs[0], seqs[1])
@@ -70,7 +75,7 @@ def test_batch_equals_vehicle_by_vehicle(name):
         c.reset()
     for step in range(4):
         o = obs(4, seed=step, t=step * 0.001)
-        out = batch.compute(o).torque_body
+        out = out_of(batch.compute(o))
         for k, c in enumerate(singles):
             ok = Observation(
                 o.gyro_body[k : k + 1],
@@ -81,7 +86,7 @@ def test_batch_equals_vehicle_by_vehicle(name):
                 o.dt,
                 o.t,
             )
-            np.testing.assert_array_equal(c.compute(ok).torque_body[0], out[k])
+            np.testing.assert_array_equal(out_of(c.compute(ok))[0], out[k])
 
 
 def test_hinf_is_b_y_minus_a_omega():

@@ -15,9 +15,9 @@ from quad_ctrl import load_scenario, parse_scenario, run
 from quad_ctrl.acceptance import evaluate
 from quad_ctrl.authority import authority_report, rotor_authority
 from quad_ctrl.controllers import _kernels as K
+from quad_ctrl.controllers.base import Observation
 from quad_ctrl.controllers.baselines import GeometricController, LQRController, lqr_gain, lqr_system
 from quad_ctrl.controllers.hinf import HinfController
-from quad_ctrl.controllers.base import Observation
 from quad_ctrl.disturbances.library import BandLimited, Chirp, Gust, Impulse
 from quad_ctrl.mixer import Mixer
 from quad_ctrl.model import QuadModel, build_model
@@ -364,3 +364,63 @@ def test_composite_rejects_what_pd_laws_cannot():
         sc = load_scenario(SCENARIOS / f"{name}.toml")
         c, h = run(sc, "composite"), run(sc, "hinf")
         assert c.metrics.final_error < 0.01 < 0.1 < h.metrics.final_error
+
+
+def _stand(
+    extra, controller, duration=3.0, actuation="torque", initial="euler_zyx = [0.0, 0.2, 0.3]"
+):
+    text = f"""
+seed = 0
+duration = {duration}
+[physics]
+timestep = 0.001
+[control]
+period = 0.002
+[vehicle]
+mount = "stand"
+actuation = "{actuation}"
+[initial]
+{initial}
+{extra}
+[controllers.c]
+{controller}
+"""
+    return run(parse_scenario(text), "c")
+
+
+def test_rate_interface_inner_loop_tracks_the_commanded_rates():
+    r = _stand(
+        "[rate_loop]\nk_rate = [30.0, 30.0, 30.0]\n", 'controller = "test_rate"\nk_att = 4.0'
+    )
+    assert r.completed and r.metrics.final_error < 1e-3
+    # outer law rate = -4 e, inner loop omega' = k (rate - omega): e'' + k e' + 4 k e = 0 near the
+    # reference. Its slow mode decays at l = (k - sqrt(k^2 - 16 k)) / 2 with omega = -l e, so
+    # omega / rate_cmd -> l / 4 (= 1.188 for k = 30)
+    from quad_ctrl.controllers.baselines import error_rotvec
+
+    lam = (30.0 - np.sqrt(900.0 - 16 * 30.0)) / 2
+    late = (r.t > 0.5) & (r.t < 1.5)
+    cmd = -4.0 * error_rotvec(r.quat_wxyz, r.quat_ref_wxyz)
+    ratio = np.sum(r.omega_body[late] * cmd[late]) / np.sum(cmd[late] ** 2)
+    assert ratio == pytest.approx(lam / 4.0, rel=0.02)
+
+
+def test_commanded_collective_thrust_reaches_the_rotors():
+    r = _stand("", 'controller = "test_rate"\nthrust = 8.0', actuation="rotors", initial="")
+    inside = ~r.saturated
+    np.testing.assert_allclose(r.thrust_collective, 8.0)
+    np.testing.assert_allclose(r.rotor_thrust[inside].sum(axis=1), 8.0, rtol=1e-9)
+
+
+def test_sensor_delay_in_steps():
+    text = 'controller = "test_scripted"\ntorque = [0.001, 0.0, 0.0]'
+    from conftest import ScriptedController
+
+    r0 = _stand("", text, duration=0.05)
+    g0 = np.array([o.gyro_body[0] for o in ScriptedController.seen])
+    r3 = _stand("[sensors]\ndelay = 0.004\n", text, duration=0.05)
+    g3 = np.array([o.gyro_body[0] for o in ScriptedController.seen])
+    np.testing.assert_array_equal(r0.omega_body, r3.omega_body)  # same open-loop torque
+    # 4 physics steps = 2 control periods later, and the first readings hold the initial state
+    np.testing.assert_allclose(g3[2:], g0[:-2], atol=1e-15)
+    np.testing.assert_allclose(g3[:2], np.tile(g0[0], (2, 1)), atol=1e-15)

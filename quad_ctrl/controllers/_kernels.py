@@ -521,6 +521,11 @@ def step_kernel(
             for j in range(3):
                 tau_cmd[j] = cmd_ext[j]
                 cstate[S_DHAT0 + j] = cmd_ext[3 + j]
+            if not math.isfinite(cmd_ext[6]):
+                info[0] = CONTROLLER_NONFINITE
+                info[1] = i
+                info[2] = 3
+                return CONTROLLER_NONFINITE
         for j in range(3):
             if not math.isfinite(tau_cmd[j]):
                 info[0] = CONTROLLER_NONFINITE
@@ -531,6 +536,8 @@ def step_kernel(
         tau_ctrl = np.empty(3)
         f = np.zeros(4)
         thrust = fcfg[F_THRUST]
+        if iadr[I_MODE] == MODE_EXTERNAL and cmd_ext[7] != 0.0:
+            thrust = cmd_ext[6]  # the controller commands the collective itself
         sat = False
         if iadr[I_ACTUATION] == ACT_TORQUE:
             for j in range(3):
@@ -539,7 +546,7 @@ def step_kernel(
                 tau_app[j] = u
                 tau_ctrl[j] = u
         else:
-            if iadr[I_ALT] != 0:
+            if iadr[I_ALT] != 0 and not (iadr[I_MODE] == MODE_EXTERNAL and cmd_ext[7] != 0.0):
                 # altitude hold (PID) with tilt compensation, from the position/velocity sensors
                 # and the attitude the controller sees:
                 # T = m (g + kp ez + ki int(ez) - kd vz) / cos(tilt), ez = z_ref - z, m nominal

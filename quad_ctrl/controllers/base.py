@@ -61,15 +61,25 @@ class Observation:
 
 @dataclass(frozen=True, slots=True)
 class Command:
-    """A controller's output.
+    """A controller's output: a body torque, or body rates for the runner's inner rate loop.
 
     Attributes:
-        torque_body: (B, 3) requested body torque [N m].
+        torque_body: (B, 3) requested body torque [N m] (None when ``rate_body`` is given).
         dhat_body: (B, 3) disturbance estimate [N m], or None without an observer.
+        rate_body: (B, 3) body-rate command [rad/s]; the runner's inner rate loop turns it into
+            torque, tau = J_rate k_rate (rate_body - gyro) (``[rate_loop]`` of the scenario).
+        thrust: (B,) collective thrust [N] overriding the scenario's (fixed or altitude-hold)
+            collective for rotor actuation, or None.
     """
 
-    torque_body: F64
+    torque_body: F64 | None = None
     dhat_body: F64 | None = None
+    rate_body: F64 | None = None
+    thrust: F64 | None = None
+
+    def __post_init__(self) -> None:
+        if (self.torque_body is None) == (self.rate_body is None):
+            raise ValueError("a Command needs exactly one of torque_body and rate_body")
 
 
 class Controller(ABC):
