@@ -75,7 +75,52 @@ def bench(
     if extras:
         out.update(_rrd_overhead(scenario_path, repeats=max(2, repeats // 2)))
         out.update(_render(scenario_path))
+        out.update(_batch(scenario_path))
     return out
+
+
+def _batch(
+    scenario_path: str, *, n_runs: int = 256, controller: str = "composite"
+) -> dict[str, Any]:
+    """Closed-loop vehicle-steps per second of ``n_runs`` full runs stepped together.
+
+    Against the same model stepped the same way (``mujoco.batch``, all threads), no controller.
+    """
+    import numpy as np
+    from mujoco import batch as mjbatch
+
+    from quad_ctrl.batch import _run_group
+    from quad_ctrl.model import build_model
+
+    sc = _one_step_control(load_scenario(scenario_path))
+    runs = [sc] * n_runs
+    _run_group(runs[:2], controller, 0)  # compile
+    steps = sc.n_steps * n_runs
+    t0 = time.perf_counter()
+    res = _run_group(runs, controller, 0)
+    closed = steps / (time.perf_counter() - t0)
+    if not all(r["termination"] == "completed" for r in res):
+        raise RuntimeError("batch benchmark runs did not complete")
+    sf = sc.file
+    model = build_model(
+        sf.vehicle.mount, timestep=sf.physics.timestep, integrator=sf.physics.integrator
+    )
+    b = mjbatch.Batch(model, nsim=n_runs, nthread=0)
+    b.reset(keyframe=0)
+    qvel = b.bind("qvel")
+    qvel[:] = np.tile([-2.6, 1.0, 10.6], (n_runs, 1))
+    b.step()
+    t0 = time.perf_counter()
+    for _ in range(sc.n_steps):
+        b.step()
+    bare = steps / (time.perf_counter() - t0)
+    return {
+        "batch_runs": n_runs,
+        "batch_threads": b.nthread,
+        "batch_steps_per_s": round(closed, 1),
+        "bare_batch_steps_per_s": round(bare, 1),
+        "batch_ratio": round(closed / bare, 4),
+    }
 
 
 def _rrd_overhead(scenario_path: str, *, repeats: int) -> dict[str, Any]:
