@@ -67,6 +67,12 @@ def _parser() -> argparse.ArgumentParser:
         "--slowmo", type=_positive("--slowmo"), default=1.0, metavar="FACTOR", help="slow motion"
     )
     r.add_argument("--plots", metavar="DIR", help="write paper-style PNG figures into DIR")
+    sw = sub.add_parser("sweep", help="Monte Carlo / grid sweep of a base scenario")
+    sw.add_argument("sweep", metavar="SWEEP.toml")
+    sw.add_argument("--out", metavar="DIR", help="output folder (default: runs/sweeps/<name>/)")
+    sw.add_argument("--resume", action="store_true", help="finish an interrupted sweep")
+    sw.add_argument("--csv", action="store_true", help="also write runs.csv")
+    sw.add_argument("--force", action="store_true", help="write into a folder holding other files")
     pl = sub.add_parser("plot", help="paper-style PNG figures of a finished run folder")
     pl.add_argument("run_dir", metavar="RUN_DIR")
     pl.add_argument("--out", metavar="DIR", help="figure folder (default RUN_DIR/figures)")
@@ -254,6 +260,42 @@ def _num(v: object) -> str:
     return "-" if v is None else f"{v:.4g}" if isinstance(v, float) else str(v)
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from quad_ctrl.outputs import OutputDir, versions
+    from quad_ctrl.sweep import collect, figures, load_sweep, run_sweep
+
+    sweep = load_sweep(args.sweep)
+    out = OutputDir(
+        args.out or Path("runs") / "sweeps" / sweep.file.name, force=args.force or args.resume
+    )
+    out.claim(["runs.parquet", "summary.json", "runs.csv"])
+    timing = run_sweep(sweep, out.path, resume=args.resume)
+    written, stats = collect(sweep, out.path, csv=args.csv)
+    written += figures(out.path, sweep)
+    summary = {
+        "schema_version": 1,
+        "sweep": {"source": sweep.source, "parsed": sweep.file.model_dump(mode="json")},
+        "base_scenario": sweep.base.source,
+        "seed": sweep.file.seed,
+        "versions": versions(),
+        "success_rule": sweep.file.success.model_dump(mode="json"),
+        "controllers": stats,
+        "timing": {
+            **timing,
+            "vehicle_steps_per_s": timing["vehicle_steps"] / timing["wall_s"]
+            if timing["wall_s"] > 0
+            else None,
+        },
+    }
+    out.write_text("summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    out.finish([*[w for w in written if "/" not in w], "summary.json", ".chunks", "figures"])
+    for lab, st in stats.items():
+        rate = st["success_rate"]
+        print(f"{lab:<14} runs {st['runs']:>6}  success {rate if rate is None else f'{rate:.3f}'}")
+    print(f"wrote {out.path}/runs.parquet, summary.json and figures/ ({timing['wall_s']:.1f} s)")
+    return EXIT_OK
+
+
 def _cmd_plot(args: argparse.Namespace) -> int:
     from quad_ctrl.outputs import OutputDir
     from quad_ctrl.plots import load_run_dir, write_figures
@@ -333,6 +375,7 @@ def main(argv: list[str] | None = None) -> int:
         handler = {
             "run": _cmd_run,
             "plot": _cmd_plot,
+            "sweep": _cmd_sweep,
             "list": _cmd_list,
             "validate": _cmd_validate,
             "bench": _cmd_bench,
