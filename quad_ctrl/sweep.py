@@ -63,6 +63,10 @@ class Parameter(_Strict):
     @model_validator(mode="after")
     def _check(self) -> Parameter:
         d = self.dist
+        if d == "so3_uniform" and self.key != "initial.attitude":
+            raise ValueError("@key: so3_uniform applies to key 'initial.attitude'")
+        if self.key == "initial.attitude" and d != "so3_uniform":
+            raise ValueError("@dist: initial.attitude takes dist = 'so3_uniform'")
         if d in ("uniform", "loguniform"):
             if self.low is None or self.high is None or not self.low < self.high:
                 raise ValueError(f"@low: {d} needs low < high (got {self.low}, {self.high})")
@@ -166,9 +170,7 @@ def load_sweep(path: str | Path) -> Sweep:
 _PART = re.compile(r"([A-Za-z_]\w*)(?:\[(\d+)\])?")
 
 
-def _apply(
-    raw: dict[str, Any], key: str, value: Any, *, check_only: bool = False, src: str = ""
-) -> None:
+def _apply(raw: dict[str, Any], key: str, value: Any, *, src: str = "") -> None:
     """Set ``key`` (dotted path with [i] items) in the raw scenario dict."""
     parts = key.split(".")
     node: Any = raw
@@ -188,14 +190,8 @@ def _apply(
         if last and idx is None:
             node[name] = value
             return
-        if name not in node:
-            if last or check_only is False:
-                # a missing optional table or value: create it
-                node[name] = {} if not last else None
-            else:
-                raise ConfigError(
-                    f"{src}: parameters: key {key!r}: {name!r} not in the base scenario"
-                )
+        if name not in node:  # a missing optional table or vector: create it (validation judges)
+            node[name] = [0.0, 0.0, 0.0] if idx is not None else {}
         if idx is not None:
             seq = node[name]
             if isinstance(seq, (int, float)) and last:  # scalar to expand, e.g. inertia_scale

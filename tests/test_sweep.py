@@ -1,0 +1,161 @@
+"""Batched runs equal sequential ones; sweeps are deterministic, resumable and validated."""
+
+import dataclasses
+import json
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from conftest import PAPER
+
+from quad_ctrl import ConfigError, load_scenario
+from quad_ctrl.batch import _run_one, batchable, run_many
+from quad_ctrl.cli import main
+from quad_ctrl.rotations import geodesic_angle
+from quad_ctrl.sweep import load_sweep, run_sweep
+
+SWEEP = """
+name = "t"
+base = "{base}"
+seed = 3
+runs = 12
+chunk = 5
+duration = 1.5
+[success]
+rule = "completed"
+[[parameters]]
+key = "plant.inertia_scale"
+dist = "uniform"
+low = 1.0
+high = 1.8
+[[parameters]]
+key = "disturbances[0].scale"
+dist = "loguniform"
+low = 0.5
+high = 2.0
+[[parameters]]
+key = "initial.attitude"
+dist = "so3_uniform"
+[[parameters]]
+key = "initial.omega_body[2]"
+dist = "normal"
+mean = 0.0
+std = 1.0
+"""
+
+
+@pytest.fixture
+def sweep_file(tmp_path):
+    p = tmp_path / "s.toml"
+    p.write_text(SWEEP.format(base=PAPER))
+    return p
+
+
+def test_batch_equals_sequential_to_1e9_rad():
+    sc = load_scenario(PAPER)
+    rng = np.random.default_rng(2)
+    runs = []
+    for _ in range(6):
+        f = sc.file.model_copy(
+            update={
+                "duration": 1.0,
+                "plant": sc.file.plant.model_copy(
+                    update={"inertia_scale": float(rng.uniform(1, 1.8))}
+                ),
+                "initial": sc.file.initial.model_copy(
+                    update={"euler_zyx": tuple(rng.uniform(-1, 1, 3))}
+                ),
+            }
+        )
+        runs.append(dataclasses.replace(sc, file=f))
+    assert all(batchable(r, "composite") for r in runs)
+    for label in ("hinf", "composite"):
+        batched = run_many(runs, label)
+        for r, b in zip(runs, batched, strict=True):
+            s = _run_one(r, label)
+            err = geodesic_angle(np.array(b["quat_final_wxyz"]), np.array(s["quat_final_wxyz"]))
+            assert err < 1e-9
+            for m in (
+                "iae",
+                "ise",
+                "itae",
+                "peak_error",
+                "control_energy",
+                "l2_ratio",
+                "final_error",
+                "peak_torque",
+            ):
+                assert b[m] == pytest.approx(s[m], rel=1e-9, abs=1e-15), m
+            assert b["settling_time"] == s["settling_time"] and b["termination"] == s["termination"]
+
+
+def test_sweep_is_deterministic_and_resume_equals_uninterrupted(sweep_file, tmp_path):
+    sw = load_sweep(sweep_file)
+    a, b = tmp_path / "a", tmp_path / "b"
+    run_sweep(sw, a, progress=False)
+    info = run_sweep(sw, a, progress=False, resume=True)
+    assert info["chunks_run"] == 0  # nothing left to do
+    # interrupt: run, then lose two finished chunks, then resume
+    run_sweep(sw, b, progress=False)
+    chunks = sorted((b / ".chunks").glob("chunk-*.parquet"))
+    for c in chunks[1:3]:
+        c.unlink()
+    info = run_sweep(sw, b, progress=False, resume=True)
+    assert info["chunks_run"] == 2
+    for c in sorted((a / ".chunks").glob("chunk-*.parquet")):
+        ta, tb = pq.read_table(c), pq.read_table(b / ".chunks" / c.name)
+        assert ta.equals(tb)
+
+
+def test_sweep_cli_outputs(sweep_file, tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["sweep", str(sweep_file), "--out", str(out), "--csv"]) == 0
+    t = pq.read_table(out / "runs.parquet").to_pydict()
+    assert len(t["run"]) == 24 and set(t["controller"]) == {"hinf", "composite"}
+    assert {
+        "param:plant.inertia_scale",
+        "param:initial.yaw",
+        "param:initial.omega_body[2]",
+        "iae",
+        "success",
+    } <= set(t)
+    assert (out / "runs.csv").read_text().count("\n") == 25
+    s = json.loads((out / "summary.json").read_text())
+    for lab in ("hinf", "composite"):
+        st = s["controllers"][lab]
+        assert st["runs"] == 12 and 0.0 <= st["success_rate"] <= 1.0
+        q = st["quantiles"]["iae"]
+        assert q["0.05"] <= q["0.5"] <= q["0.95"]
+        ok = [su for su, c in zip(t["success"], t["controller"], strict=True) if c == lab]
+        assert st["success_rate"] == pytest.approx(np.mean(ok))
+    figs = {p.name for p in (out / "figures").glob("*.png")}
+    assert "metrics.png" in figs and "success_plant.inertia_scale.png" in figs
+    # the same sweep file and seed give the same table
+    out2 = tmp_path / "o2"
+    assert main(["sweep", str(sweep_file), "--out", str(out2)]) == 0
+    assert pq.read_table(out2 / "runs.parquet").equals(pq.read_table(out / "runs.parquet"))
+
+
+@pytest.mark.parametrize(
+    ("edit", "fragment"),
+    [
+        (("runs = 12", "runs = 0"), "runs"),
+        (("seed = 3", "seed = 3\nbogus = 1"), "bogus: unknown key"),
+        (
+            ('dist = "loguniform"\nlow = 0.5', 'dist = "loguniform"\nlow = -0.5'),
+            "loguniform needs low > 0",
+        ),
+        (('key = "plant.inertia_scale"', 'key = "plant.inertia_scal"'), "unknown key"),
+        (("low = 1.0\nhigh = 1.8", "low = 1.8\nhigh = 1.0"), "low < high"),
+        (('dist = "so3_uniform"', 'dist = "uniform"'), "so3_uniform"),
+    ],
+)
+def test_bad_sweep_files(tmp_path, capsys, edit, fragment):
+    p = tmp_path / "s.toml"
+    text = SWEEP.format(base=PAPER)
+    assert edit[0] in text
+    p.write_text(text.replace(edit[0], edit[1], 1))
+    with pytest.raises(ConfigError, match=fragment.replace("^", "\\^")):
+        load_sweep(p)
+    assert main(["sweep", str(p), "--out", str(tmp_path / "o")]) == 2
+    assert "Traceback" not in capsys.readouterr().err
