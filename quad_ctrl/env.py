@@ -1,0 +1,180 @@
+"""A dm_control environment over the same vehicle, mixer, disturbances and uncertainty.
+
+``quad_ctrl.env.load(scenario)`` returns a ``dm_control.rl.control.Environment`` whose Task
+(suite style) regulates the attitude:
+
+* observations (from the sensors only): ``gyro`` (3) [rad/s], ``quat`` (4, w x y z, with the
+  scenario's attitude noise), ``accel`` (3) [m/s^2];
+* actions: body torque (3) [N m] for ``actuation = "torque"`` or rotor thrusts (4) [N] for
+  ``"rotors"`` (through the actuators' limits; the action spec says which);
+* reward: ``rewards.tolerance`` of the geodesic attitude error, 1 inside 0.05 rad, a Gaussian
+  tail of 0.5 rad, times a small penalty on the body rate;
+* per episode, from the task's random state: the initial attitude (uniform in a cone of
+  ``max_initial_angle``) and body rate, a factor on the scenario's plant inertia (uniform in
+  ``inertia_scale_range``), and the scenario's disturbances (seeded), held over each control
+  step (the environment's control timestep is the scenario's control period).
+"""
+
+from __future__ import annotations
+
+import collections
+from typing import Any
+
+import mujoco
+import numpy as np
+from dm_control.mujoco import Physics
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_control.utils import rewards
+from dm_env import specs
+
+from quad_ctrl.disturbances import sum_by_frame
+from quad_ctrl.model import QuadModel, build_model
+from quad_ctrl.rotations import geodesic_angle
+from quad_ctrl.scenario import Scenario, load_scenario
+
+__all__ = ["AttitudeTask", "QuadPhysics", "load"]
+
+
+class QuadPhysics(Physics):
+    """dm_control Physics with named read-only accessors for the quadrotor."""
+
+    def quad(self) -> QuadModel:
+        """The named addresses of the model."""
+        return QuadModel.from_model(self.model.ptr)
+
+    def attitude_error(self) -> float:
+        """Geodesic attitude error of the true state [rad]."""
+        q = self.quad()
+        return float(geodesic_angle(self.data.qpos[q.qpos_quat_adr : q.qpos_quat_adr + 4]))
+
+
+class AttitudeTask(base.Task):
+    """Regulate the attitude to the identity against the scenario's disturbances."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        *,
+        max_initial_angle: float = 0.5,
+        max_initial_rate: float = 1.0,
+        inertia_scale_range: tuple[float, float] = (1.0, 1.0),
+        random: Any = None,
+    ) -> None:
+        super().__init__(random=random)
+        self.scenario = scenario
+        self.max_initial_angle = max_initial_angle
+        self.max_initial_rate = max_initial_rate
+        self.inertia_scale_range = inertia_scale_range
+        self.rotors = scenario.file.vehicle.actuation == "rotors"
+        self._dist: tuple[np.ndarray, np.ndarray] | None = None
+        self._plant_inertia: np.ndarray | None = None
+
+    def action_spec(self, physics: QuadPhysics) -> specs.BoundedArray:
+        """Torques (3) [N m] or rotor thrusts (4) [N]."""
+        q = physics.quad()
+        if self.rotors:
+            lo = physics.model.actuator_ctrlrange[list(q.rotor_ids), 0]
+            hi = physics.model.actuator_ctrlrange[list(q.rotor_ids), 1]
+            return specs.BoundedArray((4,), np.float64, lo, hi, name="rotor_thrust")
+        lim = np.full(3, 5.0)
+        return specs.BoundedArray((3,), np.float64, -lim, lim, name="body_torque")
+
+    def initialize_episode(self, physics: QuadPhysics) -> None:
+        """Draw the initial state, the plant inertia and the disturbances of this episode."""
+        q = physics.quad()
+        m = physics.model.ptr
+        if self._plant_inertia is None:
+            self._plant_inertia = m.body_inertia[q.body_id].copy()  # the scenario's plant
+        scale = self.random.uniform(*self.inertia_scale_range)
+        m.body_inertia[q.body_id] = self._plant_inertia * scale
+        mujoco.mj_setConst(m, physics.data.ptr)  # before the state is set: it uses data as scratch
+        with physics.reset_context():
+            mujoco.mj_resetDataKeyframe(m, physics.data.ptr, m.key("hover").id)
+            axis = self.random.normal(size=3)
+            axis /= np.linalg.norm(axis)
+            ang = self.random.uniform(0.0, self.max_initial_angle)
+            quat = np.concatenate([[np.cos(ang / 2)], np.sin(ang / 2) * axis])
+            physics.data.qpos[q.qpos_quat_adr : q.qpos_quat_adr + 4] = quat
+            physics.data.qvel[q.qvel_rot_adr : q.qvel_rot_adr + 3] = self.random.uniform(
+                -self.max_initial_rate, self.max_initial_rate, 3
+            )
+        seed = int(self.random.randint(0, 2**31 - 1))
+        rng = np.random.default_rng(seed)
+        dists = [d.cls(d.params) for d in self.scenario.disturbances]
+        for d in dists:
+            d.reset(rng)
+        n = self.scenario.n_steps // self.scenario.n_sub + 1
+        t = np.arange(n) * self.scenario.file.control.period
+        self._dist = sum_by_frame(dists, t)
+
+    def before_step(self, action: np.ndarray, physics: QuadPhysics) -> None:
+        """Write the action and the disturbance of this control step."""
+        q = physics.quad()
+        a = np.asarray(action, dtype=float)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"non-finite action {a.tolist()}")
+        if self.rotors:
+            physics.data.ctrl[list(q.rotor_ids)] = a
+        else:
+            physics.data.ctrl[list(q.torque_ids)] = a
+        assert self._dist is not None
+        k = min(
+            round(physics.data.time / self.scenario.file.control.period), len(self._dist[0]) - 1
+        )
+        physics.data.qfrc_applied[q.qvel_rot_adr : q.qvel_rot_adr + 3] = self._dist[0][k]
+        physics.data.xfrc_applied[q.body_id, 3:] = self._dist[1][k]
+
+    def get_observation(self, physics: QuadPhysics) -> collections.OrderedDict[str, np.ndarray]:
+        """Sensor readings only."""
+        q = physics.quad()
+        sd = physics.data.sensordata
+        return collections.OrderedDict(
+            gyro=sd[q.gyro_adr : q.gyro_adr + 3].copy(),
+            quat=sd[q.quat_adr : q.quat_adr + 4].copy(),
+            accel=sd[q.accel_adr : q.accel_adr + 3].copy(),
+        )
+
+    def get_reward(self, physics: QuadPhysics) -> float:
+        """Attitude regulation reward in [0, 1]."""
+        q = physics.quad()
+        err = physics.attitude_error()
+        w = float(np.linalg.norm(physics.data.qvel[q.qvel_rot_adr : q.qvel_rot_adr + 3]))
+        att = rewards.tolerance(err, bounds=(0.0, 0.05), margin=0.5, sigmoid="gaussian")
+        rate = rewards.tolerance(
+            w, bounds=(0.0, 0.5), margin=10.0, sigmoid="linear", value_at_margin=0.5
+        )
+        return float(att * (0.8 + 0.2 * rate))
+
+
+def load(
+    scenario: str = "paper",
+    *,
+    seed: int | None = None,
+    time_limit: float | None = None,
+    **task_kwargs: Any,
+) -> control.Environment:
+    """A dm_control Environment for a scenario (file or shipped name)."""
+    from quad_ctrl.paths import shipped_scenarios
+
+    shipped = shipped_scenarios()
+    sc = load_scenario(shipped.get(scenario, scenario))
+    sf = sc.file
+    model = build_model(
+        sf.vehicle.mount,
+        inertia=sf.plant.inertia,
+        inertia_scale=None if sf.plant.inertia is not None else sf.plant.scale3(),
+        timestep=sf.physics.timestep,
+        integrator=sf.physics.integrator,
+        rotor_time_constant=sf.rotors.time_constant,
+    )
+    buf = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
+    mujoco.mj_saveModel(model, None, buf)  # the compiled (MjSpec-edited) model, as MJB
+    physics = QuadPhysics.from_byte_string(buf.tobytes())
+    task = AttitudeTask(sc, random=seed, **task_kwargs)
+    return control.Environment(
+        physics,
+        task,
+        time_limit=time_limit if time_limit is not None else sf.duration,
+        control_timestep=sf.control.period,
+    )
