@@ -73,6 +73,26 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--resume", action="store_true", help="finish an interrupted sweep")
     sw.add_argument("--csv", action="store_true", help="also write runs.csv")
     sw.add_argument("--force", action="store_true", help="write into a folder holding other files")
+    an = sub.add_parser("analyze", help="L2 gain, region of attraction and HJI check")
+    an.add_argument("scenario")
+    an.add_argument("--out", metavar="DIR", help="output folder (default: runs/analysis/<name>/)")
+    an.add_argument("--controller", action="append", metavar="NAME", help="labels (default: all)")
+    an.add_argument(
+        "--amplitude", type=_positive("--amplitude"), default=0.5, help="sinusoid amplitude [N m]"
+    )
+    an.add_argument("--fmin", type=_positive("--fmin"), default=0.1, help="lowest frequency [Hz]")
+    an.add_argument("--fmax", type=_positive("--fmax"), default=20.0, help="highest frequency [Hz]")
+    an.add_argument("--nfreq", type=int, default=12, help="frequencies (log-spaced)")
+    an.add_argument(
+        "--gain-duration",
+        type=_positive("--gain-duration"),
+        default=30.0,
+        help="run length per frequency [s]",
+    )
+    an.add_argument("--roa-samples", type=int, default=200, help="initial attitudes on SO(3)")
+    an.add_argument("--hji-samples", type=int, default=20000, help="sampled states for the HJI")
+    an.add_argument("--seed", type=_seed, default=0, help="seed of the samples")
+    an.add_argument("--force", action="store_true", help="write into a folder holding other files")
     pl = sub.add_parser("plot", help="paper-style PNG figures of a finished run folder")
     pl.add_argument("run_dir", metavar="RUN_DIR")
     pl.add_argument("--out", metavar="DIR", help="figure folder (default RUN_DIR/figures)")
@@ -296,6 +316,53 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_analyze(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from quad_ctrl import analysis
+    from quad_ctrl.outputs import OutputDir, versions
+    from quad_ctrl.scenario import load_scenario
+
+    sc = load_scenario(_resolve(args.scenario))
+    if (
+        not 2 <= args.nfreq <= 200
+        or not 1 <= args.roa_samples <= 100000
+        or not 1 <= args.hji_samples <= 10**7
+    ):
+        raise ConfigError("analyze: --nfreq 2..200, --roa-samples 1..100000, --hji-samples 1..1e7")
+    if not args.fmin < args.fmax:
+        raise ConfigError(f"analyze: --fmin {args.fmin} must be below --fmax {args.fmax}")
+    labels = args.controller or [c.label for c in sc.controllers]
+    for lab in labels:
+        spec = sc.controller(lab)
+        if spec.cls(spec.params, dt=sc.file.control.period).compiled_kernel_params() is None:
+            raise ConfigError(
+                f"analyze: controller {lab!r} is not of the H-infinity family (eq. 9 needs a, b, c)"
+            )
+    out = OutputDir(args.out or Path("runs") / "analysis" / sc.name, force=args.force)
+    out.claim(["analysis.json", "l2_gain.png", "roa.png", "hji.png"])
+    freqs = np.logspace(np.log10(args.fmin), np.log10(args.fmax), args.nfreq)
+    res = analysis.analyze(
+        sc, labels, amplitude=args.amplitude, freqs=freqs, duration=args.gain_duration,
+        roa_samples=args.roa_samples, hji_samples=args.hji_samples, seed=args.seed,
+    )  # fmt: skip
+    res["versions"] = versions()
+    names = analysis.figures(out.path, res)
+    out.write_text("analysis.json", json.dumps(res, indent=2, allow_nan=False) + "\n")
+    out.finish([*names, "analysis.json"])
+    for lab, e in res["controllers"].items():
+        l2 = e["l2_gain"]
+        hji = e.get("hji", {})
+        print(
+            f"{lab:<12} L2 gain {l2['worst_gain']:.3f} at {l2['worst_frequency_hz']:.3g} Hz "
+            f"(gamma {l2['gamma']:.3f}, below: {l2['below_gamma']}), RoA success "
+            f"{e['region_of_attraction']['success_rate']:.3f}, "
+            f"HJI holds to {hji.get('holds_up_to_deg', float('nan')):.1f} deg"
+        )
+    print(f"wrote {out.path}/analysis.json and {len(names)} figures")
+    return EXIT_OK
+
+
 def _cmd_plot(args: argparse.Namespace) -> int:
     from quad_ctrl.outputs import OutputDir
     from quad_ctrl.plots import load_run_dir, write_figures
@@ -376,6 +443,7 @@ def main(argv: list[str] | None = None) -> int:
             "run": _cmd_run,
             "plot": _cmd_plot,
             "sweep": _cmd_sweep,
+            "analyze": _cmd_analyze,
             "list": _cmd_list,
             "validate": _cmd_validate,
             "bench": _cmd_bench,
