@@ -73,6 +73,7 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--resume", action="store_true", help="finish an interrupted sweep")
     sw.add_argument("--csv", action="store_true", help="also write runs.csv")
     sw.add_argument("--force", action="store_true", help="write into a folder holding other files")
+    sw.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address, or 'local'")
     an = sub.add_parser("analyze", help="L2 gain, region of attraction and HJI check")
     an.add_argument("scenario")
     an.add_argument("--out", metavar="DIR", help="output folder (default: runs/analysis/<name>/)")
@@ -289,7 +290,18 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         args.out or Path("runs") / "sweeps" / sweep.file.name, force=args.force or args.resume
     )
     out.claim(["runs.parquet", "summary.json", "runs.csv"])
-    timing = run_sweep(sweep, out.path, resume=args.resume)
+    if args.scheduler:
+        from quad_ctrl.sweep import open_scheduler
+
+        client, cluster = open_scheduler(args.scheduler)
+        try:
+            timing = run_sweep(sweep, out.path, resume=args.resume, scheduler=client)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    else:
+        timing = run_sweep(sweep, out.path, resume=args.resume)
     written, stats = collect(sweep, out.path, csv=args.csv)
     written += figures(out.path, sweep)
     summary = {

@@ -331,14 +331,30 @@ def run_sweep(
     done = sum(min(sf.chunk, n - c0) for lab, c0 in jobs if (lab, c0) not in todo)
     bar = tqdm(total=total, initial=done, desc=f"sweep {sf.name}", unit="run",
                disable=None if progress else True, smoothing=0.1)  # fmt: skip
-    for lab, c0 in todo:
-        idxs = list(range(c0, min(n, c0 + sf.chunk)))
-        table = _run_chunk(sweep, lab, idxs, params, band, nthread)
-        steps += sum(sweep.base.n_steps for _ in idxs)
+
+    def save(lab: str, c0: int, table: pa.Table) -> None:
         tmp = chunks_dir / f".{_chunk_name(lab, c0)}.{os.getpid()}.partial"
         pq.write_table(table, tmp)
         os.replace(tmp, chunks_dir / _chunk_name(lab, c0))
-        bar.update(len(idxs))
+        bar.update(table.num_rows)
+
+    if scheduler is None:
+        for lab, c0 in todo:
+            idxs = list(range(c0, min(n, c0 + sf.chunk)))
+            save(lab, c0, _run_chunk(sweep, lab, idxs, params, band, nthread))
+            steps += sweep.base.n_steps * len(idxs)
+    else:
+        from distributed import as_completed
+
+        futures = {}
+        for lab, c0 in todo:
+            idxs = list(range(c0, min(n, c0 + sf.chunk)))
+            fut = scheduler.submit(_run_chunk, sweep, lab, idxs, params, band, 1, pure=False)
+            futures[fut] = (lab, c0, len(idxs))
+        for fut in as_completed(futures):
+            lab, c0, k = futures[fut]
+            save(lab, c0, fut.result())
+            steps += sweep.base.n_steps * k
     bar.close()
     wall = time.perf_counter() - t0
     return {
@@ -535,3 +551,23 @@ def figures(out_dir: Path, sweep: Sweep) -> list[str]:
     plt.close(fig)
     written.append("figures/metrics.png")
     return written
+
+
+def open_scheduler(address: str) -> tuple[Any, Any]:
+    """A Dask client and the cluster it started (or None).
+
+    ``local`` starts a cluster on the loopback interface only (its dashboard too); anything else
+    is the address of an existing scheduler.
+    """
+    from distributed import Client, LocalCluster
+
+    if address == "local":
+        cluster = LocalCluster(
+            n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+            dashboard_address="127.0.0.1:0", silence_logs=40,
+        )  # fmt: skip
+        return Client(cluster), cluster
+    try:
+        return Client(address, timeout=10), None
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise ConfigError(f"--scheduler {address}: cannot connect: {exc}") from None

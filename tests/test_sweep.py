@@ -159,3 +159,42 @@ def test_bad_sweep_files(tmp_path, capsys, edit, fragment):
         load_sweep(p)
     assert main(["sweep", str(p), "--out", str(tmp_path / "o")]) == 2
     assert "Traceback" not in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_local_dask_cluster_table_equals_in_process(sweep_file, tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["sweep", str(sweep_file), "--out", str(a)]) == 0
+    assert main(["sweep", str(sweep_file), "--out", str(b), "--scheduler", "local"]) == 0
+    assert pq.read_table(a / "runs.parquet").equals(pq.read_table(b / "runs.parquet"))
+
+
+def test_local_cluster_listens_on_loopback_only():
+    from quad_ctrl.sweep import open_scheduler
+
+    client, cluster = open_scheduler("local")
+    try:
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        assert client.dashboard_link.startswith("http://127.0.0.1:")
+        for w in client.scheduler_info()["workers"]:
+            assert w.startswith("tcp://127.0.0.1:")
+    finally:
+        client.close()
+        cluster.close()
+
+
+def test_unreachable_scheduler_is_bad_input(sweep_file, tmp_path, capsys):
+    assert (
+        main(
+            [
+                "sweep",
+                str(sweep_file),
+                "--out",
+                str(tmp_path / "o"),
+                "--scheduler",
+                "tcp://127.0.0.1:1",
+            ]
+        )
+        == 2
+    )
+    assert "cannot connect" in capsys.readouterr().err
