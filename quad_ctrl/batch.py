@@ -75,24 +75,8 @@ def batch_kernel(
     for k in range(sd.shape[0]):
         if status[k, 0] != K.OK:
             continue
-        # -- health of the last step (as the single-run kernel) --
-        bad = K.OK
-        for w in range(warn.shape[1]):
-            if warn[k, w, 1] > 0:
-                bad = K.DIVERGED if (w == 3 or w == 4 or w == 5) else K.MUJOCO_WARNING
-        if bad == K.OK and i > 0 and abs(t[k] - i * h) > 1e-6 * h:
-            bad = K.DIVERGED
-        if bad == K.OK:
-            for j in range(qvel.shape[1]):
-                if not math.isfinite(qvel[k, j]):
-                    bad = K.NONFINITE_STATE
-            for j in range(qpos.shape[1]):
-                if not math.isfinite(qpos[k, j]):
-                    bad = K.NONFINITE_STATE
-        if bad == K.OK:
-            wn = math.sqrt(qvel[k, va] ** 2 + qvel[k, va + 1] ** 2 + qvel[k, va + 2] ** 2)
-            if wn > fcfg[K.F_OMEGA_MAX]:
-                bad = K.OUT_OF_ENVELOPE
+        # -- health of the last step: the single-run kernel's check (warn[k, :, 1] = counters)
+        bad, _ = K.check_health(i, t[k], qpos[k], qvel[k], warn[k, :, 1], iadr, fcfg)
         if bad == K.OK and i >= iadr[K.I_NSTEPS]:
             bad = K.COMPLETED
         if bad != K.OK:

@@ -198,3 +198,19 @@ def test_unreachable_scheduler_is_bad_input(sweep_file, tmp_path, capsys):
         == 2
     )
     assert "cannot connect" in capsys.readouterr().err
+
+
+def test_batch_names_a_diverged_vehicle_like_the_single_run_and_spares_the_others():
+    from quad_ctrl import parse_scenario
+
+    text = PAPER.read_text().replace("duration = 10.0", "duration = 0.5")
+    ok = parse_scenario(text)
+    bad = parse_scenario(
+        text.replace("amplitude = [2.0, 2.0, 2.5]", "amplitude = [1e12, 2.0, 2.5]")
+    )
+    res = run_many([ok, bad, ok], "composite")
+    single = _run_one(bad, "composite")
+    assert res[1]["termination"] == single["termination"] == "diverged"
+    assert res[1]["termination_time"] == single["termination_time"] == pytest.approx(0.001)
+    assert res[0]["termination"] == res[2]["termination"] == "completed"
+    assert res[0]["iae"] == res[2]["iae"]

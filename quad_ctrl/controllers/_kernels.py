@@ -412,6 +412,40 @@ def measure(
 
 
 @numba.njit(cache=True)
+def check_health(
+    i: int,
+    t_now: float,
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    warn_number: np.ndarray,
+    iadr: np.ndarray,
+    fcfg: np.ndarray,
+) -> tuple[int, int]:
+    """(status, detail) of the state the previous step produced, before physics step ``i``.
+
+    MuJoCo warning counters (BADQPOS/BADQVEL/BADQACC mean divergence and a silent reset),
+    time equal to i h (a reset sends it back to 0), finite qpos/qvel, |omega| <= omega_max.
+    """
+    h = fcfg[F_H]
+    for w in range(warn_number.shape[0]):
+        if warn_number[w] > 0:
+            return (DIVERGED if (w == 3 or w == 4 or w == 5) else MUJOCO_WARNING), w
+    if i > 0 and abs(t_now - i * h) > 1e-6 * h:
+        return DIVERGED, -1
+    for k in range(qvel.shape[0]):
+        if not math.isfinite(qvel[k]):
+            return NONFINITE_STATE, k
+    for k in range(qpos.shape[0]):
+        if not math.isfinite(qpos[k]):
+            return NONFINITE_STATE, k
+    va = iadr[I_QVEL_ROT]
+    wn = math.sqrt(qvel[va] ** 2 + qvel[va + 1] ** 2 + qvel[va + 2] ** 2)
+    if wn > fcfg[F_OMEGA_MAX]:
+        return OUT_OF_ENVELOPE, 0
+    return OK, 0
+
+
+@numba.njit(cache=True)
 def step_kernel(
     i: int,
     phase: int,
@@ -462,36 +496,12 @@ def step_kernel(
     ctrl_step = i % nsub == 0
     if phase != PH_APPLY:
         # -- 1. health of the last step ----------------------------------------------------------
-        for w in range(warn.shape[0]):
-            if warn[w] > 0:
-                info[0] = DIVERGED if (w == 3 or w == 4 or w == 5) else MUJOCO_WARNING
-                info[1] = i
-                info[2] = w
-                return info[0]
-        if i > 0 and abs(t_now - i * h) > 1e-6 * h:
-            info[0] = DIVERGED
+        bad, detail = check_health(i, t_now, qpos, qvel, warn, iadr, fcfg)
+        if bad != OK:
+            info[0] = bad
             info[1] = i
-            info[2] = -1
-            return DIVERGED
-        for k in range(qvel.shape[0]):
-            if not math.isfinite(qvel[k]):
-                info[0] = NONFINITE_STATE
-                info[1] = i
-                info[2] = k
-                return NONFINITE_STATE
-        for k in range(qpos.shape[0]):
-            if not math.isfinite(qpos[k]):
-                info[0] = NONFINITE_STATE
-                info[1] = i
-                info[2] = k
-                return NONFINITE_STATE
-        va = iadr[I_QVEL_ROT]
-        wn = math.sqrt(qvel[va] ** 2 + qvel[va + 1] ** 2 + qvel[va + 2] ** 2)
-        if wn > fcfg[F_OMEGA_MAX]:
-            info[0] = OUT_OF_ENVELOPE
-            info[1] = i
-            info[2] = 0
-            return OUT_OF_ENVELOPE
+            info[2] = detail
+            return bad
         if i >= iadr[I_NSTEPS]:
             info[0] = COMPLETED
             info[1] = i
