@@ -214,3 +214,45 @@ def test_batch_names_a_diverged_vehicle_like_the_single_run_and_spares_the_other
     assert res[1]["termination_time"] == single["termination_time"] == pytest.approx(0.001)
     assert res[0]["termination"] == res[2]["termination"] == "completed"
     assert res[0]["iae"] == res[2]["iae"]
+
+
+def test_grid_and_choice_draws(tmp_path):
+    from quad_ctrl.sweep import draw
+
+    text = (
+        SWEEP.format(base=PAPER).replace("runs = 12", "runs = 3")
+        + """
+[[parameters]]
+key = "control.period"
+dist = "grid"
+values = [0.001, 0.002]
+[[parameters]]
+key = "metrics.settling_band"
+dist = "choice"
+values = [0.01, 0.02, 0.05]
+"""
+    )
+    p = tmp_path / "g.toml"
+    p.write_text(text)
+    rows = draw(load_sweep(p))
+    assert len(rows) == 6  # 2 grid points x 3 draws
+    assert [r["control.period"] for r in rows] == [0.001] * 3 + [0.002] * 3
+    assert {r["metrics.settling_band"] for r in rows} <= {0.01, 0.02, 0.05}
+    assert rows == draw(load_sweep(p))  # seeded
+    assert all(abs(r["initial.pitch"]) <= np.pi / 2 for r in rows)
+
+
+def test_so3_draws_are_uniform(tmp_path):
+    from quad_ctrl.sweep import draw
+
+    p = tmp_path / "u.toml"
+    p.write_text(SWEEP.format(base=PAPER).replace("runs = 12", "runs = 4000"))
+    rows = draw(load_sweep(p))
+    from scipy.spatial.transform import Rotation
+
+    ang = Rotation.from_euler(
+        "ZYX", [[r["initial.yaw"], r["initial.pitch"], r["initial.roll"]] for r in rows]
+    ).magnitude()
+    # uniform on SO(3): the rotation angle has density (1 - cos a) / pi, mean pi/2 + 2/pi
+    assert np.mean(ang) == pytest.approx(np.pi / 2 + 2 / np.pi, abs=0.03)
+    assert np.mean(ang < np.pi / 2) == pytest.approx((np.pi / 2 - 1) / np.pi, abs=0.02)
