@@ -110,10 +110,11 @@ def _batch(
     qvel = b.bind("qvel")
     qvel[:] = np.tile([-2.6, 1.0, 10.6], (n_runs, 1))
     b.step()
+    n_bare = min(sc.n_steps, 3000)  # a rate: the uncontrolled batch's cost per step is constant
     t0 = time.perf_counter()
-    for _ in range(sc.n_steps):
+    for _ in range(n_bare):
         b.step()
-    bare = steps / (time.perf_counter() - t0)
+    bare = n_bare * n_runs / (time.perf_counter() - t0)
     return {
         "batch_runs": n_runs,
         "batch_threads": b.nthread,
@@ -154,7 +155,7 @@ def _rrd_overhead(scenario_path: str, *, repeats: int) -> dict[str, Any]:
 
 
 def _render(
-    scenario_path: str, *, frames: int = 60, width: int = 640, height: int = 480
+    scenario_path: str, *, frames: int = 40, width: int = 640, height: int = 480
 ) -> dict[str, Any]:
     """The video path's render stage against a bare mujoco.Renderer loop; encoding on its own."""
     import mediapy
