@@ -245,6 +245,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 "fps": args.fps,
                 "size": [w * len(results), h],
             }
+        for target in (rrd, video):  # a recording or video inside --out is ours there too
+            if target is not None and target.parent.resolve() == out.path.resolve():
+                written.append(target.name)
         # every output is complete: rename them all, summary.json last
         write_summary(out, sc, results, written, artifacts, staging=staging)
         if plots is not None and plots is not out:

@@ -210,3 +210,13 @@ def test_killed_run_leaves_no_final_named_partial_files(tmp_path, sig, code):
     short.write_text(PAPER.read_text().replace("duration = 10.0", "duration = 0.2"))
     assert main(["run", str(short), "--out", str(out)]) == 0
     assert not list(out.glob(".*partial*"))
+
+
+def test_recording_inside_out_is_ours_on_a_rerun(tmp_path):
+    short = tmp_path / "s.toml"
+    short.write_text(PAPER.read_text().replace("duration = 10.0", "duration = 0.2"))
+    out = tmp_path / "o"
+    argv = ["run", str(short), "--out", str(out), "--rrd", str(out / "r.rrd")]
+    assert main(argv) == 0
+    assert main(argv) == 0  # not refused: quad-ctrl wrote r.rrd there
+    assert (out / "r.rrd").stat().st_size > 1000
