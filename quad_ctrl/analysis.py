@@ -26,7 +26,7 @@ from scipy.spatial.transform import Rotation
 
 from quad_ctrl.batch import run_many
 from quad_ctrl.rotations import quat_to_matrix, vee_y
-from quad_ctrl.scenario import Scenario, parse_scenario
+from quad_ctrl.scenario import Scenario, scenario_from_data
 
 __all__ = ["hji_check", "l2_gain_search", "linear_axis_gain", "region_of_attraction"]
 
@@ -43,8 +43,6 @@ def _variant(
 ) -> Scenario:
     import copy
 
-    from quad_ctrl.sweep import _to_toml
-
     raw = copy.deepcopy(sc.raw)
     if duration is not None:
         raw["duration"] = duration
@@ -58,7 +56,7 @@ def _variant(
         raw["disturbances"] = disturbances
         if not disturbances:
             raw.pop("disturbances")
-    return parse_scenario(_to_toml(raw), sc.source)
+    return scenario_from_data(raw, sc.source)
 
 
 def l2_gain_search(

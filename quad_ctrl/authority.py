@@ -15,7 +15,6 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import linprog
 
-from quad_ctrl.disturbances import sum_by_frame
 from quad_ctrl.mixer import Mixer
 from quad_ctrl.scenario import Scenario
 
@@ -54,12 +53,8 @@ def authority_report(scenario: Scenario) -> dict[str, Any] | None:
     mixer = Mixer.from_model(model)
     thrust = sf.vehicle.collective_thrust or quad.hover_thrust()
     auth = rotor_authority(mixer, thrust)
-    dists = [d.cls(d.params) for d in scenario.disturbances]
-    rng = np.random.default_rng(sf.seed)
-    for d in dists:
-        d.reset(rng)
     t = np.arange(round(sf.duration / sf.physics.timestep)) * sf.physics.timestep
-    body, world = sum_by_frame(dists, t)
+    body, world = scenario.disturbance_tracks(t, np.random.default_rng(sf.seed))
     peak = np.max(np.abs(body + world), axis=0) if t.size else np.zeros(3)
     axes = {}
     for j, name in enumerate("xyz"):

@@ -23,7 +23,6 @@ from mujoco import batch as mjbatch
 from numpy.typing import NDArray
 
 from quad_ctrl.controllers import _kernels as K
-from quad_ctrl.disturbances import sum_by_frame
 from quad_ctrl.model import QuadModel, base_inertia, build_model
 from quad_ctrl.runner import TERMINATIONS, Simulation, initial_state
 from quad_ctrl.scenario import Scenario
@@ -123,11 +122,7 @@ def batch_kernel(
             w2 = qvel[k, va] ** 2 + qvel[k, va + 1] ** 2 + qvel[k, va + 2] ** 2
             acc[k, A_Z2] += (y0 * y0 + y1 * y1 + y2 * y2 + w2 + u2) * dt
             for j in range(3):
-                dj = dist_body[k, i, j] + (
-                    r[0, j] * dist_world[k, i, 0]
-                    + r[1, j] * dist_world[k, i, 1]
-                    + r[2, j] * dist_world[k, i, 2]
-                )
+                dj = K.disturbance_body(r, dist_body[k, i], dist_world[k, i], j)
                 acc[k, A_D2] += dj * dj * dt
                 acc[k, A_OBS] += (dj - cstate[k, K.S_DHAT0 + j]) ** 2
             acc[k, A_FINAL] = e
@@ -241,11 +236,7 @@ def _run_group(scenarios: list[Scenario], label: str, nthread: int) -> list[dict
     dist_w = np.zeros((n, nsteps + 1, 3))
     tgrid = np.arange(nsteps + 1) * sf0.physics.timestep
     for k, sc in enumerate(scenarios):
-        rng = np.random.default_rng(sc.file.seed)
-        dists = [d.cls(d.params) for d in sc.disturbances]
-        for d in dists:
-            d.reset(rng)
-        dist_b[k], dist_w[k] = sum_by_frame(dists, tgrid)
+        dist_b[k], dist_w[k] = sc.disturbance_tracks(tgrid, np.random.default_rng(sc.file.seed))
         q0, w0 = initial_state(sc)
         qpos[k, quad.qpos_quat_adr : quad.qpos_quat_adr + 4] = q0
         qvel[k, quad.qvel_rot_adr : quad.qvel_rot_adr + 3] = w0

@@ -28,7 +28,6 @@ from dm_control.suite import base
 from dm_control.utils import rewards
 from dm_env import specs
 
-from quad_ctrl.disturbances import sum_by_frame
 from quad_ctrl.model import QuadModel, build_model
 from quad_ctrl.rotations import geodesic_angle
 from quad_ctrl.scenario import Scenario, load_scenario
@@ -101,12 +100,9 @@ class AttitudeTask(base.Task):
             )
         seed = int(self.random.randint(0, 2**31 - 1))
         rng = np.random.default_rng(seed)
-        dists = [d.cls(d.params) for d in self.scenario.disturbances]
-        for d in dists:
-            d.reset(rng)
         n = self.scenario.n_steps // self.scenario.n_sub + 1
         t = np.arange(n) * self.scenario.file.control.period
-        self._dist = sum_by_frame(dists, t)
+        self._dist = self.scenario.disturbance_tracks(t, rng)
 
     def before_step(self, action: np.ndarray, physics: QuadPhysics) -> None:
         """Write the action and the disturbance of this control step."""

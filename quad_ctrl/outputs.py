@@ -13,7 +13,6 @@ import json
 import os
 import platform
 import re
-import sys
 import tempfile
 from collections.abc import Iterable
 from pathlib import Path
@@ -324,10 +323,6 @@ class OutputDir:
         _atomic_write(path, text)
         return path
 
-    def written_by_us(self, name: str) -> bool:
-        """True if ``name`` is not a foreign file (ours from before, or new)."""
-        return name not in self.foreign
-
     def finish(self, written: list[str]) -> None:
         """Record ``written`` as ours, and remove our stale outputs from an earlier run."""
         for stale in sorted(self.previous - set(written)):
@@ -384,11 +379,6 @@ def write_summary(
     return names
 
 
-def write_run(out: OutputDir, scenario: Scenario, results: dict[str, RunResult]) -> list[str]:
-    """Write every CSV, then summary.json last; returns the file names written."""
-    return write_summary(out, scenario, results, write_csvs(out, results))
-
-
 def format_table(results: dict[str, RunResult]) -> str:
     """A short comparison table of the runs (text)."""
     head = (
@@ -404,8 +394,3 @@ def format_table(results: dict[str, RunResult]) -> str:
             f"{m.final_error:>10.2e}{m.peak_torque:>9.3f}"
         )
     return "\n".join(rows)
-
-
-def stderr(msg: str) -> None:
-    """One line on stderr."""
-    print(msg, file=sys.stderr)

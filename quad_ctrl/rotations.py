@@ -20,7 +20,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
-    "angle_between",
     "euler_rates_to_omega_body",
     "euler_zyx_to_quat",
     "geodesic_angle",
@@ -156,11 +155,6 @@ def geodesic_angle(q_wxyz: ArrayLike, q_ref_wxyz: ArrayLike | None = None) -> F6
         q = quat_mul(quat_conj(q_ref_wxyz), q)
     vec = np.linalg.norm(q[..., 1:], axis=-1)
     return 2.0 * np.arctan2(vec, np.abs(q[..., 0]))
-
-
-def angle_between(q1_wxyz: ArrayLike, q2_wxyz: ArrayLike) -> F64:
-    """Alias of :func:`geodesic_angle` with both quaternions given [rad]."""
-    return geodesic_angle(q1_wxyz, q2_wxyz)
 
 
 def wxyz_to_xyzw(q_wxyz: ArrayLike) -> F64:

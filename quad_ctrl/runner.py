@@ -35,7 +35,6 @@ from numpy.typing import NDArray
 from quad_ctrl import rotations
 from quad_ctrl.controllers import Controller, Observation
 from quad_ctrl.controllers import _kernels as K
-from quad_ctrl.disturbances import sum_by_frame
 from quad_ctrl.metrics import Metrics, compute_metrics
 from quad_ctrl.mixer import Mixer
 from quad_ctrl.model import QuadModel, build_model
@@ -228,11 +227,8 @@ class Simulation:
         self.cparams = kp if kp is not None else np.zeros(K.P_LEN)
         # disturbances for every physics step time t_i = i h (i = 0..n)
         rng = np.random.default_rng(sf.seed)
-        self.disturbances = [d.cls(d.params) for d in scenario.disturbances]
-        for dist in self.disturbances:
-            dist.reset(rng)
         t_steps = np.arange(self.n_steps + 1) * self.h
-        self.dist_body, self.dist_world = sum_by_frame(self.disturbances, t_steps)
+        self.dist_body, self.dist_world = scenario.disturbance_tracks(t_steps, rng)
         self.noise = sensor_noise(sf.sensors, self.n_rows + 1, rng)
         self.qref = reference_track(scenario, self.n_rows + 1)
         self.faults = sorted(
@@ -336,10 +332,16 @@ class Simulation:
             self.noise, self.qref, self.meas, self.satcount, self.log, self.info,
         )  # fmt: skip
 
-    def _apply_fault(self, fault: Any) -> None:
-        """Loss of effectiveness: scale the rotor's gain (the force MuJoCo applies)."""
-        aid = self.quad.rotor_ids[fault.rotor - 1]
-        self.model.actuator_gainprm[aid, 0] *= fault.effectiveness
+    def _apply_faults(self, i: int, pending: list[tuple[int, Any]]) -> int:
+        """Inject the faults due at step ``i``; returns the step of the next one (-1: none).
+
+        Loss of effectiveness scales the rotor's gain (the force MuJoCo applies).
+        """
+        while pending and pending[0][0] == i:
+            fault = pending.pop(0)[1]
+            aid = self.quad.rotor_ids[fault.rotor - 1]
+            self.model.actuator_gainprm[aid, 0] *= fault.effectiveness
+        return pending[0][0] if pending else -1
 
     def step_loop(self) -> int:
         """Run the physics loop to the end or the first failure; returns the status code."""
@@ -350,13 +352,11 @@ class Simulation:
         n = self.n_steps
         status = K.OK
         faults = list(self.faults)
-        next_fault = faults[0][0] if faults else -1
+        next_fault = self._apply_faults(-1, faults)
         if self.mode == K.MODE_INTERNAL:
             for i in range(n + 1):
                 if i == next_fault:
-                    while faults and faults[0][0] == i:
-                        self._apply_fault(faults.pop(0)[1])
-                    next_fault = faults[0][0] if faults else -1
+                    next_fault = self._apply_faults(i, faults)
                 status = kern(i, K.PH_FULL, d.time, *a)
                 if status:
                     break
@@ -365,9 +365,7 @@ class Simulation:
         meas = self.meas
         for i in range(n + 1):
             if i == next_fault:
-                while faults and faults[0][0] == i:
-                    self._apply_fault(faults.pop(0)[1])
-                next_fault = faults[0][0] if faults else -1
+                next_fault = self._apply_faults(i, faults)
             status = kern(i, K.PH_CHECK, d.time, *a)
             if status:
                 break

@@ -21,7 +21,7 @@ from quad_ctrl.controllers import CONTROLLERS, ControllerParams
 from quad_ctrl.disturbances import DISTURBANCES, DisturbanceParams
 from quad_ctrl.errors import ConfigError, UnknownPluginError
 
-__all__ = ["Scenario", "ScenarioFile", "load_scenario", "parse_scenario"]
+__all__ = ["Scenario", "ScenarioFile", "load_scenario", "parse_scenario", "scenario_from_data"]
 
 Positive = Annotated[float, Field(gt=0)]
 NonNeg = Annotated[float, Field(ge=0)]
@@ -383,6 +383,18 @@ class Scenario:
             f"valid: {', '.join(c.label for c in self.controllers)}"
         )
 
+    def disturbance_tracks(self, t: Any, rng: Any) -> tuple[Any, Any]:
+        """The summed disturbances at times ``t`` [s]: (body (N, 3), world (N, 3)) [N m].
+
+        Each model is built fresh and draws its random parameters from ``rng`` in file order.
+        """
+        from quad_ctrl.disturbances import sum_by_frame
+
+        dists = [d.cls(d.params) for d in self.disturbances]
+        for d in dists:
+            d.reset(rng)
+        return sum_by_frame(dists, t)
+
     def to_json(self) -> dict[str, Any]:
         """The parsed scenario as JSON-ready data (for summary.json)."""
         data = self.file.model_dump(mode="json")
@@ -526,6 +538,14 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         raise ConfigError(f"{source}: TOML value rejected: {exc}") from None
     if not raw:
         raise ConfigError(f"{source}: scenario file is empty")
+    return scenario_from_data(raw, source, text)
+
+
+def scenario_from_data(raw: dict[str, Any], source: str = "<data>", text: str = "") -> Scenario:
+    """Validate parsed scenario data (what tomllib returns); ``text``, if given, gives lines.
+
+    Sweeps and analyses build their variants this way, with no TOML round trip.
+    """
     data = _tuplify(raw)
     try:
         top = ScenarioFile.model_validate(data)

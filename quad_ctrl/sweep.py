@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import copy
 import itertools
-import json
 import math
 import os
 import re
@@ -31,7 +30,13 @@ from tqdm import tqdm
 
 from quad_ctrl.batch import run_many
 from quad_ctrl.errors import ConfigError
-from quad_ctrl.scenario import Scenario, _raise_validation, _tuplify, load_scenario, parse_scenario
+from quad_ctrl.scenario import (
+    Scenario,
+    _raise_validation,
+    _tuplify,
+    load_scenario,
+    scenario_from_data,
+)
 
 __all__ = ["SweepFile", "load_sweep", "run_sweep"]
 
@@ -251,53 +256,10 @@ def scenario_for(sweep: Sweep, params: dict[str, float]) -> Scenario | str:
             params["initial.pitch"],
             params["initial.roll"],
         ]
-    text = _to_toml(raw)
     try:
-        return parse_scenario(text, f"{sweep.source}[run]")
+        return scenario_from_data(raw, f"{sweep.source}[run]")
     except ConfigError as exc:
         return str(exc).split(": ", 1)[-1]
-
-
-def _to_toml(obj: dict[str, Any], prefix: str = "") -> str:
-    """Minimal TOML writer for the scenario dict (tables, arrays of tables, scalars, arrays)."""
-    lines, tables, arrays = [], [], []
-    for k, v in obj.items():
-        if isinstance(v, dict):
-            tables.append((k, v))
-        elif isinstance(v, list) and v and all(isinstance(x, dict) for x in v):
-            arrays.append((k, v))
-        else:
-            lines.append(f"{_key(k)} = {_val(v)}")
-    out = "\n".join(lines) + "\n"
-    for k, v in tables:
-        name = f"{prefix}{_key(k)}"
-        out += f"\n[{name}]\n" + _to_toml(v, name + ".")
-    for k, v in arrays:
-        for item in v:
-            out += f"\n[[{prefix}{_key(k)}]]\n" + _to_toml(item, f"{prefix}{_key(k)}.")
-    return out
-
-
-def _key(k: str) -> str:
-    return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else json.dumps(k)
-
-
-def _val(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return (
-            repr(float(v))
-            if math.isfinite(v)
-            else ("nan" if v != v else ("inf" if v > 0 else "-inf"))
-        )
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_val(x) for x in v) + "]"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
 def _success(rule: str, band: float, row: dict[str, Any]) -> bool:

@@ -39,7 +39,7 @@ F_H, F_OMEGA_MAX, F_THRUST, F_MASS, F_G, F_ZREF, F_KPZ, F_KDZ, F_KACC, F_KHEAD, 
 F_LEN = 11
 
 # --- controller params (cparams) for the H-infinity family ---------------------------------------
-P_A, P_B, P_LAM, P_J0, P_OBS, P_QREF0, P_DT, P_LEN = 0, 1, 2, 3, 6, 7, 11, 12
+P_A, P_B, P_LAM, P_J0, P_OBS, P_DT, P_LEN = 0, 1, 2, 3, 6, 7, 8
 # --- controller state (cstate) -------------------------------------------------------------------
 S_Z0, S_WPREV0, S_INIT, S_DHAT0, S_TAUPREV0, S_LEN = 0, 3, 6, 7, 10, 13
 
@@ -131,7 +131,7 @@ def hinf_family_update(
         quat: (4,) attitude (w, x, y, z).
         qref: (4,) attitude reference (w, x, y, z).
         tau_prev: (3,) applied body torque of the previous period [N m].
-        params: (P_LEN,) a, b, lambda, J (3), observer flag, (unused q_ref slot), dt.
+        params: (P_LEN,) a, b, lambda, J (3), observer flag, dt.
         state: (S_LEN,) observer state z, previous omega, init flag, dhat, tau_prev (written).
         out_tau: (3,) commanded body torque [N m] (written).
     """
@@ -412,6 +412,12 @@ def measure(
 
 
 @numba.njit(cache=True)
+def disturbance_body(r: np.ndarray, d_body: np.ndarray, d_world: np.ndarray, j: int) -> float:
+    """Component j of the true disturbance in the body frame: d_body + R^T d_world [N m]."""
+    return d_body[j] + r[0, j] * d_world[0] + r[1, j] * d_world[1] + r[2, j] * d_world[2]
+
+
+@numba.njit(cache=True)
 def check_health(
     i: int,
     t_now: float,
@@ -618,12 +624,7 @@ def step_kernel(
                 lr[L_TAU + j] = tau_app[j]
                 lr[L_DHAT + j] = cstate[S_DHAT0 + j]
                 lr[L_GYRO + j] = meas[M_GYRO + j]
-                # true disturbance in the body frame: body part + R^T world part
-                lr[L_D + j] = dist_body[i, j] + (
-                    r[0, j] * dist_world[i, 0]
-                    + r[1, j] * dist_world[i, 1]
-                    + r[2, j] * dist_world[i, 2]
-                )
+                lr[L_D + j] = disturbance_body(r, dist_body[i], dist_world[i], j)
     # -- 3. disturbance of this step --------------------------------------------------------------
     for j in range(3):
         if not (math.isfinite(dist_body[i, j]) and math.isfinite(dist_world[i, j])):

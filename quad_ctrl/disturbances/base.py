@@ -65,8 +65,3 @@ class Disturbance(ABC):
         if np.any(on):
             out[on] = self.profile(t[on] - self.params.t_start)
         return out
-
-    def peak_abs(self, duration: float, dt: float) -> NDArray[np.float64]:
-        """Largest |component| per axis over [0, duration) sampled every dt [N m]."""
-        t = np.arange(round(duration / dt)) * dt
-        return np.max(np.abs(self.torque(t)), axis=0) if t.size else np.zeros(3)
