@@ -5,7 +5,8 @@ J_p omegadot = -omega x (J_p omega) + u + d, qdot = q (x) [0, omega] / 2, and th
 written again from the paper-notes. Two controller timings are offered:
 
 * ``sampled=True``: the testbed's documented timing (command computed every period from the
-  state one physics step old, held constant; observer discretised exactly for its pole);
+  state at the sample, or one physics step old with ``latency="one_step"``, held constant;
+  observer discretised exactly for its pole);
 * ``sampled=False``: the continuous-time laws (no sampling, no delay).
 """
 
@@ -48,7 +49,23 @@ def initial(euler_zyx, euler_rates_zyx):
     return q[[3, 0, 1, 2]], w
 
 
-def simulate(*, a, b, lam, j_nom, j_plant, d_of_t, q0, w0, duration, period, h, observer, sampled):
+def simulate(
+    *,
+    a,
+    b,
+    lam,
+    j_nom,
+    j_plant,
+    d_of_t,
+    q0,
+    w0,
+    duration,
+    period,
+    h,
+    observer,
+    sampled,
+    latency="none",
+):
     """Return times (control steps) and quaternions (w, x, y, z) of the reference run."""
     j_nom, j_plant = np.asarray(j_nom, float), np.asarray(j_plant, float)
 
@@ -95,6 +112,8 @@ def simulate(*, a, b, lam, j_nom, j_plant, d_of_t, q0, w0, duration, period, h, 
     e = np.exp(-lam * period)
     for k in range(n):
         t = k * period
+        if latency == "none":
+            meas = x
         q_m, w_m = meas[:4] / np.linalg.norm(meas[:4]), meas[4:7]
         dhat = np.zeros(3)
         if observer:

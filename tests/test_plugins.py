@@ -64,3 +64,15 @@ def test_plugin_cannot_shadow_a_builtin(monkeypatch):
     reg = Registry("controller", entry_point_group="g")
     reg.add("hinf", object)
     assert reg.get("hinf") is object
+
+
+def test_example_plugin_numpy_and_compiled_forms_fly_the_same_trajectory(plugin_registry):
+    sc = parse_scenario((PLUGIN_DIR / "example_qpd.toml").read_text(), "example_qpd.toml")
+    kernel = run(sc, "qpd")
+    numpy_form = run(sc, "qpd", force_python=True)
+    assert kernel.completed and numpy_form.completed
+    import numpy as np
+
+    np.testing.assert_allclose(kernel.quat_wxyz, numpy_form.quat_wxyz, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(kernel.torque_body, numpy_form.torque_body, rtol=0, atol=1e-12)
+    assert kernel.metrics.final_error < 0.05  # the PD settles against the constant torque

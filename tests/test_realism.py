@@ -21,8 +21,6 @@ from quad_ctrl.controllers.hinf import HinfController
 from quad_ctrl.disturbances.library import BandLimited, Chirp, Gust, Impulse
 from quad_ctrl.mixer import Mixer
 from quad_ctrl.model import QuadModel, build_model
-from quad_ctrl.runner import sensor_noise
-from quad_ctrl.scenario import Sensors
 
 MIXER = Mixer.from_model(build_model("free", rotor_time_constant=0.0))
 
@@ -125,21 +123,109 @@ def test_authority_matches_closed_form_and_flags_the_paper_case():
     assert rep["axes"]["z"]["exceeded"] and rep["axes"]["z"]["ratio"] > 15
 
 
+def _at_rest(extra, duration=40.0, seed=0):
+    text = f"""
+seed = {seed}
+duration = {duration}
+[physics]
+timestep = 0.001
+[control]
+period = 0.002
+[vehicle]
+mount = "stand"
+actuation = "torque"
+{extra}
+[controllers.c]
+controller = "test_scripted"
+torque = [0.0, 0.0, 0.0]
+"""
+    return run(parse_scenario(text), "c")
+
+
 def test_sensor_noise_statistics_and_seeding():
-    cfg = Sensors(
-        gyro_noise_std=0.02,
-        gyro_bias=(0.01, 0.0, -0.02),
-        attitude_noise_std=0.003,
-        accel_noise_std=0.1,
+    # at rest (no torque, no disturbance) every reading is its noise: the loop's seeded streams
+    extra = (
+        "[sensors]\ngyro_noise_std = 0.02\ngyro_bias = [0.01, 0.0, -0.02]\n"
+        "attitude_noise_std = 0.003\naccel_noise_std = 0.1\n"
     )
-    a = sensor_noise(cfg, 20000, np.random.default_rng(3))
-    b = sensor_noise(cfg, 20000, np.random.default_rng(3))
-    np.testing.assert_array_equal(a, b)
-    g = a[:, K.N_GYRO : K.N_GYRO + 3]
-    np.testing.assert_allclose(g.mean(axis=0), [0.01, 0.0, -0.02], atol=4 * 0.02 / np.sqrt(20000))
+    a, b = _at_rest(extra), _at_rest(extra)
+    n = len(a.t)
+    assert n == 20000 and np.all(np.abs(a.omega_body) < 1e-9)
+    np.testing.assert_array_equal(a.gyro_meas_body, b.gyro_meas_body)
+    g = a.gyro_meas_body
+    np.testing.assert_allclose(g.mean(axis=0), [0.01, 0.0, -0.02], atol=4 * 0.02 / np.sqrt(n))
     np.testing.assert_allclose(g.std(axis=0), 0.02, rtol=0.03)
-    np.testing.assert_allclose(a[:, K.N_ATT : K.N_ATT + 3].std(axis=0), 0.003, rtol=0.03)
-    assert not np.array_equal(a, sensor_noise(cfg, 20000, np.random.default_rng(4)))
+    # attitude noise: the measured quaternion is identity rotated by a white rotation vector
+    v = 2.0 * a.quat_meas_wxyz[:, 1:] * np.sign(a.quat_meas_wxyz[:, :1])
+    np.testing.assert_allclose(v.std(axis=0), 0.003, rtol=0.03)
+    # the three streams are independent of each other
+    assert abs(np.corrcoef(g[:, 0], v[:, 0])[0, 1]) < 4 / np.sqrt(n)
+    other = _at_rest(extra, seed=1)
+    assert not np.array_equal(a.gyro_meas_body, other.gyro_meas_body)
+
+
+def _rotor_stand(rotors, duration=0.3, extra=""):
+    text = f"""
+seed = 0
+duration = {duration}
+[physics]
+timestep = 0.001
+integrator = "RK4"
+[control]
+period = 0.001
+[vehicle]
+mount = "stand"
+actuation = "rotors"
+collective_thrust = 4.0
+[rotors]
+{rotors}
+{extra}
+[controllers.c]
+controller = "test_scripted"
+torque = [0.0, 0.0, 0.0]
+"""
+    return run(parse_scenario(text), "c")
+
+
+@pytest.mark.parametrize("integrator_tau", [0.02, 0.005])
+def test_loop_motor_lag_is_the_exact_discrete_solution(integrator_tau):
+    # hover (1 N per rotor) until t = 0.1 s, then a 2 N collective step: every rotor's force
+    # follows f_i = e f_(i-1) + (1 - e) u with e = exp(-h / tau), under RK4 as under Euler
+    tau, h = integrator_tau, 0.001
+    text_fault = ""
+    r = _rotor_stand(f"time_constant = {tau}", extra=text_fault)
+    assert r.completed
+    f = r.rotor_thrust_actual[:, 0]
+    np.testing.assert_allclose(f, 1.0, atol=1e-12)  # the collective is constant: no transient
+    # a scripted collective step through the thrust command of the rate test controller
+    rs = _stand(
+        f"[rotors]\ntime_constant = {tau}\n",
+        'controller = "test_rate"\nthrust = 8.0',
+        actuation="rotors",
+        initial="",
+        duration=0.2,
+    )
+    e = np.exp(-h / tau)
+    cmd = rs.rotor_thrust[:, 0]  # the mixer's command, held over each 2 ms control period
+    u = np.repeat(cmd, 2)[: 2 * len(cmd)]
+    f_exact = np.empty_like(u)
+    prev = 9.81 * 0.74 / 4  # the run starts from the hover force
+    for i, ui in enumerate(u):
+        prev = e * prev + (1 - e) * ui
+        f_exact[i] = prev
+    np.testing.assert_allclose(rs.rotor_thrust_actual[:, 0], f_exact[::2], rtol=0, atol=1e-9)
+
+
+def test_loop_rotor_delay_is_whole_steps_before_the_lag():
+    a = _stand("[rotors]\ntime_constant = 0.0\n", 'controller = "test_rate"\nthrust = 8.0',
+               actuation="rotors", initial="", duration=0.1)  # fmt: skip
+    b = _stand("[rotors]\ntime_constant = 0.0\ndelay = 0.004\n",
+               'controller = "test_rate"\nthrust = 8.0', actuation="rotors", initial="",
+               duration=0.1)  # fmt: skip
+    hover = 9.81 * 0.74 / 4
+    # 4 physics steps = 2 control rows later; before that the hover command
+    np.testing.assert_allclose(b.rotor_thrust_actual[2:, 0], a.rotor_thrust_actual[:-2, 0])
+    np.testing.assert_allclose(b.rotor_thrust_actual[:2, 0], hover)
 
 
 def _noisy_stand(estimator, k_acc, k_att, bias=(0.02, -0.02, 0.01)):

@@ -20,7 +20,7 @@ def results():
     return {lab: run(SC, lab) for lab in ("hinf", "composite")}
 
 
-def _reference(observer, sampled):
+def _reference(observer, sampled, latency="none"):
     q0, w0 = reference.initial([0.25, 0.25, 0.25], [10.8982, -1.6821, 0.1])
     return reference.simulate(
         a=2.1708,
@@ -36,27 +36,43 @@ def _reference(observer, sampled):
         h=0.001,
         observer=observer,
         sampled=sampled,
+        latency=latency,
     )
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("label", ["hinf", "composite"])
 def test_matches_continuous_time_equations(results, label):
-    # continuous laws, continuous disturbance: differs from the sampled testbed by O(h)
+    # continuous laws, continuous disturbance: the sampled testbed (no sensor latency, the
+    # paper's model) differs by the zero-order hold only, O(h)
     ts, qs = _reference(observer=label == "composite", sampled=False)
     r = results[label]
     np.testing.assert_allclose(r.t[: len(ts)], ts, atol=1e-12)
     err = geodesic_angle(r.quat_wxyz[: len(ts)], qs)
-    assert err.max() < 0.03
-    assert np.sqrt(np.mean(err**2)) < 0.006
+    assert err.max() < 0.01
+    assert np.sqrt(np.mean(err**2)) < 0.002
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("label", ["hinf", "composite"])
 def test_matches_sampled_equations_to_integration_accuracy(results, label):
-    # the same documented timing (ZOH, one-step-old sensors), integrated by scipy DOP853
+    # the same documented timing (ZOH, readings at the sample), integrated by scipy DOP853
     ts, qs = _reference(observer=label == "composite", sampled=True)
     err = geodesic_angle(results[label].quat_wxyz[: len(ts)], qs)
+    assert err.max() < 1e-7
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("label", ["hinf", "composite"])
+def test_one_step_latency_matches_its_sampled_equations(label):
+    # sensors.latency = "one_step": the readings of the state one physics step old
+    f = SC.file
+    one = dataclasses.replace(
+        SC,
+        file=f.model_copy(update={"sensors": f.sensors.model_copy(update={"latency": "one_step"})}),
+    )
+    ts, qs = _reference(observer=label == "composite", sampled=True, latency="one_step")
+    err = geodesic_angle(run(one, label).quat_wxyz[: len(ts)], qs)
     assert err.max() < 1e-7
 
 

@@ -3,14 +3,45 @@
 Installed with ``pip install examples/quad_ctrl_example_plugin`` it appears in
 ``quad-ctrl list`` as ``example_qpd`` and its parameters (kp, kd) are validated by the scenario
 check like any built-in's.
+
+The law is written twice, as a testbed user may: ``compute`` in numpy (batched: one call per
+control step for every vehicle of a batch) and ``qpd_law`` as a numba kernel, which the loop
+calls inside its compiled code (``compiled()``). Both give the same trajectory.
 """
 
 from __future__ import annotations
 
+from typing import ClassVar
+
+import numba
 import numpy as np
 from pydantic import Field
 
 from quad_ctrl import Command, Controller, ControllerParams, Observation
+from quad_ctrl.controllers.kernel_api import (
+    OBS_GYRO,
+    OBS_QUAT,
+    OBS_QUAT_REF,
+    OUT_TORQUE,
+    CompiledLaw,
+)
+
+
+@numba.njit(cache=True)
+def qpd_law(obs, params, state, out):
+    """The compiled form: params = (kp, kd); stateless."""
+    q = obs[OBS_QUAT : OBS_QUAT + 4]
+    r = obs[OBS_QUAT_REF : OBS_QUAT_REF + 4]
+    # q_err = conj(r) * q
+    w = r[0] * q[0] + r[1] * q[1] + r[2] * q[2] + r[3] * q[3]
+    v0 = r[0] * q[1] - q[0] * r[1] - (r[2] * q[3] - r[3] * q[2])
+    v1 = r[0] * q[2] - q[0] * r[2] - (r[3] * q[1] - r[1] * q[3])
+    v2 = r[0] * q[3] - q[0] * r[3] - (r[1] * q[2] - r[2] * q[1])
+    sign = -1.0 if w < 0 else 1.0
+    kp, kd = params[0], params[1]
+    out[OUT_TORQUE] = -kp * sign * v0 - kd * obs[OBS_GYRO]
+    out[OUT_TORQUE + 1] = -kp * sign * v1 - kd * obs[OBS_GYRO + 1]
+    out[OUT_TORQUE + 2] = -kp * sign * v2 - kd * obs[OBS_GYRO + 2]
 
 
 class QuaternionPDParams(ControllerParams):
@@ -25,6 +56,8 @@ class QuaternionPD(Controller):
 
     Params = QuaternionPDParams
     params: QuaternionPDParams
+    #: the gains of example_qpd.toml; quad_ctrl's generic controller tests build it with these
+    example_params: ClassVar[dict[str, float]] = {"kp": 0.8, "kd": 0.1}
 
     def reset(self) -> None:
         """Stateless."""
@@ -39,3 +72,7 @@ class QuaternionPD(Controller):
         sign = np.where(w < 0, -1.0, 1.0)[:, None]
         tau = -self.params.kp * sign * v - self.params.kd * obs.gyro_body
         return Command(torque_body=tau)
+
+    def compiled(self) -> CompiledLaw:
+        """The same law as a numba kernel (no Python per step)."""
+        return CompiledLaw(qpd_law, np.array([self.params.kp, self.params.kd]), 0)

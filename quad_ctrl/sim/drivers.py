@@ -1,0 +1,137 @@
+"""The one closed loop: :func:`advance` steps one vehicle through one physics step's control work.
+
+Two drivers call it and nothing else steps a closed loop:
+
+* :func:`drive_single` (B = 1) runs a window of physics steps entirely in compiled code, calling
+  MuJoCo's C ``mj_step`` on a plain ``MjData`` directly (through ctypes, no Python per step);
+* :func:`drive_batch` does one physics step's work for every live vehicle of a
+  ``mujoco.batch.Batch``; Python then calls ``Batch.step()``.
+
+A compiled law (:mod:`quad_ctrl.controllers.kernel_api`) is called inside :func:`advance`. A
+Python law (``external``) makes the driver return :data:`~quad_ctrl.sim.layout.NEED_COMMAND`
+at a control step; Python fills ``out`` with one ``compute`` for the whole batch and calls the
+driver again with ``resume`` set, which finishes that step after the law.
+
+These functions take the law as an argument, so numba compiles them once per law and process
+(they are small: the work is in the cached :mod:`quad_ctrl.sim.kernel`).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numba
+import numpy as np
+
+from quad_ctrl.sim.kernel import post_step, pre_step
+from quad_ctrl.sim.layout import NEED_COMMAND, OK, ST_CODE, VI_EXTERNAL, VI_NSUB
+
+__all__ = ["advance", "drive_batch", "drive_single", "no_law"]
+
+
+def _load_mujoco_c() -> tuple[Any, Any]:
+    """MuJoCo's ``mj_step`` and ``mj_getState`` from the library the Python bindings loaded."""
+    pkg = Path(mujoco.__file__).parent
+    libs = sorted(pkg.glob("libmujoco.so*")) + sorted(pkg.glob("libmujoco*.dylib"))
+    libs += sorted(pkg.glob("mujoco*.dll"))
+    if not libs:
+        raise ImportError(f"MuJoCo's shared library was not found in {pkg}")
+    lib = ctypes.CDLL(str(libs[0]))
+    step = lib.mj_step
+    step.argtypes = [ctypes.c_uint64, ctypes.c_uint64]
+    step.restype = None
+    get_state = lib.mj_getState
+    get_state.argtypes = [ctypes.c_uint64, ctypes.c_uint64, ctypes.c_uint64, ctypes.c_int]
+    get_state.restype = None
+    return step, get_state
+
+
+_mj_step, _mj_get_state = _load_mujoco_c()
+_STATE_TIME = int(mujoco.mjtState.mjSTATE_TIME)
+
+
+@numba.njit(cache=True)
+def no_law(obs: np.ndarray, params: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:
+    """Placeholder law of Python controllers (the driver returns before calling it)."""
+
+
+@numba.njit
+def advance(law: Any, k: int, i: int, resume: bool, t_now: float, a: Any) -> int:
+    """Vehicle k's control work for physics step i (before ``mj_step``): the one loop body.
+
+    ``a`` is the loop's tuple of arrays (see :class:`quad_ctrl.sim.loop.Loop`). Returns OK,
+    NEED_COMMAND (a Python law must fill ``out[k]``) or a termination code.
+    """
+    (qpos, qvel, ctrl, qfrc, xfrc, warn, adr, vi, vf, vs, meas, sring, rring, rng, falloc,
+     alloc, alloc_inv, faults, track, i0, ref, row0, obs, out, cparams, cstate, acc, log,
+     status, observer) = a  # fmt: skip
+    if not resume:
+        code = pre_step(
+            k, i, t_now, qpos, qvel, warn, adr, vi, vf, vs, meas, sring, rng, falloc, xfrc,
+            ref, row0, obs, out, status,
+        )  # fmt: skip
+        if code != OK:
+            return code
+        if i % vi[k, VI_NSUB] == 0:
+            if vi[k, VI_EXTERNAL] != 0:
+                return NEED_COMMAND
+            law(obs[k], cparams[k], cstate[k], out[k])
+    return post_step(
+        k, i, qpos, qvel, ctrl, qfrc, xfrc, adr, vi, vf, vs, meas, track, i0, ref, row0, out,
+        alloc, alloc_inv, rring, faults, acc, log, status, observer,
+    )  # fmt: skip
+
+
+@numba.njit
+def drive_single(
+    law: Any,
+    m_ptr: int,
+    d_ptr: int,
+    i_start: int,
+    i_stop: int,
+    resume: bool,
+    tbuf: np.ndarray,
+    a: Any,
+) -> tuple[int, int]:
+    """Steps i_start .. i_stop - 1 of vehicle 0 with ``mj_step``; returns (code, next step).
+
+    Stops early with NEED_COMMAND (a Python law's turn, step not taken) or a termination code.
+    ``tbuf`` (1,) holds ``MjData.time``, refreshed after every step for the health check.
+    """
+    i = i_start
+    while i < i_stop:
+        code = advance(law, 0, i, resume, tbuf[0], a)
+        resume = False
+        if code != OK:
+            return code, i
+        _mj_step(m_ptr, d_ptr)
+        _mj_get_state(m_ptr, d_ptr, tbuf.ctypes.data, _STATE_TIME)
+        i += 1
+    return OK, i
+
+
+@numba.njit
+def drive_batch(law: Any, i: int, resume: bool, t: np.ndarray, a: Any) -> tuple[int, int]:
+    """Step i's control work for every live vehicle; returns (vehicles alive, NEED_COMMAND|OK).
+
+    With ``resume`` it finishes step i after a Python law filled ``out``.
+    """
+    status = a[28]
+    vi = a[7]
+    alive = 0
+    need = OK
+    for k in range(status.shape[0]):
+        if status[k, ST_CODE] != OK:
+            continue
+        code = advance(law, k, i, resume, t[k], a)
+        if code == NEED_COMMAND:
+            need = NEED_COMMAND
+            alive += 1
+        elif code == OK:
+            alive += 1
+    if need == NEED_COMMAND and vi[0, VI_EXTERNAL] == 0:
+        need = OK  # cannot happen: only Python laws ask
+    return alive, need

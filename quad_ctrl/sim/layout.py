@@ -1,0 +1,174 @@
+"""Index layout of the closed loop's per-vehicle arrays, named by what each slot holds.
+
+Every array has a leading vehicle axis ``B`` (``B = 1`` for a single run). A name ``X_FOO``
+is the offset of FOO in array X; ``(n)`` after a description is the slot's width.
+
+* ``adr`` (int64, shared by the batch): model addresses, read by name from the MJCF.
+* ``vi`` (int64, B x VI_LEN) and ``vf`` (float64, B x VF_LEN): per-vehicle configuration.
+* ``vs`` (float64, B x VS_LEN): per-vehicle loop state (held command, lag, estimator, ...).
+* ``meas`` (float64, B x MS_LEN): what the controller saw at the last control step.
+* ``acc`` (float64, B x AC_LEN): streamed metrics (no per-step arrays are kept for them).
+* ``log`` (float64, B x rows x LG_LEN): one row per control step, when the run is recorded.
+* ``track`` (float64, B x steps x TR_LEN): disturbance wrench per physics step (a window).
+* ``ref`` (float64, B x rows x RF_LEN): reference per control step (a window).
+* ``sring`` (float64, B x NS x SR_LEN): raw sensor readings of recent physics steps.
+* ``status`` (int64, B x ST_LEN): termination code, step and detail.
+"""
+
+from __future__ import annotations
+
+# --- termination codes (quad_ctrl.sim.loop.TERMINATIONS names them) -------------------------
+OK = 0
+COMPLETED = 1
+DIVERGED = 2  # MuJoCo auto-reset (BADQACC/QPOS/QVEL) or time not advancing by one step
+MUJOCO_WARNING = 3  # any other MuJoCo warning counter > 0
+NONFINITE_STATE = 4
+OUT_OF_ENVELOPE = 5
+CONTROLLER_NONFINITE = 6
+DISTURBANCE_NONFINITE = 7
+CONTROLLER_ERROR = 8  # a Python controller raised (set from Python, not by the kernel)
+NEED_COMMAND = -1  # driver return: a Python controller must fill ``out`` for this step
+
+# --- adr: model addresses (shared) -------------------------------------------------------------
+AD_QPOS_QUAT = 0  # qpos address of the body's (w, x, y, z) orientation
+AD_QVEL_ROT = 1  # qvel address of the body-frame angular velocity
+AD_BODY = 2  # body id (xfrc_applied row)
+AD_FREE = 3  # 1: free joint (position/velocity in qpos/qvel), 0: test stand
+AD_ROTOR = 4  # (4) rotor actuator ids
+AD_TORQUE = 8  # (3) ideal torque actuator ids
+AD_LEN = 11
+
+# --- vi: per-vehicle integer configuration -----------------------------------------------------
+VI_NSUB = 0  # physics steps per control period
+VI_NSTEPS = 1  # physics steps of the run
+VI_ROTORS = 2  # 1: rotor actuation (mixer), 0: ideal torque
+VI_MIXER = 3  # 0: clip, 1: prioritized
+VI_ALT = 4  # 1: altitude hold sets the collective
+VI_EST = 5  # 1: complementary filter, 0: the attitude sensor as measured
+VI_SDELAY = 6  # sensor age in physics steps (latency + delay)
+VI_RDELAY = 7  # rotor command transport delay in physics steps
+VI_NFAULT = 8  # number of scheduled rotor faults
+VI_EXTERNAL = 9  # 1: the law is a Python compute (filled between driver calls)
+VI_NOISE = 10  # 1: sensor noise on
+VI_LEN = 11
+
+# --- vf: per-vehicle float configuration -------------------------------------------------------
+VF_H = 0  # physics step [s]
+VF_DT = 1  # control period [s]
+VF_OMEGA_MAX = 2  # health envelope |omega| [rad/s]
+VF_THRUST = 3  # fixed collective thrust [N]
+VF_MASS_NOMINAL = 4  # mass the altitude hold assumes [kg]
+VF_MASS_PLANT = 5  # simulated mass (accelerometer model) [kg]
+VF_G = 6  # |gravity| [m/s^2]
+VF_Z_REF = 7  # altitude reference [m]
+VF_KP_Z = 8  # altitude gains: kp [1/s^2], kd [1/s], ki [1/s^3]
+VF_KD_Z = 9
+VF_KI_Z = 10
+VF_K_ACC = 11  # complementary filter gains [1/s]
+VF_K_ATT = 12
+VF_LAG_E = 13  # exp(-h / tau) of the motor lag (0: no lag)
+VF_GYRO_STD = 14  # white noise std: gyro [rad/s], attitude [rad], accelerometer [m/s^2]
+VF_ATT_STD = 15
+VF_ACCEL_STD = 16
+VF_GYRO_BIAS = 17  # (3) gyro bias [rad/s]
+VF_K_RATE = 20  # (3) inner rate-loop bandwidth [1/s]
+VF_J_RATE = 23  # (3) inertia the rate loop assumes [kg m^2]
+VF_BAND = 26  # settling band [rad]
+VF_T_AFTER = 27  # peak error is also streamed from this time on [s]
+VF_TORQUE_LIM = 28  # ideal-torque limit per axis [N m] (inf: none)
+VF_ROTOR_LO = 29  # (4) rotor thrust range [N]
+VF_ROTOR_HI = 33  # (4)
+VF_ROTOR_GAIN = 37  # (4) actuator gain: force = gain * ctrl
+VF_SITE_POS = 41  # (3) imu site position in the body frame [m]
+VF_SITE_QUAT = 44  # (4) imu site orientation in the body frame (w, x, y, z)
+VF_STAND_POS = 48  # (3) world position of the test stand's pivot [m]
+VF_LEN = 51
+
+# --- vs: per-vehicle loop state ---------------------------------------------------------------
+VS_TAU_PREV = 0  # (3) body torque applied over the previous control period (given to the law)
+VS_Z_INT = 3  # altitude integral [m s]
+VS_F_CMD = 4  # (4) rotor command of the mixer, held over the control period [N]
+VS_F_ACT = 8  # (4) rotor force after delay and lag, before faults [N]
+VS_EFF = 12  # (4) rotor effectiveness (faults) [-]
+VS_THRUST = 16  # collective thrust of the last control step [N]
+VS_SAT = 17  # 1 if the mixer saturated at the last control step
+VS_FAULT_NEXT = 18  # index of the next scheduled fault
+VS_LEN = 19
+
+# --- meas: what the controller saw (last control step) ----------------------------------------
+MS_GYRO = 0  # (3) gyro with noise and bias [rad/s]
+MS_QUAT = 3  # (4) attitude given to the controller (sensor or estimate)
+MS_ACCEL = 7  # (3) accelerometer with noise [m/s^2]
+MS_QMEAS = 10  # (4) attitude sensor with noise
+MS_QEST = 14  # (4) estimator output (= sensor without an estimator)
+MS_POS = 18  # (3) position sensor, world [m]
+MS_VEL = 21  # (3) velocity sensor, world [m/s]
+MS_LEN = 24
+
+# --- sring: raw readings of one physics step's state ------------------------------------------
+SR_GYRO = 0  # (3) [rad/s]
+SR_QUAT = 3  # (4)
+SR_ACCEL = 7  # (3) [m/s^2]
+SR_POS = 10  # (3) [m]
+SR_VEL = 13  # (3) [m/s]
+SR_LEN = 16
+
+# --- track: disturbance wrench per physics step -----------------------------------------------
+TR_TORQUE_BODY = 0  # (3) [N m]
+TR_TORQUE_WORLD = 3  # (3) [N m]
+TR_FORCE_BODY = 6  # (3) [N], at the centre of mass
+TR_FORCE_WORLD = 9  # (3) [N], at the centre of mass
+TR_LEN = 12
+
+# --- ref: reference per control step ----------------------------------------------------------
+RF_QUAT = 0  # (4) attitude reference
+RF_OMEGA = 4  # (3) body-rate feed-forward [rad/s]
+RF_ALPHA = 7  # (3) angular-acceleration feed-forward [rad/s^2]
+RF_LEN = 10
+
+# --- acc: streamed metrics --------------------------------------------------------------------
+AC_IAE = 0  # sum e dt [rad s]
+AC_ISE = 1  # sum e^2 dt
+AC_ITAE = 2  # sum t e dt
+AC_PEAK = 3  # max e [rad]
+AC_LAST_OUT = 4  # last row with e > band (-1: none)
+AC_PEAK_U2 = 5  # max |u|^2 [N^2 m^2]
+AC_ENERGY = 6  # sum |u|^2 dt
+AC_OBS2 = 7  # sum |d - dhat|^2
+AC_Z2 = 8  # sum (|Y|^2 + |omega|^2 + |u|^2) dt
+AC_D2 = 9  # sum |d|^2 dt
+AC_FINAL = 10  # e of the last row
+AC_ROWS = 11  # rows done
+AC_SAT_ROWS = 12  # rows with a saturated mixer
+AC_SAT_COUNT = 13  # (4) rows each rotor sat on a limit
+AC_PEAK_AFTER = 17  # max e for t >= VF_T_AFTER
+AC_ALT_PEAK = 18  # max |z - z_ref| [m]
+AC_QUAT_FINAL = 19  # (4) true attitude of the last row
+AC_ALT_MIN = 23  # lowest height of the body origin [m] (free flight; +inf on the stand)
+AC_LEN = 24
+
+# --- log: one row per control step ------------------------------------------------------------
+LG_T = 0  # time [s]
+LG_QUAT = 1  # (4) true attitude
+LG_OMEGA = 5  # (3) true body rate [rad/s]
+LG_POS = 8  # (3) true position of the body origin, world [m]
+LG_VEL = 11  # (3) true velocity, world [m/s]
+LG_TAU_CMD = 14  # (3) requested torque [N m]
+LG_TAU = 17  # (3) applied torque over the following physics step [N m]
+LG_D = 20  # (3) true disturbance torque, body frame [N m]
+LG_DHAT = 23  # (3) observer estimate [N m]
+LG_F_CMD = 26  # (4) rotor command [N]
+LG_F_ACT = 30  # (4) rotor force applied over the following physics step [N]
+LG_THRUST = 34  # collective requested [N]
+LG_SAT = 35  # mixer saturated (0/1)
+LG_QMEAS = 36  # (4) attitude sensor
+LG_QEST = 40  # (4) estimate
+LG_GYRO = 44  # (3) gyro reading [rad/s]
+LG_QREF = 47  # (4) attitude reference
+LG_LEN = 51
+
+# --- status ------------------------------------------------------------------------------------
+ST_CODE = 0
+ST_STEP = 1
+ST_DETAIL = 2
+ST_LEN = 3

@@ -1,0 +1,664 @@
+"""The closed loop of B >= 1 vehicles: set-up, windows of physics steps, and outcomes.
+
+:func:`run_loop` is the only way a scenario is simulated (``run``, ``sweep``, ``analyze``,
+``bench`` and the environments' reference runs go through it). Runs that can share one
+``mujoco.batch.Batch`` (same model structure, control period and law) form a group; a group of
+one steps a plain ``MjData``. Per-vehicle differences a group carries: plant inertia, initial
+state, disturbances, reference, sensor noise/bias/delay, rotor lag/delay/faults, mixer,
+altitude hold, limits, controller parameters (compiled laws) and the run's duration.
+
+Disturbances and references are evaluated window by window (a few thousand physics steps), so
+memory does not grow with the duration except for the optional per-control-step log.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import numpy as np
+from mujoco import batch as mjbatch
+from numpy.typing import NDArray
+
+from quad_ctrl import rotations
+from quad_ctrl.controllers import Command, Controller, Observation
+from quad_ctrl.controllers import kernel_api as KA
+from quad_ctrl.metrics import Metrics
+from quad_ctrl.mixer import Mixer
+from quad_ctrl.model import QuadModel, build_model
+from quad_ctrl.scenario import Scenario
+from quad_ctrl.sim import drivers
+from quad_ctrl.sim import layout as L
+
+__all__ = ["TERMINATIONS", "Outcome", "initial_state", "run_loop"]
+
+F64 = NDArray[np.float64]
+
+#: status code -> termination name (``completed`` is the only normal end).
+TERMINATIONS = {
+    L.COMPLETED: "completed",
+    L.DIVERGED: "diverged",
+    L.MUJOCO_WARNING: "mujoco_warning",
+    L.NONFINITE_STATE: "nonfinite_state",
+    L.OUT_OF_ENVELOPE: "out_of_envelope",
+    L.CONTROLLER_NONFINITE: "controller_nonfinite",
+    L.DISTURBANCE_NONFINITE: "disturbance_nonfinite",
+    L.CONTROLLER_ERROR: "controller_error",
+}
+_WARNING_NAMES = sorted(
+    (n for n in mujoco.mjtWarning.__members__ if n != "mjNWARNING"),
+    key=lambda n: int(mujoco.mjtWarning.__members__[n]),
+)
+#: physics steps per window (disturbance and reference tracks are evaluated per window)
+WINDOW_STEPS = 2048
+
+
+@dataclass
+class Outcome:
+    """What one run produced.
+
+    Attributes:
+        label, controller: the scenario's label and the registered name.
+        termination: ``completed`` or a failure name; termination_time [s] (None if completed).
+        message: human-readable detail.
+        metrics: streamed metrics of the run.
+        peak_error_after: max attitude error from ``acceptance.max_att_err_after`` on [rad].
+        altitude_peak_error: max |z - z_ref| [m] (free flight; 0 on the stand).
+        altitude_min: lowest height of the body origin [m] (free flight; None on the stand).
+        quat_final_wxyz: (4,) true attitude at the last control step.
+        log: (rows, LG_LEN) per-control-step log (layout :mod:`quad_ctrl.sim.layout`), or None.
+        plant_inertia: simulated diagonal inertia [kg m^2]; controller_inertia: the law's (or None).
+        has_observer: the law estimates the disturbance; rotors: rotor actuation.
+        wall_time_s: wall-clock time of the group's loop [s].
+    """
+
+    label: str
+    controller: str
+    termination: str
+    termination_time: float | None
+    message: str
+    metrics: Metrics
+    peak_error_after: float
+    altitude_peak_error: float
+    altitude_min: float | None
+    quat_final_wxyz: F64
+    log: F64 | None
+    plant_inertia: F64
+    controller_inertia: F64 | None
+    has_observer: bool
+    rotors: bool
+    wall_time_s: float = 0.0
+
+
+def initial_state(scenario: Scenario) -> tuple[F64, F64]:
+    """(quat_wxyz (4,), omega_body (3,) [rad/s]) from the scenario's ``[initial]`` table."""
+    ini = scenario.file.initial
+    q0 = rotations.euler_zyx_to_quat(ini.euler_zyx)
+    if ini.omega_body is not None:
+        w0 = np.array(ini.omega_body, dtype=float)
+    elif ini.euler_rates_zyx is not None:
+        w0 = rotations.euler_rates_to_omega_body(ini.euler_zyx, ini.euler_rates_zyx)
+    else:
+        w0 = np.zeros(3)
+    return q0, w0
+
+
+class _PythonLawError(Exception):
+    """A Python controller raised inside a batch (the batch is rerun run by run)."""
+
+
+# --------------------------------------------------------------------------------------------
+# grouping
+
+
+@dataclass
+class _Member:
+    scenario: Scenario
+    label: str
+    controller: Controller  # a B = 1 instance (compiled laws; the group builds its own for Python)
+    law: KA.CompiledLaw | None
+
+
+def _plant_inertia(sc: Scenario) -> tuple[float, float, float] | None:
+    return sc.file.plant.inertia
+
+
+def _model_kwargs(sc: Scenario) -> dict[str, Any]:
+    """build_model keywords of the scenario; the loop steps lag, delays and noise itself."""
+    sf = sc.file
+    kw: dict[str, Any] = dict(
+        timestep=sf.physics.timestep,
+        integrator=sf.physics.integrator,
+        rotor_time_constant=0.0,
+        rotor_delay=0.0,
+        sensor_delay=0.0,
+        payload_mass=sf.plant.payload_mass,
+        payload_offset=sf.plant.payload_offset,
+    )
+    if sf.plant.inertia is not None:
+        kw["inertia"] = sf.plant.inertia
+    else:
+        kw["inertia_scale"] = sf.plant.scale3()
+    return kw
+
+
+def _structure(m: _Member) -> tuple[Any, ...]:
+    sf = m.scenario.file
+    kw = _model_kwargs(m.scenario)
+    kw.pop("inertia", None)
+    kw.pop("inertia_scale", None)
+    law = m.law
+    if law is not None:
+        lkey: tuple[Any, ...] = ("kernel", id(law.update), law.params.shape, law.state_size)
+    else:
+        spec = m.scenario.controller(m.label)
+        lkey = ("python", spec.name, spec.params.model_dump_json(by_alias=True))
+    return (
+        sf.vehicle.mount,
+        sf.vehicle.actuation,
+        tuple(sorted((k, repr(v)) for k, v in kw.items())),
+        m.scenario.n_sub,
+        lkey,
+    )
+
+
+def _member(sc: Scenario, label: str, force_python: bool) -> _Member:
+    spec = sc.controller(label)
+    inst = spec.cls(spec.params, dt=sc.file.control.period, batch_size=1)
+    law = None if force_python else inst.compiled()
+    if law is not None and not isinstance(law, KA.CompiledLaw):
+        raise TypeError(
+            f"controller {spec.name!r}: compiled() must return a CompiledLaw or None, "
+            f"got {type(law).__name__}"
+        )
+    return _Member(sc, label, inst, law)
+
+
+def run_loop(
+    runs: Sequence[tuple[Scenario, str]],
+    *,
+    record: bool = False,
+    nthread: int = 0,
+    force_python: bool = False,
+    batch: bool = True,
+    poll: Callable[[], None] | None = None,
+) -> list[Outcome]:
+    """Simulate each (scenario, controller label) run; outcomes in the order given.
+
+    Args:
+        runs: the runs.
+        record: keep the per-control-step log (single runs, outputs); sweeps stream metrics only.
+        nthread: threads of ``mujoco.batch`` (0: all cores).
+        force_python: run every law through its numpy ``compute`` (tests, benchmarks).
+        batch: group runs into batches (False: every run alone, B = 1).
+        poll: called between windows (e.g. to act on a pending signal); may raise.
+    """
+    members = [_member(sc, lab, force_python) for sc, lab in runs]
+    groups: dict[Any, list[int]] = {}
+    for idx, m in enumerate(members):
+        key = _structure(m) if batch else ("alone", idx)
+        groups.setdefault(key, []).append(idx)
+    out: list[Outcome | None] = [None] * len(members)
+    for idxs in groups.values():
+        try:
+            res = _Group([members[j] for j in idxs], record, nthread, poll).run()
+        except _PythonLawError:
+            # attribute the error: the same runs one at a time
+            res = [_Group([members[j]], record, nthread, poll).run()[0] for j in idxs]
+        for j, r in zip(idxs, res, strict=True):
+            out[j] = r
+    return [r for r in out if r is not None]
+
+
+# --------------------------------------------------------------------------------------------
+# one group
+
+
+def _mjcf_rotor_time_constant(sc: Scenario) -> float:
+    """The MJCF's own first-order rotor lag [s] (dynprm of filter/filterexact rotors; 0: none)."""
+    m = build_model(sc.file.vehicle.mount, timestep=sc.file.physics.timestep)
+    q = QuadModel.from_model(m)
+    taus = []
+    for aid in q.rotor_ids:
+        if m.actuator_dyntype[aid] in (mujoco.mjtDyn.mjDYN_FILTER, mujoco.mjtDyn.mjDYN_FILTEREXACT):
+            taus.append(float(m.actuator_dynprm[aid, 0]))
+        else:
+            taus.append(0.0)
+    return max(taus)
+
+
+class _Group:
+    """B runs of one structure: the model, the batch (or MjData) and the loop's arrays."""
+
+    def __init__(
+        self,
+        members: list[_Member],
+        record: bool,
+        nthread: int,
+        poll: Callable[[], None] | None,
+    ) -> None:
+        self.members = members
+        self.poll = poll
+        self.B = n = len(members)
+        sc0 = members[0].scenario
+        self.model = build_model(sc0.file.vehicle.mount, **_model_kwargs(sc0))
+        self.quad = QuadModel.from_model(self.model)
+        q = self.quad
+        self.rotors = sc0.file.vehicle.actuation == "rotors"
+        self.nsub = sc0.n_sub
+        self.period = sc0.file.control.period
+        self.h = float(self.model.opt.timestep)
+        self.n_steps = np.array([m.scenario.n_steps for m in members], dtype=np.int64)
+        self.n_max = int(self.n_steps.max())
+        law = members[0].law
+        self.law = law
+        self.external = law is None
+        spec0 = sc0.controller(members[0].label)
+        self.has_observer = bool(spec0.cls.has_observer)
+        if self.external:  # one numpy controller for the whole batch
+            self.pyctrl: Controller | None = spec0.cls(spec0.params, dt=self.period, batch_size=n)
+            self.pyctrl.reset()
+        else:
+            self.pyctrl = None
+        m = self.model
+        base = _model_kwargs(sc0)
+        self.inertias = [
+            _inertia_of(mem.scenario) if _model_kwargs(mem.scenario) != base else q.inertia.copy()
+            for mem in members
+        ]
+        if n == 1:
+            self.batch = None
+            self.data = mujoco.MjData(m)
+            d = self.data
+            mujoco.mj_resetDataKeyframe(m, d, m.key("hover").id)
+            self.qpos, self.qvel = d.qpos.reshape(1, -1), d.qvel.reshape(1, -1)
+            self.ctrl = d.ctrl.reshape(1, -1)
+            self.qfrc = d.qfrc_applied.reshape(1, -1)
+            self.xfrc = d.xfrc_applied.reshape(1, m.nbody, 6)
+            self.warn = d.warning.number.reshape(1, -1)
+            self.time = np.zeros(1)
+        else:
+            self.data = None
+            b = mjbatch.Batch(m, nsim=n, nthread=nthread)
+            inert = b.expand("body_inertia")
+            for k in range(n):
+                inert[k, q.body_id] = self.inertias[k]
+            b.set_const()
+            b.reset(keyframe=m.key("hover").id)
+            self.batch = b
+            self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
+            self.qfrc, self.xfrc = b.bind("qfrc_applied"), b.bind("xfrc_applied")
+            self.time = b.bind("time")
+            self.warn = b.warning[:, :, 1]
+        self._arrays(record)
+        for k, mem in enumerate(members):
+            self._setup(k, mem)
+        if self.batch is not None:
+            self.batch.forward()
+        else:
+            mujoco.mj_forward(m, self.data)
+
+    # -- arrays ---------------------------------------------------------------------------------
+    def _arrays(self, record: bool) -> None:
+        n, q = self.B, self.quad
+        mem = self.members
+        adr = np.zeros(L.AD_LEN, dtype=np.int64)
+        adr[L.AD_QPOS_QUAT], adr[L.AD_QVEL_ROT] = q.qpos_quat_adr, q.qvel_rot_adr
+        adr[L.AD_BODY], adr[L.AD_FREE] = q.body_id, 1 if q.mount == "free" else 0
+        adr[L.AD_ROTOR : L.AD_ROTOR + 4] = q.rotor_ids
+        adr[L.AD_TORQUE : L.AD_TORQUE + 3] = q.torque_ids
+        self.adr = adr
+        self.vi = np.zeros((n, L.VI_LEN), dtype=np.int64)
+        self.vf = np.zeros((n, L.VF_LEN))
+        self.vs = np.zeros((n, L.VS_LEN))
+        self.meas = np.zeros((n, L.MS_LEN))
+        sdelay = [self._sensor_age(m.scenario) for m in mem]
+        rdelay = [round(m.scenario.file.rotors.delay / self.h) for m in mem]
+        self.sring = np.zeros((n, max(sdelay) + 1, L.SR_LEN))
+        self.rring = np.zeros((n, max(rdelay) + 1, 4))
+        self.rng = np.zeros(n, dtype=np.uint64)
+        self.falloc = np.zeros((n, 3, 4))
+        self.alloc = np.zeros((n, 4, 4))
+        self.alloc_inv = np.zeros((n, 4, 4))
+        nf = max([len(m.scenario.file.faults) for m in mem] + [1])
+        self.faults = np.zeros((n, nf, 3))
+        self.window = max(1, WINDOW_STEPS // self.nsub) * self.nsub
+        self.track = np.zeros((n, self.window, L.TR_LEN))
+        self.ref = np.zeros((n, self.window // self.nsub + 1, L.RF_LEN))
+        self.obs = np.zeros((n, KA.OBS_LEN))
+        self.out = np.zeros((n, KA.OUT_LEN))
+        law = self.law
+        np_ = 1 if law is None else law.params.shape[0]
+        ns = 1 if law is None else max(law.state_size, 1)
+        self.cparams = np.zeros((n, np_))
+        self.cstate = np.zeros((n, ns))
+        self.acc = np.zeros((n, L.AC_LEN))
+        self.acc[:, L.AC_LAST_OUT] = -1.0
+        self.acc[:, L.AC_ALT_MIN] = np.inf
+        rows = self.n_max // self.nsub if record else 0
+        self.log = np.zeros((n, rows, L.LG_LEN))
+        self.status = np.zeros((n, L.ST_LEN), dtype=np.int64)
+        self.dists: list[list[Any]] = []
+
+    @staticmethod
+    def _sensor_age(sc: Scenario) -> int:
+        """Age of the readings [physics steps]: the latency plus ``sensors.delay``."""
+        sf = sc.file
+        latency = getattr(sf.sensors, "latency", "one_step")
+        return (1 if latency == "one_step" else 0) + round(sf.sensors.delay / sf.physics.timestep)
+
+    def _setup(self, k: int, mem: _Member) -> None:
+        sc, sf = mem.scenario, mem.scenario.file
+        q, m = self.quad, self.model
+        vi, vf, vs = self.vi[k], self.vf[k], self.vs[k]
+        vi[L.VI_NSUB], vi[L.VI_NSTEPS] = self.nsub, sc.n_steps
+        vi[L.VI_ROTORS] = 1 if self.rotors else 0
+        vi[L.VI_MIXER] = 1 if sf.rotors.mixer == "prioritized" else 0
+        vi[L.VI_ALT] = 1 if sf.altitude is not None else 0
+        vi[L.VI_EST] = 1 if sf.sensors.estimator == "complementary" else 0
+        vi[L.VI_SDELAY] = self._sensor_age(sc)
+        vi[L.VI_RDELAY] = round(sf.rotors.delay / self.h)
+        vi[L.VI_NFAULT] = len(sf.faults)
+        vi[L.VI_EXTERNAL] = 1 if self.external else 0
+        s = sf.sensors
+        vi[L.VI_NOISE] = 1 if (s.gyro_noise_std or s.attitude_noise_std or s.accel_noise_std) else 0
+        thrust = sf.vehicle.collective_thrust
+        vf[L.VF_H], vf[L.VF_DT] = self.h, self.period
+        vf[L.VF_OMEGA_MAX] = sf.limits.omega_max
+        vf[L.VF_THRUST] = thrust if thrust is not None else q.hover_thrust()
+        vf[L.VF_MASS_NOMINAL] = q.mass
+        vf[L.VF_MASS_PLANT] = float(m.body_subtreemass[q.body_id])
+        vf[L.VF_G] = float(np.linalg.norm(m.opt.gravity))
+        if sf.altitude is not None:
+            a = sf.altitude
+            vf[L.VF_Z_REF], vf[L.VF_KP_Z], vf[L.VF_KD_Z], vf[L.VF_KI_Z] = a.z_ref, a.kp, a.kd, a.ki
+        else:
+            vf[L.VF_Z_REF] = float(m.key("hover").qpos[2]) if q.mount == "free" else 0.0
+        vf[L.VF_K_ACC], vf[L.VF_K_ATT] = s.k_acc, s.k_att
+        tau = sf.rotors.time_constant
+        if tau is None:
+            tau = _mjcf_rotor_time_constant(sc) if self.rotors else 0.0
+        vf[L.VF_LAG_E] = math.exp(-self.h / tau) if tau > 0 else 0.0
+        vf[L.VF_GYRO_STD], vf[L.VF_ATT_STD] = s.gyro_noise_std, s.attitude_noise_std
+        vf[L.VF_ACCEL_STD] = s.accel_noise_std
+        vf[L.VF_K_RATE : L.VF_K_RATE + 3] = sf.rate_loop.k_rate
+        vf[L.VF_J_RATE : L.VF_J_RATE + 3] = sf.rate_loop.inertia
+        vf[L.VF_BAND] = sf.metrics.settling_band
+        vf[L.VF_T_AFTER] = sf.acceptance.max_att_err_after
+        lim = getattr(sf.vehicle, "torque_limit", None)
+        vf[L.VF_TORQUE_LIM] = np.inf if lim is None else float(lim)
+        if q.mount != "free":
+            vf[L.VF_STAND_POS : L.VF_STAND_POS + 3] = m.body_pos[q.body_id]
+        imu = int(m.sensor("gyro").objid[0])
+        vf[L.VF_SITE_POS : L.VF_SITE_POS + 3] = m.site_pos[imu]
+        vf[L.VF_SITE_QUAT : L.VF_SITE_QUAT + 4] = m.site_quat[imu]
+        # disturbances, then the per-run gyro bias, from the scenario's generator (file order)
+        rng = np.random.default_rng(sf.seed)
+        dists = [d.cls(d.params) for d in sc.disturbances]
+        for dist in dists:
+            dist.reset(rng)
+        self.dists.append(dists)
+        bias = np.asarray(s.gyro_bias, dtype=float)
+        if s.gyro_bias_std > 0:
+            bias = bias + rng.normal(0.0, s.gyro_bias_std, 3)
+        vf[L.VF_GYRO_BIAS : L.VF_GYRO_BIAS + 3] = bias
+        self.rng[k] = np.uint64(sf.seed) ^ np.uint64(0x5DEECE66D)
+        # actuators
+        vs[L.VS_EFF : L.VS_EFF + 4] = 1.0
+        if self.rotors:
+            mixer = Mixer.from_model(m)
+            self.alloc[k], self.alloc_inv[k] = mixer.alloc, mixer.alloc_inv
+            for j, aid in enumerate(q.rotor_ids):
+                lo, hi = m.actuator_ctrlrange[aid] if m.actuator_ctrllimited[aid] else (0, np.inf)
+                vf[L.VF_ROTOR_LO + j], vf[L.VF_ROTOR_HI + j] = lo, hi
+                vf[L.VF_ROTOR_GAIN + j] = m.actuator_gainprm[aid, 0]
+                self.falloc[k, :, j] = mixer.alloc[0, j] * np.array([0.0, 0.0, 1.0])
+            f0, _ = mixer.allocate(vf[L.VF_THRUST], np.zeros(3))
+            vs[L.VS_F_CMD : L.VS_F_CMD + 4] = f0
+            vs[L.VS_F_ACT : L.VS_F_ACT + 4] = f0
+            vs[L.VS_THRUST] = vf[L.VF_THRUST]
+            self.rring[k, :, :] = f0
+            self.ctrl[k, list(q.rotor_ids)] = f0 / vf[L.VF_ROTOR_GAIN : L.VF_ROTOR_GAIN + 4]
+        for fi, f in enumerate(sorted(sf.faults, key=lambda f: (round(f.t / self.h), f.rotor))):
+            self.faults[k, fi] = (round(f.t / self.h), f.rotor - 1, f.effectiveness)
+        # initial state
+        q0, w0 = initial_state(sc)
+        self.qpos[k, q.qpos_quat_adr : q.qpos_quat_adr + 4] = q0
+        self.qvel[k, q.qvel_rot_adr : q.qvel_rot_adr + 3] = w0
+        if mem.law is not None:
+            self.cparams[k, : mem.law.params.shape[0]] = mem.law.params
+
+    # -- tracks -----------------------------------------------------------------------------------
+    def _fill_window(self, i0: int, i_end: int) -> None:
+        from quad_ctrl.disturbances import sum_by_frame
+
+        t = np.arange(i0, i_end) * self.h
+        row0 = i0 // self.nsub
+        rows = (i_end - 1) // self.nsub - row0 + 1
+        t_rows = (row0 + np.arange(rows)) * self.period
+        self.track[:] = 0.0
+        self.ref[:] = 0.0
+        for k, mem in enumerate(self.members):
+            body, world = sum_by_frame(self.dists[k], t)
+            self.track[k, : len(t), L.TR_TORQUE_BODY : L.TR_TORQUE_BODY + 3] = body
+            self.track[k, : len(t), L.TR_TORQUE_WORLD : L.TR_TORQUE_WORLD + 3] = world
+            self.ref[k, :rows, L.RF_QUAT : L.RF_QUAT + 4] = _reference_quat(mem.scenario, t_rows)
+
+    def _args(self, i0: int) -> tuple[Any, ...]:
+        return (
+            self.qpos, self.qvel, self.ctrl, self.qfrc, self.xfrc, self.warn, self.adr, self.vi,
+            self.vf, self.vs, self.meas, self.sring, self.rring, self.rng, self.falloc,
+            self.alloc, self.alloc_inv, self.faults, self.track, i0, self.ref,
+            i0 // self.nsub, self.obs, self.out, self.cparams, self.cstate, self.acc, self.log,
+            self.status, self.has_observer,
+        )  # fmt: skip
+
+    # -- Python laws ----------------------------------------------------------------------------
+    def _python_command(self, i: int) -> None:
+        """One ``compute`` for the whole batch into ``out``; raises _PythonLawError on failure."""
+        assert self.pyctrl is not None
+        o = self.obs
+        n = self.B
+        obs = Observation(
+            gyro_body=o[:, KA.OBS_GYRO : KA.OBS_GYRO + 3].copy(),
+            quat_wxyz=o[:, KA.OBS_QUAT : KA.OBS_QUAT + 4].copy(),
+            accel_body=o[:, KA.OBS_ACCEL : KA.OBS_ACCEL + 3].copy(),
+            torque_applied_body=o[:, KA.OBS_TAU_PREV : KA.OBS_TAU_PREV + 3].copy(),
+            quat_ref_wxyz=o[:, KA.OBS_QUAT_REF : KA.OBS_QUAT_REF + 4].copy(),
+            dt=self.period,
+            t=i * self.h,
+            omega_ref_body=o[:, KA.OBS_OMEGA_REF : KA.OBS_OMEGA_REF + 3].copy(),
+            alpha_ref_body=o[:, KA.OBS_ALPHA_REF : KA.OBS_ALPHA_REF + 3].copy(),
+        )
+        try:
+            cmd = self.pyctrl.compute(obs)
+            if not isinstance(cmd, Command):
+                raise TypeError(f"compute returned {type(cmd).__name__}, not a Command")
+            _command_into(cmd, self.out, n)
+        except (Exception, SystemExit) as exc:  # a plugin's bug ends its run, named
+            raise _PythonLawError(f"{type(exc).__name__}: {exc}") from exc
+
+    # -- the loop -------------------------------------------------------------------------------
+    def run(self) -> list[Outcome]:
+        """Simulate to the end (or every vehicle's failure) and return the outcomes."""
+        import time
+
+        t0 = time.perf_counter()
+        law = drivers.no_law if self.law is None else self.law.update
+        error = ""
+        i = 0
+        done = False
+        while not done and i <= self.n_max:
+            i0 = i
+            i_end = min(i0 + self.window, self.n_max + 1)
+            self._fill_window(i0, i_end)
+            a = self._args(i0)
+            if self.batch is None:
+                d = self.data
+                resume = False
+                while True:
+                    code, i = drivers.drive_single(
+                        law, self.model._address, d._address, i, i_end, resume, self.time, a
+                    )
+                    if code != L.NEED_COMMAND:
+                        break
+                    try:
+                        self._python_command(i)
+                    except _PythonLawError as exc:
+                        error = str(exc)
+                        self.status[0] = (L.CONTROLLER_ERROR, i, 0)
+                        code = L.CONTROLLER_ERROR
+                        break
+                    resume = True
+                done = code != L.OK
+            else:
+                b = self.batch
+                for i in range(i0, i_end):
+                    alive, need = drivers.drive_batch(law, i, False, self.time, a)
+                    if need == L.NEED_COMMAND:
+                        if self.B == 1:
+                            raise AssertionError("unreachable")
+                        self._python_command(i)  # raises _PythonLawError: rerun one by one
+                        alive, _ = drivers.drive_batch(law, i, True, self.time, a)
+                    if alive == 0:
+                        done = True
+                        break
+                    b.step()
+                else:
+                    i = i_end
+            if self.poll is not None:
+                self.poll()
+        wall = time.perf_counter() - t0
+        return [self._outcome(k, wall, error) for k in range(self.B)]
+
+    def _outcome(self, k: int, wall: float, error: str) -> Outcome:
+        mem = self.members[k]
+        code, step, detail = (int(v) for v in self.status[k])
+        if code == L.OK:  # ran out of steps without the final check (cannot happen)
+            code = L.COMPLETED
+        t_stop = step * self.h
+        name = TERMINATIONS.get(code, "unknown")
+        message = describe(code, detail, t_stop, mem.label)
+        if code == L.CONTROLLER_ERROR:
+            message = f"controller {mem.label!r} raised at t = {t_stop:.6g} s: {error}"
+        acc = self.acc[k]
+        rows = int(acc[L.AC_ROWS])
+        ci = mem.controller.nominal_inertia()
+        return Outcome(
+            label=mem.label,
+            controller=mem.scenario.controller(mem.label).name,
+            termination=name,
+            termination_time=None if code == L.COMPLETED else t_stop,
+            message=message,
+            metrics=_metrics(
+                acc, self.period, float(self.vf[k, L.VF_BAND]), self.has_observer, self.rotors
+            ),
+            peak_error_after=float(acc[L.AC_PEAK_AFTER]),
+            altitude_peak_error=float(acc[L.AC_ALT_PEAK]),
+            altitude_min=float(acc[L.AC_ALT_MIN]) if math.isfinite(acc[L.AC_ALT_MIN]) else None,
+            quat_final_wxyz=acc[L.AC_QUAT_FINAL : L.AC_QUAT_FINAL + 4].copy()
+            if rows
+            else np.full(4, np.nan),
+            log=self.log[k, :rows].copy() if self.log.shape[1] else None,
+            plant_inertia=self.inertias[k].copy(),
+            controller_inertia=None if ci is None else np.asarray(ci, dtype=float),
+            has_observer=self.has_observer,
+            rotors=self.rotors,
+            wall_time_s=wall,
+        )
+
+
+def _inertia_of(sc: Scenario) -> F64:
+    m = build_model(sc.file.vehicle.mount, **_model_kwargs(sc))
+    return QuadModel.from_model(m).inertia.copy()
+
+
+def _reference_quat(sc: Scenario, t_rows: F64) -> F64:
+    """Attitude reference at control-step times: identity, then the step of ``[reference]``."""
+    ref = sc.file.reference
+    out = np.tile([1.0, 0.0, 0.0, 0.0], (t_rows.shape[0], 1))
+    if any(v != 0.0 for v in ref.euler_zyx):
+        out[t_rows >= ref.t_step - 1e-12] = rotations.euler_zyx_to_quat(ref.euler_zyx)
+    return out
+
+
+def _command_into(cmd: Command, out: F64, n: int) -> None:
+    """Write a numpy Command for n vehicles into the loop's ``out`` rows (shape-checked)."""
+    out[:] = 0.0
+    if cmd.rate_body is not None:
+        rate = np.asarray(cmd.rate_body, dtype=float)
+        if rate.shape != (n, 3):
+            raise ValueError(f"returned rate_body of shape {rate.shape}, expected ({n}, 3)")
+        out[:, KA.OUT_RATE : KA.OUT_RATE + 3] = rate
+        out[:, KA.OUT_KIND] = KA.KIND_RATE
+    else:
+        tau = np.asarray(cmd.torque_body, dtype=float)
+        if tau.shape != (n, 3):
+            raise ValueError(f"returned torque_body of shape {tau.shape}, expected ({n}, 3)")
+        out[:, KA.OUT_TORQUE : KA.OUT_TORQUE + 3] = tau
+    if cmd.dhat_body is not None:
+        dh = np.asarray(cmd.dhat_body, dtype=float)
+        if dh.shape != (n, 3):
+            raise ValueError(f"returned dhat_body of shape {dh.shape}, expected ({n}, 3)")
+        out[:, KA.OUT_DHAT : KA.OUT_DHAT + 3] = dh
+    if cmd.thrust is not None:
+        th = np.asarray(cmd.thrust, dtype=float).reshape(-1)
+        if th.shape not in ((n,), (1,)):
+            raise ValueError(f"returned thrust of shape {th.shape}, expected ({n},)")
+        out[:, KA.OUT_THRUST] = th
+        out[:, KA.OUT_HAS_THRUST] = 1.0
+
+
+def _metrics(acc: F64, dt: float, band: float, observer: bool, rotors: bool) -> Metrics:
+    rows = int(acc[L.AC_ROWS])
+    sat_t = float(acc[L.AC_SAT_ROWS] * dt) if rotors else None
+    sat_c = [int(c) for c in acc[L.AC_SAT_COUNT : L.AC_SAT_COUNT + 4]] if rotors else None
+    if rows == 0:
+        nan = float("nan")
+        return Metrics(nan, nan, nan, nan, None, band, nan, nan, None, None, nan, sat_t, sat_c)
+    last = int(acc[L.AC_LAST_OUT])
+    if last < 0:
+        settling: float | None = 0.0
+    elif last + 1 < rows:
+        settling = (last + 1) * dt
+    else:
+        settling = None
+    return Metrics(
+        iae=float(acc[L.AC_IAE]),
+        ise=float(acc[L.AC_ISE]),
+        itae=float(acc[L.AC_ITAE]),
+        peak_error=float(acc[L.AC_PEAK]),
+        settling_time=settling,
+        settling_band=band,
+        peak_torque=float(math.sqrt(acc[L.AC_PEAK_U2])),
+        control_energy=float(acc[L.AC_ENERGY]),
+        observer_rms=float(math.sqrt(acc[L.AC_OBS2] / rows)) if observer else None,
+        l2_ratio=float(math.sqrt(acc[L.AC_Z2] / acc[L.AC_D2])) if acc[L.AC_D2] > 0 else None,
+        final_error=float(acc[L.AC_FINAL]),
+        time_saturated=sat_t,
+        saturation_counts=sat_c,
+    )
+
+
+def describe(status: int, detail: int, t: float, label: str) -> str:
+    """Human-readable detail of a termination code."""
+    if status == L.COMPLETED:
+        return "completed"
+    if status in (L.DIVERGED, L.MUJOCO_WARNING):
+        if detail >= 0:
+            w = _WARNING_NAMES[detail] if detail < len(_WARNING_NAMES) else str(detail)
+            return f"MuJoCo warning {w} at t = {t:.6g} s (MuJoCo resets a diverged state)"
+        return f"simulation time did not advance by one step at t = {t:.6g} s (silent reset)"
+    if status == L.NONFINITE_STATE:
+        return f"non-finite state (index {detail}) at t = {t:.6g} s"
+    if status == L.OUT_OF_ENVELOPE:
+        return f"body rate above limits.omega_max at t = {t:.6g} s"
+    if status == L.CONTROLLER_NONFINITE:
+        what = "thrust" if detail == 3 else f"torque (axis {'xyz'[detail]})"
+        return f"controller {label!r} returned a non-finite {what} at t = {t:.6g} s"
+    if status == L.DISTURBANCE_NONFINITE:
+        return f"disturbance is non-finite (axis {'xyz'[detail]}) at t = {t:.6g} s"
+    return f"status {status} at t = {t:.6g} s"

@@ -1,0 +1,160 @@
+"""The one closed loop: batched equals single, compiled equals numpy, every entry point uses it."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+from conftest import PAPER, SCENARIOS
+
+from quad_ctrl import load_scenario
+from quad_ctrl.batch import run_many
+from quad_ctrl.runner import run
+from quad_ctrl.scenario import scenario_from_data
+from quad_ctrl.sim import loop as loop_mod
+
+BUILTINS = ("hinf", "composite", "pid", "geometric", "lqr")
+
+
+def _rotor_noise_estimator(duration=1.0, seed=0, inertia_scale=1.0, tau=None):
+    """gust.toml (free flight, rotors, lag, delay) plus sensor noise, bias and the estimator."""
+    sc = load_scenario(SCENARIOS / "gust.toml")
+    raw = copy.deepcopy(sc.raw)
+    raw["duration"] = duration
+    raw["seed"] = seed
+    raw["plant"] = {"inertia_scale": inertia_scale}
+    raw["sensors"] = {
+        "gyro_noise_std": 0.01,
+        "gyro_bias_std": 0.005,
+        "attitude_noise_std": 0.005,
+        "accel_noise_std": 0.05,
+        "delay": 0.002,
+        "estimator": "complementary",
+        "k_acc": 0.0,
+        "k_att": 1.0,
+    }
+    if tau is not None:
+        raw.setdefault("rotors", {})["time_constant"] = tau
+    raw["disturbances"][0]["t_start"] = 0.2
+    return scenario_from_data(raw, sc.source)
+
+
+METRIC_KEYS = ("iae", "ise", "itae", "peak_error", "control_energy", "peak_torque", "final_error")
+
+
+@pytest.mark.parametrize("label", BUILTINS)
+def test_batch_equals_single_with_rotors_lag_noise_and_estimator(label):
+    runs = [
+        _rotor_noise_estimator(seed=s, inertia_scale=f, tau=t)
+        for s, f, t in ((0, 1.0, None), (1, 1.2, 0.03), (2, 0.9, 0.01), (3, 1.1, None))
+    ]
+    batched = run_many(runs, label)
+    single = run_many(runs, label, batch=False)
+    for b, s in zip(batched, single, strict=True):
+        assert b["termination"] == s["termination"] == "completed"
+        # mujoco.batch is bit-identical to one MjData per simulation, and each vehicle runs the
+        # same compiled step: the numbers are equal, not merely close
+        assert b["quat_final_wxyz"] == s["quat_final_wxyz"]
+        for key in METRIC_KEYS:
+            assert b[key] == s[key], key
+    # the runs differ from each other (seeded noise, inertia and lag per vehicle)
+    assert len({r["iae"] for r in batched}) == len(batched)
+
+
+def test_batch_equals_single_for_a_numpy_plugin_called_once_per_step_for_the_batch(monkeypatch):
+    from quad_ctrl.controllers import CONTROLLERS
+
+    cls = CONTROLLERS.get("pid")
+    calls = []
+    real = cls.compute
+
+    def counting(self, obs):
+        calls.append(obs.gyro_body.shape[0])
+        return real(self, obs)
+
+    monkeypatch.setattr(cls, "compute", counting)
+    runs = [_rotor_noise_estimator(duration=0.2, seed=s) for s in range(3)]
+    batched = run_many(runs, "pid", force_python=True)
+    n_batch_calls = len(calls)
+    single = run_many(runs, "pid", force_python=True, batch=False)
+    compiled = run_many(runs, "pid")
+    # one compute per control step for all three vehicles (0.2 s at 2 ms: 100 steps)
+    assert n_batch_calls == 100 and set(calls[:n_batch_calls]) == {3}
+    for b, s, c in zip(batched, single, compiled, strict=True):
+        assert b["quat_final_wxyz"] == s["quat_final_wxyz"]
+        for key in METRIC_KEYS:
+            assert b[key] == s[key]
+            # the compiled form is the same law in scalar code: equal to rounding
+            assert c[key] == pytest.approx(b[key], rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize("label", BUILTINS)
+def test_compiled_form_equals_numpy_form_of_every_builtin(label):
+    sc = _rotor_noise_estimator(duration=0.5)
+    fast, slow = run(sc, label), run(sc, label, force_python=True)
+    assert fast.completed and slow.completed
+    np.testing.assert_allclose(fast.quat_wxyz, slow.quat_wxyz, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(fast.torque_cmd_body, slow.torque_cmd_body, rtol=0, atol=1e-9)
+
+
+def test_a_raising_plugin_in_a_batch_is_attributed_to_its_own_run():
+    text = PAPER.read_text()
+    sc = load_scenario(PAPER)
+    raw = copy.deepcopy(sc.raw)
+    raw["duration"] = 0.05
+    raw["controllers"] = {"c": {"controller": "test_scripted", "torque": [0.0, 0.0, 0.0]}}
+    ok = scenario_from_data(raw, "ok")
+    raw_bad = copy.deepcopy(raw)
+    raw_bad["controllers"]["c"]["raise_after"] = 0.02
+    bad = scenario_from_data(raw_bad, "bad")
+    assert text  # the paper file is readable
+    rows = run_many([ok, bad, ok], "c")
+    assert [r["termination"] for r in rows] == ["completed", "controller_error", "completed"]
+    assert "RuntimeError: plugin bug" in rows[1]["message"]
+
+
+def test_system_exit_inside_compute_ends_the_run_not_the_process():
+    from quad_ctrl.controllers import CONTROLLERS
+
+    cls = CONTROLLERS.get("test_scripted")
+    sc = load_scenario(PAPER)
+    raw = copy.deepcopy(sc.raw)
+    raw["duration"] = 0.01
+    raw["controllers"] = {"c": {"controller": "test_scripted", "torque": [0.0, 0.0, 0.0]}}
+    scn = scenario_from_data(raw, "exit")
+
+    def leave(self, obs):
+        raise SystemExit(0)
+
+    orig = cls.compute
+    cls.compute = leave
+    try:
+        r = run(scn, "c")
+    finally:
+        cls.compute = orig
+    assert r.termination == "controller_error" and "SystemExit" in r.message
+
+
+def test_every_entry_point_goes_through_the_one_loop(monkeypatch, tmp_path):
+    calls = []
+    real = loop_mod._Group.run
+
+    def spy(self):
+        calls.append(self.B)
+        return real(self)
+
+    monkeypatch.setattr(loop_mod._Group, "run", spy)
+    sc = load_scenario(PAPER)
+    raw = copy.deepcopy(sc.raw)
+    raw["duration"] = 0.05
+    short = scenario_from_data(raw, "short")
+    run(short, "hinf")
+    assert calls == [1]
+    run_many([short] * 3, "hinf")
+    assert calls[-1] == 3
+    from quad_ctrl.bench import bench
+
+    n = len(calls)
+    bench(str(PAPER), repeats=1, duration=0.05, extras=False)
+    assert len(calls) > n
