@@ -1,29 +1,122 @@
-"""Speed measurement: the runner's closed loop against plain ``mj_step`` on the same model.
+"""Speed of the one closed loop against bare MuJoCo stepping, measured side by side in one process.
 
-Both are measured in one process on the paper scenario's model and integrator, interleaved,
-best of several repetitions, with the composite controller updating at every physics step and
-the health checks and recording on.
+Every ratio is closed-loop steps per second over bare steps per second of the same model, the
+median over the repeats, each repeat timing the two interleaved:
+
+* ``ratio``: the built-in law (``composite``), single run, against a Python loop of
+  ``mujoco.mj_step`` on a plain MjData of the same model (the paper's 1 kHz control);
+* ``python_ratio`` / ``kernel_plugin_ratio``: the example plugin's numpy form / its compiled
+  form, single run, same stand and rate;
+* ``batch_ratio``, ``plugin_batch_ratio``, ``rotor_batch_ratio`` (and ``rotor_batch_ratio_pid``):
+  256 runs of the paper set-up (composite), of the example numpy plugin, and of
+  ``scenarios/gust.toml``'s set-up (rotors, lag, delay, noise, estimator; composite, then pid)
+  against bare stepping of a ``mujoco.batch.Batch`` of the same model, size and threads.
 """
 
 from __future__ import annotations
 
-import dataclasses
+import copy
+import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
 import mujoco
+import numpy as np
+from mujoco import batch as mjbatch
 
-from quad_ctrl.runner import Simulation
-from quad_ctrl.scenario import Scenario, load_scenario
+from quad_ctrl.paths import scenarios_dir
+from quad_ctrl.scenario import Scenario, load_scenario, scenario_from_data
+from quad_ctrl.sim import loop as L
 
 __all__ = ["bench"]
 
+EXAMPLE = "example_qpd"
+#: the example plugin with gains equivalent to the paper's hinf law near hover (kp = 4 b, kd = a)
+EXAMPLE_GAINS = {"kp": 8.0, "kd": 2.1708}
 
-def _one_step_control(sc: Scenario) -> Scenario:
-    ctrl = sc.file.control.model_copy(update={"period": sc.file.physics.timestep})
-    return dataclasses.replace(sc, file=sc.file.model_copy(update={"control": ctrl}))
+
+def _with(sc: Scenario, **top: Any) -> Scenario:
+    raw = copy.deepcopy(sc.raw)
+    for key, value in top.items():
+        raw[key] = value
+    return scenario_from_data(raw, sc.source)
+
+
+def _example_plugin() -> str | None:
+    """Register the example plugin from the source tree if it is not installed; None if absent."""
+    from quad_ctrl.controllers import CONTROLLERS
+
+    if EXAMPLE in CONTROLLERS:
+        return None
+    src = Path(__file__).resolve().parents[1] / "examples" / "quad_ctrl_example_plugin"
+    if not src.is_dir():
+        return "the example plugin is not installed (pip install examples/quad_ctrl_example_plugin)"
+    sys.path.insert(0, str(src))
+    try:
+        import quad_ctrl_example_plugin as plug
+    finally:
+        sys.path.remove(str(src))
+    CONTROLLERS.add(EXAMPLE, plug.QuaternionPD, origin=f"bench: {src}")
+    return None
+
+
+def _group(runs: list[tuple[Scenario, str]], force_python: bool = False) -> L._Group:
+    members = [L.member(sc, lab, force_python) for sc, lab in runs]
+    return L._Group(members, False, 0, None)
+
+
+def _time_group(runs: list[tuple[Scenario, str]], force_python: bool = False) -> float:
+    """Vehicle-steps per second of one group's loop (set-up excluded)."""
+    g = _group(runs, force_python)
+    t0 = time.perf_counter()
+    out = g.run()
+    wall = time.perf_counter() - t0
+    bad = [o.message for o in out if o.termination != "completed"]
+    if bad:
+        raise RuntimeError(f"benchmark run did not complete: {bad[0]}")
+    return sum(int(s) for s in g.n_steps) / wall
+
+
+def _bare_single(sc: Scenario, label: str) -> float:
+    g = _group([(sc, label)])
+    m, d = g.model, mujoco.MjData(g.model)
+    mujoco.mj_resetDataKeyframe(m, d, m.key("hover").id)
+    d.ctrl[:] = g.ctrl[0]
+    n = sc.n_steps
+    step = mujoco.mj_step
+    t0 = time.perf_counter()
+    for _ in range(n):
+        step(m, d)
+    return n / (time.perf_counter() - t0)
+
+
+def _bare_batch(sc: Scenario, label: str, n_runs: int) -> float:
+    """Steps/s of a Batch of the loop's model, size and threads, holding the initial controls."""
+    g = _group([(sc, label)])
+    b = mjbatch.Batch(g.model, nsim=n_runs, nthread=0)
+    b.reset(keyframe=g.model.key("hover").id)
+    b.bind("ctrl")[:] = g.ctrl[0]
+    b.forward()
+    n = sc.n_steps
+    t0 = time.perf_counter()
+    for _ in range(n):
+        b.step()
+    return n * n_runs / (time.perf_counter() - t0)
+
+
+def _ratio(closed: Any, bare: Any, repeats: int) -> tuple[float, float, float]:
+    """Median closed/bare over interleaved repeats: (ratio, closed steps/s, bare steps/s)."""
+    rs, cs, bs = [], [], []
+    for _ in range(repeats):
+        b = bare()
+        c = closed()
+        rs.append(c / b)
+        cs.append(c)
+        bs.append(b)
+    return statistics.median(rs), statistics.median(cs), statistics.median(bs)
 
 
 def bench(
@@ -33,95 +126,115 @@ def bench(
     duration: float = 5.0,
     controller: str = "composite",
     extras: bool = True,
+    batch_runs: int = 256,
+    batch_duration: float = 1.0,
 ) -> dict[str, Any]:
-    """Return ``bare_steps_per_s``, ``closed_loop_steps_per_s`` and ``ratio`` (and context).
+    """Return the speed figures (see the module docstring) as a JSON-ready dict.
 
-    With ``extras``: ``rrd_overhead`` (extra run time with --rrd over the run without it),
-    ``render_fps`` / ``bare_render_fps`` / ``render_ratio`` (tiles per second of the video path's
-    render stage against a bare mujoco.Renderer loop, same scene and size) and ``encode_fps``.
+    Args:
+        scenario_path: the single-run scenario (the paper's).
+        repeats: interleaved repetitions per ratio (the median is reported).
+        duration: simulated time of each single run [s].
+        controller: the built-in law of ``ratio``.
+        extras: also the plugin, batch, recording and render figures.
+        batch_runs: runs per batch.
+        batch_duration: simulated time of each batched run [s].
     """
-    sc = load_scenario(scenario_path)
-    sc = _one_step_control(sc)
-    sc = dataclasses.replace(sc, file=sc.file.model_copy(update={"duration": duration}))
-    spec = sc.controller(controller)
-    warm = Simulation(sc, spec)
-    warm.run()  # compile and warm caches
-    n = warm.n_steps
-    bare_best, loop_best = 0.0, 0.0
-    for _ in range(repeats):
-        sim = Simulation(sc, spec)
-        m, d = sim.model, sim.data
-        t0 = time.perf_counter()
-        for _ in range(n):
-            mujoco.mj_step(m, d)
-        bare_best = max(bare_best, n / (time.perf_counter() - t0))
-        sim = Simulation(sc, spec)
-        t0 = time.perf_counter()
-        status = sim.step_loop()
-        loop_best = max(loop_best, n / (time.perf_counter() - t0))
-        if status != 1:
-            raise RuntimeError(f"benchmark run did not complete (status {status})")
+    sc = _with(load_scenario(scenario_path), duration=duration)
+    L.run_loop([(sc, controller)])  # compile and warm caches
+    ratio, closed, bare = _ratio(
+        lambda: _time_group([(sc, controller)]), lambda: _bare_single(sc, controller), repeats
+    )
     out: dict[str, Any] = {
-        "bare_steps_per_s": round(bare_best, 1),
-        "closed_loop_steps_per_s": round(loop_best, 1),
-        "ratio": round(loop_best / bare_best, 4),
+        "bare_steps_per_s": round(bare, 1),
+        "closed_loop_steps_per_s": round(closed, 1),
+        "ratio": round(ratio, 4),
         "scenario": str(scenario_path),
         "controller": controller,
         "integrator": sc.file.physics.integrator,
         "timestep": sc.file.physics.timestep,
-        "steps": n,
+        "control_period": sc.file.control.period,
+        "steps": sc.n_steps,
         "repeats": repeats,
     }
-    if extras:
-        out.update(_rrd_overhead(scenario_path, repeats=max(2, repeats // 2)))
-        out.update(_render(scenario_path))
-        out.update(_batch(scenario_path))
+    if not extras:
+        return out
+    out.update(_plugin_figures(sc, repeats, batch_runs, batch_duration))
+    out.update(_batch_figures(sc, controller, repeats, batch_runs, batch_duration))
+    out.update(_rrd_overhead(scenario_path, repeats=max(2, repeats // 2)))
+    out.update(_render(scenario_path))
     return out
 
 
-def _batch(
-    scenario_path: str, *, n_runs: int = 256, controller: str = "composite"
-) -> dict[str, Any]:
-    """Closed-loop vehicle-steps per second of ``n_runs`` full runs stepped together.
+def _plugin_scenario(sc: Scenario) -> Scenario:
+    return _with(sc, controllers={"qpd": {"controller": EXAMPLE, **EXAMPLE_GAINS}})
 
-    Against the same model stepped the same way (``mujoco.batch``, all threads), no controller.
-    """
-    import numpy as np
-    from mujoco import batch as mjbatch
 
-    from quad_ctrl.batch import _run_group
-    from quad_ctrl.model import build_model
-
-    sc = _one_step_control(load_scenario(scenario_path))
-    runs = [sc] * n_runs
-    _run_group(runs[:2], controller, 0)  # compile
-    steps = sc.n_steps * n_runs
+def _plugin_figures(sc: Scenario, repeats: int, n_runs: int, dur: float) -> dict[str, Any]:
+    reason = _example_plugin()
+    keys = ("python_ratio", "kernel_plugin_ratio", "plugin_batch_ratio")
+    if reason is not None:
+        return {**{k: None for k in keys}, **{f"{k}_reason": reason for k in keys}}
+    ps = _plugin_scenario(sc)
     t0 = time.perf_counter()
-    res = _run_group(runs, controller, 0)
-    closed = steps / (time.perf_counter() - t0)
-    if not all(r["termination"] == "completed" for r in res):
-        raise RuntimeError("batch benchmark runs did not complete")
-    sf = sc.file
-    model = build_model(
-        sf.vehicle.mount, timestep=sf.physics.timestep, integrator=sf.physics.integrator
+    L.run_loop([(ps, "qpd")])  # the plugin's kernel compiles here
+    compile_s = time.perf_counter() - t0
+    py, py_c, _ = _ratio(
+        lambda: _time_group([(ps, "qpd")], True), lambda: _bare_single(ps, "qpd"), repeats
     )
-    b = mjbatch.Batch(model, nsim=n_runs, nthread=0)
-    b.reset(keyframe=0)
-    qvel = b.bind("qvel")
-    qvel[:] = np.tile([-2.6, 1.0, 10.6], (n_runs, 1))
-    b.step()
-    n_bare = min(sc.n_steps, 3000)  # a rate: the uncontrolled batch's cost per step is constant
-    t0 = time.perf_counter()
-    for _ in range(n_bare):
-        b.step()
-    bare = n_bare * n_runs / (time.perf_counter() - t0)
+    kern, kern_c, _ = _ratio(
+        lambda: _time_group([(ps, "qpd")]), lambda: _bare_single(ps, "qpd"), repeats
+    )
+    pb = _with(ps, duration=dur)
+    runs = [(pb, "qpd")] * n_runs
+    pbr, pb_c, _ = _ratio(
+        lambda: _time_group(runs, True),
+        lambda: _bare_batch(pb, "qpd", n_runs),
+        max(1, repeats // 2),
+    )
     return {
-        "batch_runs": n_runs,
-        "batch_threads": b.nthread,
-        "batch_steps_per_s": round(closed, 1),
-        "bare_batch_steps_per_s": round(bare, 1),
-        "batch_ratio": round(closed / bare, 4),
+        "python_ratio": round(py, 4),
+        "python_steps_per_s": round(py_c, 1),
+        "kernel_plugin_ratio": round(kern, 4),
+        "kernel_plugin_steps_per_s": round(kern_c, 1),
+        "kernel_plugin_first_run_s": round(compile_s, 2),
+        "plugin_batch_ratio": round(pbr, 4),
+        "plugin_batch_steps_per_s": round(pb_c, 1),
     }
+
+
+def _batch_figures(
+    sc: Scenario, controller: str, repeats: int, n_runs: int, dur: float
+) -> dict[str, Any]:
+    reps = max(1, repeats // 2)
+    pb = _with(sc, duration=dur)
+    runs = [(pb, controller)] * n_runs
+    L.run_loop(runs[:2])
+    br, b_c, b_b = _ratio(
+        lambda: _time_group(runs), lambda: _bare_batch(pb, controller, n_runs), reps
+    )
+    out: dict[str, Any] = {
+        "batch_runs": n_runs,
+        "batch_threads": mjbatch.Batch(_group([(pb, controller)]).model, nsim=n_runs).nthread,
+        "batch_duration": dur,
+        "batch_steps_per_s": round(b_c, 1),
+        "bare_batch_steps_per_s": round(b_b, 1),
+        "batch_ratio": round(br, 4),
+    }
+    gust = load_scenario(scenarios_dir() / "gust.toml")
+    g = _with(gust, duration=dur, control={"period": gust.file.physics.timestep})
+    for lab, key in (("composite", "rotor_batch_ratio"), ("pid", "rotor_batch_ratio_pid")):
+        if lab not in [c.label for c in g.controllers]:
+            out[key], out[f"{key}_reason"] = None, f"gust.toml has no controller {lab!r}"
+            continue
+        gr = [(g, lab)] * n_runs
+        L.run_loop(gr[:2])
+        r, c, b = _ratio(lambda gr=gr: _time_group(gr), lambda lab=lab: _bare_batch(g, lab, n_runs),
+                         reps)  # fmt: skip
+        out[key] = round(r, 4)
+        out[f"{key.replace('_ratio', '')}_steps_per_s"] = round(c, 1)
+        out[f"bare_{key.replace('_ratio', '')}_steps_per_s"] = round(b, 1)
+    return out
 
 
 def _rrd_overhead(scenario_path: str, *, repeats: int) -> dict[str, Any]:
@@ -157,39 +270,44 @@ def _rrd_overhead(scenario_path: str, *, repeats: int) -> dict[str, Any]:
 def _render(
     scenario_path: str, *, frames: int = 40, width: int = 640, height: int = 480
 ) -> dict[str, Any]:
-    """The video path's render stage against a bare mujoco.Renderer loop; encoding on its own."""
-    import mediapy
-    import numpy as np
+    """The video path's render stage against a bare mujoco.Renderer loop; encoding on its own.
 
-    from quad_ctrl.model import build_model
+    The bare loop draws the same overlays (:func:`quad_ctrl.video.draw_overlays`), so the ratio
+    measures the video path's own overhead.
+    """
+    import mediapy
+
+    from quad_ctrl.model import QuadModel, build_model
     from quad_ctrl.runner import run_scenario
-    from quad_ctrl.video import VideoSpec, configure_scene, render_frames
+    from quad_ctrl.video import VideoSpec, configure_scene, draw_overlays, render_frames
 
     sc = load_scenario(scenario_path)
     results = run_scenario(sc)
     n_tiles = len(results)
-    duration = sc.file.duration
-    spec = VideoSpec(width=width, height=height, fps=frames / duration)
-    # bare loop: same scene settings and size, a changing pose each frame
+    spec = VideoSpec(width=width, height=height, fps=frames / sc.file.duration)
     model = build_model(sc.file.vehicle.mount)
     configure_scene(model)
+    quad = QuadModel.from_model(model)
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, 0)
     best_bare, best_ours = 0.0, 0.0
+    first = next(iter(results.values()))
     for _ in range(2):
         with mujoco.Renderer(model, height=height, width=width) as r:
             r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
             img = np.empty((height, width, 3), dtype=np.uint8)
-            quats = next(iter(results.values())).quat_wxyz
             t0 = time.perf_counter()
             for j in range(frames * n_tiles):
-                data.qpos[0:4] = quats[(j * 37) % len(quats)]
+                k = (j * 37) % len(first.t)
+                data.qpos[quad.qpos_quat_adr : quad.qpos_quat_adr + 4] = first.quat_wxyz[k]
                 mujoco.mj_fwdPosition(model, data)
                 r.update_scene(data, camera="track")
+                draw_overlays(r.scene, quad, data, torque_world=first.dist_body[k],
+                              quat_ref_wxyz=first.quat_ref_wxyz[k])  # fmt: skip
                 r.render(out=img)
             best_bare = max(best_bare, frames * n_tiles / (time.perf_counter() - t0))
         t0 = time.perf_counter()
-        video = [f for f in render_frames(sc, results, spec, progress=False)]
+        video = list(render_frames(sc, results, spec, progress=False))
         best_ours = max(best_ours, len(video) * n_tiles / (time.perf_counter() - t0))
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()

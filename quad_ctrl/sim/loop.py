@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import mujoco
@@ -23,158 +22,40 @@ import numpy as np
 from mujoco import batch as mjbatch
 from numpy.typing import NDArray
 
-from quad_ctrl import rotations
 from quad_ctrl.controllers import Command, Controller, Observation
 from quad_ctrl.controllers import kernel_api as KA
-from quad_ctrl.metrics import Metrics
 from quad_ctrl.mixer import Mixer
 from quad_ctrl.model import QuadModel, build_model
 from quad_ctrl.scenario import Scenario
 from quad_ctrl.sim import drivers
 from quad_ctrl.sim import layout as L
+from quad_ctrl.sim.outcome import (
+    TERMINATIONS,
+    Outcome,
+    command_into,
+    describe,
+    metrics_from_acc,
+)
+from quad_ctrl.sim.setup import (
+    Member,
+    initial_state,
+    member,
+    mjcf_rotor_time_constant,
+    model_kwargs,
+    reference_quat,
+    structure,
+)
 
 __all__ = ["TERMINATIONS", "Outcome", "initial_state", "run_loop"]
 
 F64 = NDArray[np.float64]
 
-#: status code -> termination name (``completed`` is the only normal end).
-TERMINATIONS = {
-    L.COMPLETED: "completed",
-    L.DIVERGED: "diverged",
-    L.MUJOCO_WARNING: "mujoco_warning",
-    L.NONFINITE_STATE: "nonfinite_state",
-    L.OUT_OF_ENVELOPE: "out_of_envelope",
-    L.CONTROLLER_NONFINITE: "controller_nonfinite",
-    L.DISTURBANCE_NONFINITE: "disturbance_nonfinite",
-    L.CONTROLLER_ERROR: "controller_error",
-}
-_WARNING_NAMES = sorted(
-    (n for n in mujoco.mjtWarning.__members__ if n != "mjNWARNING"),
-    key=lambda n: int(mujoco.mjtWarning.__members__[n]),
-)
 #: physics steps per window (disturbance and reference tracks are evaluated per window)
 WINDOW_STEPS = 2048
 
 
-@dataclass
-class Outcome:
-    """What one run produced.
-
-    Attributes:
-        label, controller: the scenario's label and the registered name.
-        termination: ``completed`` or a failure name; termination_time [s] (None if completed).
-        message: human-readable detail.
-        metrics: streamed metrics of the run.
-        peak_error_after: max attitude error from ``acceptance.max_att_err_after`` on [rad].
-        altitude_peak_error: max |z - z_ref| [m] (free flight; 0 on the stand).
-        altitude_min: lowest height of the body origin [m] (free flight; None on the stand).
-        quat_final_wxyz: (4,) true attitude at the last control step.
-        log: (rows, LG_LEN) per-control-step log (layout :mod:`quad_ctrl.sim.layout`), or None.
-        plant_inertia: simulated diagonal inertia [kg m^2]; controller_inertia: the law's (or None).
-        has_observer: the law estimates the disturbance; rotors: rotor actuation.
-        wall_time_s: wall-clock time of the group's loop [s].
-    """
-
-    label: str
-    controller: str
-    termination: str
-    termination_time: float | None
-    message: str
-    metrics: Metrics
-    peak_error_after: float
-    altitude_peak_error: float
-    altitude_min: float | None
-    quat_final_wxyz: F64
-    log: F64 | None
-    plant_inertia: F64
-    controller_inertia: F64 | None
-    has_observer: bool
-    rotors: bool
-    wall_time_s: float = 0.0
-
-
-def initial_state(scenario: Scenario) -> tuple[F64, F64]:
-    """(quat_wxyz (4,), omega_body (3,) [rad/s]) from the scenario's ``[initial]`` table."""
-    ini = scenario.file.initial
-    q0 = rotations.euler_zyx_to_quat(ini.euler_zyx)
-    if ini.omega_body is not None:
-        w0 = np.array(ini.omega_body, dtype=float)
-    elif ini.euler_rates_zyx is not None:
-        w0 = rotations.euler_rates_to_omega_body(ini.euler_zyx, ini.euler_rates_zyx)
-    else:
-        w0 = np.zeros(3)
-    return q0, w0
-
-
 class _PythonLawError(Exception):
     """A Python controller raised inside a batch (the batch is rerun run by run)."""
-
-
-# --------------------------------------------------------------------------------------------
-# grouping
-
-
-@dataclass
-class _Member:
-    scenario: Scenario
-    label: str
-    controller: Controller  # a B = 1 instance (compiled laws; the group builds its own for Python)
-    law: KA.CompiledLaw | None
-
-
-def _plant_inertia(sc: Scenario) -> tuple[float, float, float] | None:
-    return sc.file.plant.inertia
-
-
-def _model_kwargs(sc: Scenario) -> dict[str, Any]:
-    """build_model keywords of the scenario; the loop steps lag, delays and noise itself."""
-    sf = sc.file
-    kw: dict[str, Any] = dict(
-        timestep=sf.physics.timestep,
-        integrator=sf.physics.integrator,
-        rotor_time_constant=0.0,
-        rotor_delay=0.0,
-        sensor_delay=0.0,
-        payload_mass=sf.plant.payload_mass,
-        payload_offset=sf.plant.payload_offset,
-    )
-    if sf.plant.inertia is not None:
-        kw["inertia"] = sf.plant.inertia
-    else:
-        kw["inertia_scale"] = sf.plant.scale3()
-    return kw
-
-
-def _structure(m: _Member) -> tuple[Any, ...]:
-    sf = m.scenario.file
-    kw = _model_kwargs(m.scenario)
-    kw.pop("inertia", None)
-    kw.pop("inertia_scale", None)
-    law = m.law
-    if law is not None:
-        lkey: tuple[Any, ...] = ("kernel", id(law.update), law.params.shape, law.state_size)
-    else:
-        spec = m.scenario.controller(m.label)
-        lkey = ("python", spec.name, spec.params.model_dump_json(by_alias=True))
-    return (
-        sf.vehicle.mount,
-        sf.vehicle.actuation,
-        tuple(sorted((k, repr(v)) for k, v in kw.items())),
-        m.scenario.n_sub,
-        lkey,
-    )
-
-
-def _member(sc: Scenario, label: str, force_python: bool) -> _Member:
-    spec = sc.controller(label)
-    inst = spec.cls(spec.params, dt=sc.file.control.period, batch_size=1)
-    law = None if force_python else inst.compiled()
-    if law is not None and not isinstance(law, KA.CompiledLaw):
-        raise TypeError(
-            f"controller {spec.name!r}: compiled() must return a CompiledLaw or None, "
-            f"got {type(law).__name__}"
-        )
-    return _Member(sc, label, inst, law)
 
 
 def run_loop(
@@ -196,10 +77,10 @@ def run_loop(
         batch: group runs into batches (False: every run alone, B = 1).
         poll: called between windows (e.g. to act on a pending signal); may raise.
     """
-    members = [_member(sc, lab, force_python) for sc, lab in runs]
+    members = [member(sc, lab, force_python) for sc, lab in runs]
     groups: dict[Any, list[int]] = {}
     for idx, m in enumerate(members):
-        key = _structure(m) if batch else ("alone", idx)
+        key = structure(m) if batch else ("alone", idx)
         groups.setdefault(key, []).append(idx)
     out: list[Outcome | None] = [None] * len(members)
     for idxs in groups.values():
@@ -217,25 +98,12 @@ def run_loop(
 # one group
 
 
-def _mjcf_rotor_time_constant(sc: Scenario) -> float:
-    """The MJCF's own first-order rotor lag [s] (dynprm of filter/filterexact rotors; 0: none)."""
-    m = build_model(sc.file.vehicle.mount, timestep=sc.file.physics.timestep)
-    q = QuadModel.from_model(m)
-    taus = []
-    for aid in q.rotor_ids:
-        if m.actuator_dyntype[aid] in (mujoco.mjtDyn.mjDYN_FILTER, mujoco.mjtDyn.mjDYN_FILTEREXACT):
-            taus.append(float(m.actuator_dynprm[aid, 0]))
-        else:
-            taus.append(0.0)
-    return max(taus)
-
-
 class _Group:
     """B runs of one structure: the model, the batch (or MjData) and the loop's arrays."""
 
     def __init__(
         self,
-        members: list[_Member],
+        members: list[Member],
         record: bool,
         nthread: int,
         poll: Callable[[], None] | None,
@@ -244,9 +112,19 @@ class _Group:
         self.poll = poll
         self.B = n = len(members)
         sc0 = members[0].scenario
-        self.model = build_model(sc0.file.vehicle.mount, **_model_kwargs(sc0))
+        # each run's own compiled model (as a single run would compile it): a batch then gives
+        # bit-identical numbers; runs with equal keywords share one model
+        models: dict[str, mujoco.MjModel] = {}
+        self.models = []
+        for mem in members:
+            kw = model_kwargs(mem.scenario)
+            key = repr(sorted(kw.items()))
+            if key not in models:
+                models[key] = build_model(mem.scenario.file.vehicle.mount, **kw)
+            self.models.append(models[key])
+        self.inertias = [QuadModel.from_model(mk).inertia.copy() for mk in self.models]
+        self.model = self.models[0]
         self.quad = QuadModel.from_model(self.model)
-        q = self.quad
         self.rotors = sc0.file.vehicle.actuation == "rotors"
         self.nsub = sc0.n_sub
         self.period = sc0.file.control.period
@@ -264,11 +142,6 @@ class _Group:
         else:
             self.pyctrl = None
         m = self.model
-        base = _model_kwargs(sc0)
-        self.inertias = [
-            _inertia_of(mem.scenario) if _model_kwargs(mem.scenario) != base else q.inertia.copy()
-            for mem in members
-        ]
         if n == 1:
             self.batch = None
             self.data = mujoco.MjData(m)
@@ -283,10 +156,8 @@ class _Group:
         else:
             self.data = None
             b = mjbatch.Batch(m, nsim=n, nthread=nthread)
-            inert = b.expand("body_inertia")
-            for k in range(n):
-                inert[k, q.body_id] = self.inertias[k]
-            b.set_const()
+            if len(models) > 1:
+                b.set_models(self.models)
             b.reset(keyframe=m.key("hover").id)
             self.batch = b
             self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
@@ -350,9 +221,9 @@ class _Group:
         latency = getattr(sf.sensors, "latency", "one_step")
         return (1 if latency == "one_step" else 0) + round(sf.sensors.delay / sf.physics.timestep)
 
-    def _setup(self, k: int, mem: _Member) -> None:
+    def _setup(self, k: int, mem: Member) -> None:
         sc, sf = mem.scenario, mem.scenario.file
-        q, m = self.quad, self.model
+        q, m = self.quad, self.models[k]
         vi, vf, vs = self.vi[k], self.vf[k], self.vs[k]
         vi[L.VI_NSUB], vi[L.VI_NSTEPS] = self.nsub, sc.n_steps
         vi[L.VI_ROTORS] = 1 if self.rotors else 0
@@ -380,7 +251,7 @@ class _Group:
         vf[L.VF_K_ACC], vf[L.VF_K_ATT] = s.k_acc, s.k_att
         tau = sf.rotors.time_constant
         if tau is None:
-            tau = _mjcf_rotor_time_constant(sc) if self.rotors else 0.0
+            tau = mjcf_rotor_time_constant(sc) if self.rotors else 0.0
         vf[L.VF_LAG_E] = math.exp(-self.h / tau) if tau > 0 else 0.0
         vf[L.VF_GYRO_STD], vf[L.VF_ATT_STD] = s.gyro_noise_std, s.attitude_noise_std
         vf[L.VF_ACCEL_STD] = s.accel_noise_std
@@ -445,7 +316,7 @@ class _Group:
             body, world = sum_by_frame(self.dists[k], t)
             self.track[k, : len(t), L.TR_TORQUE_BODY : L.TR_TORQUE_BODY + 3] = body
             self.track[k, : len(t), L.TR_TORQUE_WORLD : L.TR_TORQUE_WORLD + 3] = world
-            self.ref[k, :rows, L.RF_QUAT : L.RF_QUAT + 4] = _reference_quat(mem.scenario, t_rows)
+            self.ref[k, :rows, L.RF_QUAT : L.RF_QUAT + 4] = reference_quat(mem.scenario, t_rows)
 
     def _args(self, i0: int) -> tuple[Any, ...]:
         return (
@@ -477,7 +348,7 @@ class _Group:
             cmd = self.pyctrl.compute(obs)
             if not isinstance(cmd, Command):
                 raise TypeError(f"compute returned {type(cmd).__name__}, not a Command")
-            _command_into(cmd, self.out, n)
+            command_into(cmd, self.out, n)
         except (Exception, SystemExit) as exc:  # a plugin's bug ends its run, named
             raise _PythonLawError(f"{type(exc).__name__}: {exc}") from exc
 
@@ -553,7 +424,7 @@ class _Group:
             termination=name,
             termination_time=None if code == L.COMPLETED else t_stop,
             message=message,
-            metrics=_metrics(
+            metrics=metrics_from_acc(
                 acc, self.period, float(self.vf[k, L.VF_BAND]), self.has_observer, self.rotors
             ),
             peak_error_after=float(acc[L.AC_PEAK_AFTER]),
@@ -569,96 +440,3 @@ class _Group:
             rotors=self.rotors,
             wall_time_s=wall,
         )
-
-
-def _inertia_of(sc: Scenario) -> F64:
-    m = build_model(sc.file.vehicle.mount, **_model_kwargs(sc))
-    return QuadModel.from_model(m).inertia.copy()
-
-
-def _reference_quat(sc: Scenario, t_rows: F64) -> F64:
-    """Attitude reference at control-step times: identity, then the step of ``[reference]``."""
-    ref = sc.file.reference
-    out = np.tile([1.0, 0.0, 0.0, 0.0], (t_rows.shape[0], 1))
-    if any(v != 0.0 for v in ref.euler_zyx):
-        out[t_rows >= ref.t_step - 1e-12] = rotations.euler_zyx_to_quat(ref.euler_zyx)
-    return out
-
-
-def _command_into(cmd: Command, out: F64, n: int) -> None:
-    """Write a numpy Command for n vehicles into the loop's ``out`` rows (shape-checked)."""
-    out[:] = 0.0
-    if cmd.rate_body is not None:
-        rate = np.asarray(cmd.rate_body, dtype=float)
-        if rate.shape != (n, 3):
-            raise ValueError(f"returned rate_body of shape {rate.shape}, expected ({n}, 3)")
-        out[:, KA.OUT_RATE : KA.OUT_RATE + 3] = rate
-        out[:, KA.OUT_KIND] = KA.KIND_RATE
-    else:
-        tau = np.asarray(cmd.torque_body, dtype=float)
-        if tau.shape != (n, 3):
-            raise ValueError(f"returned torque_body of shape {tau.shape}, expected ({n}, 3)")
-        out[:, KA.OUT_TORQUE : KA.OUT_TORQUE + 3] = tau
-    if cmd.dhat_body is not None:
-        dh = np.asarray(cmd.dhat_body, dtype=float)
-        if dh.shape != (n, 3):
-            raise ValueError(f"returned dhat_body of shape {dh.shape}, expected ({n}, 3)")
-        out[:, KA.OUT_DHAT : KA.OUT_DHAT + 3] = dh
-    if cmd.thrust is not None:
-        th = np.asarray(cmd.thrust, dtype=float).reshape(-1)
-        if th.shape not in ((n,), (1,)):
-            raise ValueError(f"returned thrust of shape {th.shape}, expected ({n},)")
-        out[:, KA.OUT_THRUST] = th
-        out[:, KA.OUT_HAS_THRUST] = 1.0
-
-
-def _metrics(acc: F64, dt: float, band: float, observer: bool, rotors: bool) -> Metrics:
-    rows = int(acc[L.AC_ROWS])
-    sat_t = float(acc[L.AC_SAT_ROWS] * dt) if rotors else None
-    sat_c = [int(c) for c in acc[L.AC_SAT_COUNT : L.AC_SAT_COUNT + 4]] if rotors else None
-    if rows == 0:
-        nan = float("nan")
-        return Metrics(nan, nan, nan, nan, None, band, nan, nan, None, None, nan, sat_t, sat_c)
-    last = int(acc[L.AC_LAST_OUT])
-    if last < 0:
-        settling: float | None = 0.0
-    elif last + 1 < rows:
-        settling = (last + 1) * dt
-    else:
-        settling = None
-    return Metrics(
-        iae=float(acc[L.AC_IAE]),
-        ise=float(acc[L.AC_ISE]),
-        itae=float(acc[L.AC_ITAE]),
-        peak_error=float(acc[L.AC_PEAK]),
-        settling_time=settling,
-        settling_band=band,
-        peak_torque=float(math.sqrt(acc[L.AC_PEAK_U2])),
-        control_energy=float(acc[L.AC_ENERGY]),
-        observer_rms=float(math.sqrt(acc[L.AC_OBS2] / rows)) if observer else None,
-        l2_ratio=float(math.sqrt(acc[L.AC_Z2] / acc[L.AC_D2])) if acc[L.AC_D2] > 0 else None,
-        final_error=float(acc[L.AC_FINAL]),
-        time_saturated=sat_t,
-        saturation_counts=sat_c,
-    )
-
-
-def describe(status: int, detail: int, t: float, label: str) -> str:
-    """Human-readable detail of a termination code."""
-    if status == L.COMPLETED:
-        return "completed"
-    if status in (L.DIVERGED, L.MUJOCO_WARNING):
-        if detail >= 0:
-            w = _WARNING_NAMES[detail] if detail < len(_WARNING_NAMES) else str(detail)
-            return f"MuJoCo warning {w} at t = {t:.6g} s (MuJoCo resets a diverged state)"
-        return f"simulation time did not advance by one step at t = {t:.6g} s (silent reset)"
-    if status == L.NONFINITE_STATE:
-        return f"non-finite state (index {detail}) at t = {t:.6g} s"
-    if status == L.OUT_OF_ENVELOPE:
-        return f"body rate above limits.omega_max at t = {t:.6g} s"
-    if status == L.CONTROLLER_NONFINITE:
-        what = "thrust" if detail == 3 else f"torque (axis {'xyz'[detail]})"
-        return f"controller {label!r} returned a non-finite {what} at t = {t:.6g} s"
-    if status == L.DISTURBANCE_NONFINITE:
-        return f"disturbance is non-finite (axis {'xyz'[detail]}) at t = {t:.6g} s"
-    return f"status {status} at t = {t:.6g} s"

@@ -1,0 +1,160 @@
+"""What a run of the loop produced: termination names, streamed metrics, the typed outcome."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from numpy.typing import NDArray
+
+from quad_ctrl.controllers import Command
+from quad_ctrl.controllers import kernel_api as KA
+from quad_ctrl.metrics import Metrics
+from quad_ctrl.sim import layout as L
+
+__all__ = ["TERMINATIONS", "Outcome", "command_into", "describe", "metrics_from_acc"]
+
+F64 = NDArray[np.float64]
+
+#: status code -> termination name (``completed`` is the only normal end).
+TERMINATIONS = {
+    L.COMPLETED: "completed",
+    L.DIVERGED: "diverged",
+    L.MUJOCO_WARNING: "mujoco_warning",
+    L.NONFINITE_STATE: "nonfinite_state",
+    L.OUT_OF_ENVELOPE: "out_of_envelope",
+    L.CONTROLLER_NONFINITE: "controller_nonfinite",
+    L.DISTURBANCE_NONFINITE: "disturbance_nonfinite",
+    L.CONTROLLER_ERROR: "controller_error",
+}
+_WARNING_NAMES = sorted(
+    (n for n in mujoco.mjtWarning.__members__ if n != "mjNWARNING"),
+    key=lambda n: int(mujoco.mjtWarning.__members__[n]),
+)
+
+
+@dataclass
+class Outcome:
+    """What one run produced.
+
+    Attributes:
+        label, controller: the scenario's label and the registered name.
+        termination: ``completed`` or a failure name; termination_time [s] (None if completed).
+        message: human-readable detail.
+        metrics: streamed metrics of the run.
+        peak_error_after: max attitude error from ``acceptance.max_att_err_after`` on [rad].
+        altitude_peak_error: max |z - z_ref| [m] (free flight; 0 on the stand).
+        altitude_min: lowest height of the body origin [m] (free flight; None on the stand).
+        quat_final_wxyz: (4,) true attitude at the last control step.
+        log: (rows, LG_LEN) per-control-step log (layout :mod:`quad_ctrl.sim.layout`), or None.
+        plant_inertia: simulated diagonal inertia [kg m^2]; controller_inertia: the law's (or None).
+        has_observer: the law estimates the disturbance; rotors: rotor actuation.
+        wall_time_s: wall-clock time of the group's loop [s].
+    """
+
+    label: str
+    controller: str
+    termination: str
+    termination_time: float | None
+    message: str
+    metrics: Metrics
+    peak_error_after: float
+    altitude_peak_error: float
+    altitude_min: float | None
+    quat_final_wxyz: F64
+    log: F64 | None
+    plant_inertia: F64
+    controller_inertia: F64 | None
+    has_observer: bool
+    rotors: bool
+    wall_time_s: float = 0.0
+
+
+def command_into(cmd: Command, out: F64, n: int) -> None:
+    """Write a numpy Command for n vehicles into the loop's ``out`` rows (shape-checked)."""
+    out[:] = 0.0
+    if cmd.rate_body is not None:
+        rate = np.asarray(cmd.rate_body, dtype=float)
+        if rate.shape != (n, 3):
+            raise ValueError(f"returned rate_body of shape {rate.shape}, expected ({n}, 3)")
+        out[:, KA.OUT_RATE : KA.OUT_RATE + 3] = rate
+        out[:, KA.OUT_KIND] = KA.KIND_RATE
+    else:
+        tau = np.asarray(cmd.torque_body, dtype=float)
+        if tau.shape != (n, 3):
+            raise ValueError(f"returned torque_body of shape {tau.shape}, expected ({n}, 3)")
+        out[:, KA.OUT_TORQUE : KA.OUT_TORQUE + 3] = tau
+    if cmd.dhat_body is not None:
+        dh = np.asarray(cmd.dhat_body, dtype=float)
+        if dh.shape != (n, 3):
+            raise ValueError(f"returned dhat_body of shape {dh.shape}, expected ({n}, 3)")
+        out[:, KA.OUT_DHAT : KA.OUT_DHAT + 3] = dh
+    if cmd.thrust is not None:
+        th = np.asarray(cmd.thrust, dtype=float).reshape(-1)
+        if th.shape not in ((n,), (1,)):
+            raise ValueError(f"returned thrust of shape {th.shape}, expected ({n},)")
+        out[:, KA.OUT_THRUST] = th
+        out[:, KA.OUT_HAS_THRUST] = 1.0
+
+
+def metrics_from_acc(acc: F64, dt: float, band: float, observer: bool, rotors: bool) -> Metrics:
+    """The run's :class:`~quad_ctrl.metrics.Metrics` from its streamed accumulators ``acc``.
+
+    Args:
+        acc: (AC_LEN,) accumulators of one vehicle.
+        dt: control period [s].
+        band: settling band [rad].
+        observer: the law estimates the disturbance (observer_rms is reported).
+        rotors: rotor actuation (saturation figures are reported).
+    """
+    rows = int(acc[L.AC_ROWS])
+    sat_t = float(acc[L.AC_SAT_ROWS] * dt) if rotors else None
+    sat_c = [int(c) for c in acc[L.AC_SAT_COUNT : L.AC_SAT_COUNT + 4]] if rotors else None
+    if rows == 0:
+        nan = float("nan")
+        return Metrics(nan, nan, nan, nan, None, band, nan, nan, None, None, nan, sat_t, sat_c)
+    last = int(acc[L.AC_LAST_OUT])
+    if last < 0:
+        settling: float | None = 0.0
+    elif last + 1 < rows:
+        settling = (last + 1) * dt
+    else:
+        settling = None
+    return Metrics(
+        iae=float(acc[L.AC_IAE]),
+        ise=float(acc[L.AC_ISE]),
+        itae=float(acc[L.AC_ITAE]),
+        peak_error=float(acc[L.AC_PEAK]),
+        settling_time=settling,
+        settling_band=band,
+        peak_torque=float(math.sqrt(acc[L.AC_PEAK_U2])),
+        control_energy=float(acc[L.AC_ENERGY]),
+        observer_rms=float(math.sqrt(acc[L.AC_OBS2] / rows)) if observer else None,
+        l2_ratio=float(math.sqrt(acc[L.AC_Z2] / acc[L.AC_D2])) if acc[L.AC_D2] > 0 else None,
+        final_error=float(acc[L.AC_FINAL]),
+        time_saturated=sat_t,
+        saturation_counts=sat_c,
+    )
+
+
+def describe(status: int, detail: int, t: float, label: str) -> str:
+    """Human-readable detail of a termination code."""
+    if status == L.COMPLETED:
+        return "completed"
+    if status in (L.DIVERGED, L.MUJOCO_WARNING):
+        if detail >= 0:
+            w = _WARNING_NAMES[detail] if detail < len(_WARNING_NAMES) else str(detail)
+            return f"MuJoCo warning {w} at t = {t:.6g} s (MuJoCo resets a diverged state)"
+        return f"simulation time did not advance by one step at t = {t:.6g} s (silent reset)"
+    if status == L.NONFINITE_STATE:
+        return f"non-finite state (index {detail}) at t = {t:.6g} s"
+    if status == L.OUT_OF_ENVELOPE:
+        return f"body rate above limits.omega_max at t = {t:.6g} s"
+    if status == L.CONTROLLER_NONFINITE:
+        what = "thrust" if detail == 3 else f"torque (axis {'xyz'[detail]})"
+        return f"controller {label!r} returned a non-finite {what} at t = {t:.6g} s"
+    if status == L.DISTURBANCE_NONFINITE:
+        return f"disturbance is non-finite (axis {'xyz'[detail]}) at t = {t:.6g} s"
+    return f"status {status} at t = {t:.6g} s"

@@ -1,0 +1,143 @@
+"""The loop's sensors: readings of the imu site from the state, with latency, delay and noise.
+
+MuJoCo's own sensor noise is not applied by the engine (it is storage only), and its readings
+after ``mj_step`` describe the state one step old; the loop computes the readings itself from
+qpos/qvel, which gives both timings exactly (``sensors.latency``).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from quad_ctrl.controllers import _kernels as K
+from quad_ctrl.sim import layout as L
+from quad_ctrl.sim.noise import normal
+
+__all__ = ["measure", "sample_sensors"]
+
+
+@numba.njit(cache=True)
+def sample_sensors(
+    k: int,
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    adr: np.ndarray,
+    vf: np.ndarray,
+    vs: np.ndarray,
+    falloc: np.ndarray,
+    xfrc: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Raw readings of the imu site for the current state into ``out`` (SR layout).
+
+    gyro = R_sb^T omega_body, attitude q_body q_sb, position p + R r_s, velocity
+    v + R (omega x r_s) (free joint; fixed on the stand). The accelerometer is the specific
+    force at the centre of mass under the wrench held over the previous step: on the stand
+    R^T (0, 0, g) (the pivot holds the centre of mass still); in free flight the rotor forces
+    plus the disturbance force over the mass (contacts are not included).
+    """
+    qa = adr[L.AD_QPOS_QUAT]
+    va = adr[L.AD_QVEL_ROT]
+    r = np.empty((3, 3))
+    quat_b = qpos[k, qa : qa + 4]
+    K.quat_to_mat(quat_b, r)
+    sq = vf[k, L.VF_SITE_QUAT : L.VF_SITE_QUAT + 4]
+    rs = np.empty((3, 3))
+    K.quat_to_mat(sq, rs)
+    w = qvel[k, va : va + 3]
+    for j in range(3):
+        out[L.SR_GYRO + j] = rs[0, j] * w[0] + rs[1, j] * w[1] + rs[2, j] * w[2]
+    qs = np.empty(4)
+    K.quat_mul_into(quat_b, sq, qs)
+    for j in range(4):
+        out[L.SR_QUAT + j] = qs[j]
+    sp = vf[k, L.VF_SITE_POS : L.VF_SITE_POS + 3]
+    if adr[L.AD_FREE] != 0:
+        c0 = w[1] * sp[2] - w[2] * sp[1]
+        c1 = w[2] * sp[0] - w[0] * sp[2]
+        c2 = w[0] * sp[1] - w[1] * sp[0]
+        for j in range(3):
+            out[L.SR_POS + j] = qpos[k, j] + r[j, 0] * sp[0] + r[j, 1] * sp[1] + r[j, 2] * sp[2]
+            out[L.SR_VEL + j] = qvel[k, j] + r[j, 0] * c0 + r[j, 1] * c1 + r[j, 2] * c2
+        fb = np.zeros(3)
+        for j in range(3):
+            for m in range(4):
+                fb[j] += falloc[k, j, m] * vs[k, L.VS_F_ACT + m] * vs[k, L.VS_EFF + m]
+            for m in range(3):  # the disturbance force held over the previous step
+                fb[j] += r[m, j] * xfrc[k, adr[L.AD_BODY], m]
+        mass = vf[k, L.VF_MASS_PLANT]
+        for j in range(3):
+            out[L.SR_ACCEL + j] = fb[j] / mass
+    else:
+        for j in range(3):
+            out[L.SR_POS + j] = (
+                vf[k, L.VF_STAND_POS + j] + r[j, 0] * sp[0] + r[j, 1] * sp[1] + r[j, 2] * sp[2]
+            )
+            out[L.SR_VEL + j] = 0.0
+            out[L.SR_ACCEL + j] = r[2, j] * vf[k, L.VF_G]
+    # the accelerometer reads in the site frame
+    a0, a1, a2 = out[L.SR_ACCEL], out[L.SR_ACCEL + 1], out[L.SR_ACCEL + 2]
+    for j in range(3):
+        out[L.SR_ACCEL + j] = rs[0, j] * a0 + rs[1, j] * a1 + rs[2, j] * a2
+
+
+@numba.njit(cache=True)
+def measure(
+    k: int,
+    i: int,
+    vi: np.ndarray,
+    vf: np.ndarray,
+    meas: np.ndarray,
+    sring: np.ndarray,
+    rng: np.ndarray,
+) -> None:
+    """What the controller sees at control step i: readings vi[L.VI_SDELAY] steps old + noise.
+
+    Gyro with white noise and bias, accelerometer with white noise, the attitude sensor rotated
+    by a white rotation vector, position and velocity as read; with L.VI_EST the complementary
+    filter (:func:`~quad_ctrl.controllers._kernels.cf_update`) gives the attitude.
+    """
+    ns = sring.shape[1]
+    slot = (i - vi[k, L.VI_SDELAY]) % ns
+    src = sring[k, slot]
+    noisy = vi[k, L.VI_NOISE] != 0
+    sg, sa, sq = vf[k, L.VF_GYRO_STD], vf[k, L.VF_ACCEL_STD], vf[k, L.VF_ATT_STD]
+    for j in range(3):
+        n = normal(rng, k) * sg if (noisy and sg > 0.0) else 0.0
+        meas[k, L.MS_GYRO + j] = src[L.SR_GYRO + j] + n + vf[k, L.VF_GYRO_BIAS + j]
+    for j in range(3):
+        n = normal(rng, k) * sa if (noisy and sa > 0.0) else 0.0
+        meas[k, L.MS_ACCEL + j] = src[L.SR_ACCEL + j] + n
+    v0, v1, v2 = 0.0, 0.0, 0.0
+    if noisy and sq > 0.0:
+        v0, v1, v2 = normal(rng, k) * sq, normal(rng, k) * sq, normal(rng, k) * sq
+    dq = np.empty(4)
+    K.rotvec_to_quat(v0, v1, v2, dq)
+    qm = np.empty(4)
+    K.quat_mul_into(src[L.SR_QUAT : L.SR_QUAT + 4], dq, qm)
+    for j in range(4):
+        meas[k, L.MS_QMEAS + j] = qm[j]
+    for j in range(3):
+        meas[k, L.MS_POS + j] = src[L.SR_POS + j]
+        meas[k, L.MS_VEL + j] = src[L.SR_VEL + j]
+    if vi[k, L.VI_EST] != 0:
+        if i == 0:
+            for j in range(4):
+                meas[k, L.MS_QEST + j] = qm[j]
+        else:
+            K.cf_update(
+                meas[k, L.MS_QEST : L.MS_QEST + 4],
+                meas[k, L.MS_GYRO : L.MS_GYRO + 3],
+                meas[k, L.MS_ACCEL : L.MS_ACCEL + 3],
+                qm,
+                vf[k, L.VF_DT],
+                vf[k, L.VF_K_ACC],
+                vf[k, L.VF_K_ATT],
+            )
+        for j in range(4):
+            meas[k, L.MS_QUAT + j] = meas[k, L.MS_QEST + j]
+    else:
+        for j in range(4):
+            meas[k, L.MS_QEST + j] = qm[j]
+            meas[k, L.MS_QUAT + j] = qm[j]
