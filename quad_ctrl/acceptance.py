@@ -40,4 +40,15 @@ def evaluate(scenario: Scenario, result: RunResult) -> dict[str, dict[str, Any]]
         z_ref = scenario.file.altitude.z_ref if scenario.file.altitude is not None else 1.0
         err = float(np.max(np.abs(result.pos_world[:, 2] - z_ref))) if len(result.t) else None
         add("max_altitude_error", err, acc.max_altitude_error)
+    # metrics criteria: a metric that does not apply (None) fails its criterion
+    for key in (
+        "overshoot",
+        "rise_time",
+        "tracking_rms_att",
+        "tracking_rms_pos",
+        "position_peak_error",
+    ):
+        limit = getattr(acc, f"max_{key}")
+        if limit is not None:
+            add(f"max_{key}", getattr(m, key), limit)
     return out

@@ -67,6 +67,7 @@ class RunResult:
         saturated: (N,) the mixer could not meet the request; saturation_counts: (4,) control
             steps each rotor sat on a limit.
         vel_world: (N, 3) true velocity of the body origin [m/s] (zeros on the test stand).
+        pos_ref_world, vel_ref_world: (N, 3) position [m] and velocity [m/s] references.
         peak_error_after: peak attitude error from ``acceptance.max_att_err_after`` on [rad].
         altitude_peak_error: peak |z - z_ref| in free flight [m].
     """
@@ -98,6 +99,8 @@ class RunResult:
     saturated: NDArray[np.bool_] | None = None
     saturation_counts: NDArray[np.int64] | None = None
     vel_world: F64 | None = None
+    pos_ref_world: F64 | None = None
+    vel_ref_world: F64 | None = None
     peak_error_after: float | None = None
     altitude_peak_error: float | None = None
 
@@ -165,6 +168,8 @@ def result_from_outcome(o: Outcome, scenario: Scenario) -> RunResult:
         if o.metrics.saturation_counts is not None
         else None,
         vel_world=col(L.LG_VEL, 3),
+        pos_ref_world=col(L.LG_POS_REF, 3),
+        vel_ref_world=col(L.LG_VEL_REF, 3),
         peak_error_after=o.peak_error_after,
         altitude_peak_error=o.altitude_peak_error,
     )

@@ -158,3 +158,71 @@ def test_every_entry_point_goes_through_the_one_loop(monkeypatch, tmp_path):
     n = len(calls)
     bench(str(PAPER), repeats=1, duration=0.05, extras=False)
     assert len(calls) > n
+
+
+def _numpy_metrics(sc, r):
+    """The run's metrics recomputed from its recorded arrays by quad_ctrl.metrics (numpy)."""
+    from quad_ctrl.metrics import compute_metrics
+    from quad_ctrl.references import step_spec
+    from quad_ctrl.scenario import POSITION_REFERENCES
+
+    pos0 = r.pos_world[0] if sc.file.vehicle.mount == "free" else None
+    posref = sc.file.reference.type in POSITION_REFERENCES
+    return compute_metrics(
+        t=r.t,
+        quat_wxyz=r.quat_wxyz,
+        omega_body=r.omega_body,
+        torque_body=r.torque_body,
+        dist_body=r.dist_body,
+        dhat_body=r.dhat_body,
+        dt=sc.file.control.period,
+        settling_band=sc.file.metrics.settling_band,
+        quat_ref_wxyz=r.quat_ref_wxyz,
+        saturated=r.saturated,
+        saturation_counts=r.saturation_counts,
+        pos_world=r.pos_world if posref or sc.file.reference.type == "position_step" else None,
+        pos_ref_world=r.pos_ref_world if posref else None,
+        step=step_spec(sc, pos0) if pos0 is not None else step_spec(sc),
+    )
+
+
+@pytest.mark.parametrize(
+    ("name", "label"),
+    [("step_reference", "pid"), ("figure_eight", "lqr"), ("paper", "composite"), ("gust", "hinf")],
+)
+def test_streamed_metrics_equal_the_numpy_definitions(name, label):
+    sc = load_scenario(SCENARIOS / f"{name}.toml")
+    raw = copy.deepcopy(sc.raw)
+    raw["duration"] = min(sc.file.duration, 4.0)
+    sc = scenario_from_data(raw, sc.source)
+    r = run(sc, label)
+    assert r.completed
+    ref = _numpy_metrics(sc, r)
+    got = r.metrics
+    for key in (
+        "iae", "ise", "itae", "peak_error", "settling_time", "peak_torque", "control_energy",
+        "observer_rms", "l2_ratio", "final_error", "time_saturated", "overshoot", "rise_time",
+        "tracking_rms_att", "tracking_rms_pos", "position_peak_error",
+    ):  # fmt: skip
+        a, b = getattr(got, key), getattr(ref, key)
+        assert (a is None) == (b is None), key
+        if a is not None:
+            assert a == pytest.approx(b, rel=1e-9, abs=1e-12), key
+    if name == "step_reference":
+        assert got.overshoot > 0.1  # pid overshoots the attitude step by more than 10 %
+
+
+def test_position_step_overshoot_and_rise_time_are_streamed_like_numpy():
+    sc = load_scenario(SCENARIOS / "figure_eight.toml")
+    raw = copy.deepcopy(sc.raw)
+    raw["duration"] = 3.0
+    raw["reference"] = {"type": "position_step", "position": [0.5, 0.0, 1.2], "t_step": 0.5}
+    for key in ("max_tracking_rms_pos", "max_position_peak_error"):
+        raw.get("acceptance", {}).pop(key, None)
+    scn = scenario_from_data(raw, "position_step")
+    r = run(scn, "hinf")
+    ref = _numpy_metrics(scn, r)
+    assert r.metrics.rise_time is not None and r.metrics.overshoot is not None
+    assert r.metrics.rise_time == pytest.approx(ref.rise_time, rel=1e-9)
+    assert r.metrics.overshoot == pytest.approx(ref.overshoot, rel=1e-9, abs=1e-12)
+    assert r.metrics.tracking_rms_pos == pytest.approx(ref.tracking_rms_pos, rel=1e-9)

@@ -1,4 +1,4 @@
-"""More disturbance torques: impulse, chirp, band-limited random torque and a 1-cos gust.
+"""More disturbances: impulse (torque and/or force), chirp, band-limited torque and a 1-cos gust.
 
 All are seeded from the scenario's generator (``reset(rng)``), state their frame, and compose
 by summation with every other entry of ``[[disturbances]]``.
@@ -6,39 +6,69 @@ by summation with every other entry of ``[[disturbances]]``.
 
 from __future__ import annotations
 
+import math
 from typing import Annotated
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
-from quad_ctrl.disturbances.base import Disturbance, DisturbanceParams, Vec3
+from quad_ctrl.disturbances.base import Disturbance, DisturbanceParams, Vec3, check_force_point
 from quad_ctrl.disturbances.registry import DISTURBANCES
 
-__all__ = ["BandLimited", "Chirp", "Gust", "Impulse"]
+__all__ = ["BandLimited", "Chirp", "Gust", "Impulse", "gust_drag_force"]
 
 Positive = Annotated[float, Field(gt=0)]
 F64 = NDArray[np.float64]
 
 
 class ImpulseParams(DisturbanceParams):
-    """A rectangular torque pulse carrying a given angular impulse."""
+    """A rectangular pulse carrying a given angular and/or linear impulse."""
 
-    impulse: Vec3 = Field(description="angular impulse per axis [N m s]")
+    impulse: Vec3 | None = Field(default=None, description="angular impulse per axis [N m s]")
+    linear_impulse: Vec3 | None = Field(
+        default=None, description="linear impulse per axis (a force pulse) [N s]"
+    )
+    point_body: Vec3 = Field(
+        default=(0.0, 0.0, 0.0),
+        description="where the force acts, body frame from the centre of mass [m] (frame = "
+        "'body' only)",
+    )
     width: Positive = Field(default=0.01, le=1.0, description="pulse width [s]")
+
+    @model_validator(mode="after")
+    def _some(self) -> ImpulseParams:
+        if self.impulse is None and self.linear_impulse is None:
+            raise ValueError("@impulse: give impulse (angular), linear_impulse, or both")
+        check_force_point(self.frame, self.point_body, self.linear_impulse is not None)
+        return self
 
 
 @DISTURBANCES.register("impulse")
 class Impulse(Disturbance):
-    """d = impulse / width during [t_start, t_start + width): a hit of known angular impulse."""
+    """d = impulse / width and f = linear_impulse / width during [t_start, t_start + width).
+
+    A hit of known angular and/or linear impulse; the force acts at ``point_body``.
+    """
 
     Params = ImpulseParams
     params: ImpulseParams
 
-    def profile(self, tau: F64) -> F64:
-        """The pulse: impulse / width inside, 0 after."""
+    def _pulse(self, tau: F64, total: Vec3 | None) -> F64:
         on = (tau < self.params.width - 1e-12)[:, None]
-        return np.where(on, np.asarray(self.params.impulse) / self.params.width, 0.0)
+        value = np.zeros(3) if total is None else np.asarray(total) / self.params.width
+        return np.where(on, value, 0.0)
+
+    def profile(self, tau: F64) -> F64:
+        """The torque pulse: impulse / width inside, 0 after."""
+        return self._pulse(tau, self.params.impulse)
+
+    def profile_force(self, tau: F64) -> F64 | None:
+        """The force pulse: linear_impulse / width inside, 0 after (None without one)."""
+        if self.params.linear_impulse is None:
+            return None
+        return self._pulse(tau, self.params.linear_impulse)
 
 
 class ChirpParams(DisturbanceParams):
@@ -108,14 +138,27 @@ class BandLimited(Disturbance):
         return out * np.sqrt(2.0 / n) * np.asarray(self.params.std)
 
 
+#: the shipped quadrotor's gust coefficients (models/quadrotor), used when a gust is evaluated
+#: without a scenario's vehicle (a scenario fills in its vehicle's; quad_ctrl.tuning)
+QUADROTOR_K_FLAP = 0.02
+QUADROTOR_DRAG_COEFF = (0.3, 0.3, 0.15)
+
+
 class GustParams(DisturbanceParams):
     """A discrete 1-cos gust and its rotor-flapping moment."""
 
     speed: Positive = Field(le=50, description="peak gust speed [m/s]")
     direction: Vec3 = Field(default=(1.0, 0.0, 0.0), description="direction the air moves (world)")
     duration: Positive = Field(default=1.0, le=60, description="gust length in time [s]")
-    k_flap: Positive = Field(
-        default=0.02, le=1.0, description="rotor flapping moment per airspeed [N m/(m/s)]"
+    k_flap: Annotated[float, Field(gt=0, le=1.0)] | None = Field(
+        default=None,
+        description="rotor flapping moment per airspeed [N m/(m/s)]; default: the vehicle's "
+        "(custom numeric quad_ctrl_k_flap of its MJCF; the quadrotor's 0.02)",
+    )
+    drag_coeff: Vec3 | None = Field(
+        default=None,
+        description="linear drag per body axis, force per air-relative speed [N s/m]; default: "
+        "the vehicle's (quad_ctrl_drag_coefficient; the quadrotor's (0.3, 0.3, 0.15))",
     )
 
     @model_validator(mode="after")
@@ -125,6 +168,8 @@ class GustParams(DisturbanceParams):
             raise ValueError("@direction: must not be the zero vector")
         if self.frame != "world":
             raise ValueError("@frame: a gust is defined in the world frame (frame = 'world')")
+        if self.drag_coeff is not None and any(c < 0 for c in self.drag_coeff):
+            raise ValueError(f"@drag_coeff: must be >= 0 per axis (got {list(self.drag_coeff)})")
         return self
 
 
@@ -136,7 +181,15 @@ class Gust(Disturbance):
     airflow, M = k_flap (e_z x v), which tilts the vehicle downwind; evaluated about the hover
     attitude (e_z = world z) and applied in the world frame. k_flap ~ 0.02 N m/(m/s) for four
     7-8 inch rotors (the order of published flapping-moment identifications for this size).
-    The gust's drag force is not applied: this testbed's disturbances are torques.
+
+    Drag (state-dependent, evaluated by the loop at the physics rate with
+    :func:`gust_drag_force`): the linear rotor drag f = R D R^T (w - v) at the centre of mass,
+    D = diag(drag_coeff) in body axes, w the wind (:meth:`wind_world`), v the vehicle's
+    velocity. The vehicle flies through air for the whole run, so the drag acts from t = 0 on
+    (in still air before the gust, after it and after t_end); the wind blows while the entry is
+    on. Default D = (0.3, 0.3, 0.15) N s/m: about 0.4 (m/s^2)/(m/s) in x and y for the 0.74 kg
+    vehicle, the order of the linear rotor-drag coefficients identified for quadrotors of
+    this size (Faessler, Franchi and Scaramuzza 2018).
     """
 
     Params = GustParams
@@ -153,4 +206,58 @@ class Gust(Disturbance):
 
     def profile(self, tau: F64) -> F64:
         """k_flap (e_z x v)."""
-        return self.params.k_flap * np.cross(np.array([0.0, 0.0, 1.0]), self.airspeed(tau))
+        k = self.params.k_flap if self.params.k_flap is not None else QUADROTOR_K_FLAP
+        return k * np.cross(np.array([0.0, 0.0, 1.0]), self.airspeed(tau))
+
+    def wind_world(self, t: F64) -> F64:
+        """Wind velocity (N, 3) [m/s], world frame, at absolute times ``t``; zero when off."""
+        t = np.asarray(t, dtype=np.float64)
+        on = self._on(t)
+        out = np.zeros((t.shape[0], 3))
+        if np.any(on):
+            out[on] = self.airspeed(t[on] - self.params.t_start)
+        return out
+
+    def drag_coefficients(self) -> F64:
+        """Linear drag per body axis (3,) [N s/m] (the parameter vector of the drag kernel)."""
+        d = self.params.drag_coeff
+        return np.asarray(d if d is not None else QUADROTOR_DRAG_COEFF, dtype=np.float64)
+
+
+@numba.njit(cache=True)
+def gust_drag_force(
+    vel_world: np.ndarray,
+    wind_world: np.ndarray,
+    quat_wxyz: np.ndarray,
+    coeffs: np.ndarray,
+    out_force_world: np.ndarray,
+) -> None:
+    """Linear drag force f = R D R^T (w - v) [N], world frame, at the centre of mass.
+
+    Args:
+        vel_world: (3,) vehicle CoM velocity [m/s].
+        wind_world: (3,) wind velocity [m/s].
+        quat_wxyz: (4,) attitude (body to world).
+        coeffs: (3,) D, drag per body axis [N s/m].
+        out_force_world: (3,) the force (written).
+    """
+    n = math.sqrt(quat_wxyz[0] ** 2 + quat_wxyz[1] ** 2 + quat_wxyz[2] ** 2 + quat_wxyz[3] ** 2)
+    w, x, y, z = quat_wxyz[0] / n, quat_wxyz[1] / n, quat_wxyz[2] / n, quat_wxyz[3] / n
+    r = np.empty((3, 3))
+    r[0, 0] = 1 - 2 * (y * y + z * z)
+    r[0, 1] = 2 * (x * y - w * z)
+    r[0, 2] = 2 * (x * z + w * y)
+    r[1, 0] = 2 * (x * y + w * z)
+    r[1, 1] = 1 - 2 * (x * x + z * z)
+    r[1, 2] = 2 * (y * z - w * x)
+    r[2, 0] = 2 * (x * z - w * y)
+    r[2, 1] = 2 * (y * z + w * x)
+    r[2, 2] = 1 - 2 * (x * x + y * y)
+    a0 = wind_world[0] - vel_world[0]
+    a1 = wind_world[1] - vel_world[1]
+    a2 = wind_world[2] - vel_world[2]
+    fb = np.empty(3)
+    for j in range(3):  # body components: D R^T (w - v)
+        fb[j] = coeffs[j] * (r[0, j] * a0 + r[1, j] * a1 + r[2, j] * a2)
+    for i in range(3):
+        out_force_world[i] = r[i, 0] * fb[0] + r[i, 1] * fb[1] + r[i, 2] * fb[2]

@@ -6,9 +6,9 @@ from typing import Annotated
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import Field
+from pydantic import Field, model_validator
 
-from quad_ctrl.disturbances.base import Disturbance, DisturbanceParams, Vec3
+from quad_ctrl.disturbances.base import Disturbance, DisturbanceParams, Vec3, check_force_point
 from quad_ctrl.disturbances.registry import DISTURBANCES
 
 __all__ = ["Constant", "ExpDecay", "Sinusoid"]
@@ -36,21 +36,41 @@ class ExpDecay(Disturbance):
 
 
 class ConstantParams(DisturbanceParams):
-    """d(t) = value while on (a step at t_start, optionally ending at t_end)."""
+    """d(t) = value and f(t) = force while on (a step at t_start, optionally ending at t_end)."""
 
-    value: Vec3 = Field(description="torque per axis [N m]")
+    value: Vec3 | None = Field(default=None, description="torque per axis [N m]")
+    force: Vec3 | None = Field(default=None, description="force per axis [N]")
+    point_body: Vec3 = Field(
+        default=(0.0, 0.0, 0.0),
+        description="where the force acts, body frame from the centre of mass [m] (frame = "
+        "'body' only)",
+    )
+
+    @model_validator(mode="after")
+    def _some(self) -> ConstantParams:
+        if self.value is None and self.force is None:
+            raise ValueError("@value: give value (a torque), force, or both")
+        check_force_point(self.frame, self.point_body, self.force is not None)
+        return self
 
 
 @DISTURBANCES.register("constant")
 class Constant(Disturbance):
-    """A constant torque; with t_start > 0 it is a step, with t_end a pulse."""
+    """A constant torque and/or force; with t_start > 0 it is a step, with t_end a pulse."""
 
     Params = ConstantParams
     params: ConstantParams
 
     def profile(self, tau: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Value for every time."""
-        return np.broadcast_to(np.asarray(self.params.value), (tau.shape[0], 3)).copy()
+        """The torque value for every time (0 without one)."""
+        v = np.zeros(3) if self.params.value is None else np.asarray(self.params.value)
+        return np.broadcast_to(v, (tau.shape[0], 3)).copy()
+
+    def profile_force(self, tau: NDArray[np.float64]) -> NDArray[np.float64] | None:
+        """The force for every time (None without one)."""
+        if self.params.force is None:
+            return None
+        return np.broadcast_to(np.asarray(self.params.force), (tau.shape[0], 3)).copy()
 
 
 class SinusoidParams(DisturbanceParams):

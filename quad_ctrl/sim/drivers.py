@@ -81,7 +81,7 @@ def advance(law: Any, k: int, i: int, resume: bool, t_now: float, a: Any) -> int
             law(obs[k], cparams[k], cstate[k], out[k])
     return post_step(
         k, i, qpos, qvel, ctrl, qfrc, xfrc, adr, vi, vf, vs, meas, track, i0, ref, row0, out,
-        alloc, alloc_inv, rring, faults, acc, log, status, observer,
+        obs, alloc, alloc_inv, rring, faults, acc, log, status, observer,
     )  # fmt: skip
 
 

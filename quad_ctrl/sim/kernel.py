@@ -20,6 +20,8 @@ import numpy as np
 
 from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers import kernel_api as KA
+from quad_ctrl.disturbances.library import gust_drag_force
+from quad_ctrl.position import altitude_control, position_control
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.sensors import measure, sample_sensors
 
@@ -77,6 +79,49 @@ def check_health(
 
 
 @numba.njit(cache=True)
+def _outer(
+    k: int,
+    vi: np.ndarray,
+    vf: np.ndarray,
+    vs: np.ndarray,
+    meas: np.ndarray,
+    rf: np.ndarray,
+    o: np.ndarray,
+) -> None:
+    """The outer loop of a control step, before the law: collective and attitude reference.
+
+    A position reference goes through the geometric position loop (its attitude reference,
+    omega_ref and alpha_ref replace the reference row's in the law's observation); the altitude
+    hold gives the collective only; otherwise the collective is the fixed one.
+    """
+    mass, g, dt = vf[k, L.VF_MASS_NOMINAL], vf[k, L.VF_G], vf[k, L.VF_DT]
+    gains = vf[k, L.VF_OUTER_GAINS : L.VF_OUTER_GAINS + 8]
+    integ = vs[k, L.VS_OUTER_INT : L.VS_OUTER_INT + 3]
+    q_seen = meas[k, L.MS_QUAT : L.MS_QUAT + 4]
+    if vi[k, L.VI_POSREF] != 0:
+        res = np.empty(11)
+        position_control(
+            meas[k, L.MS_POS : L.MS_POS + 3], meas[k, L.MS_VEL : L.MS_VEL + 3], q_seen,
+            rf[L.RF_POS : L.RF_POS + 3], rf[L.RF_VEL : L.RF_VEL + 3], rf[L.RF_ACC : L.RF_ACC + 3],
+            rf[L.RF_JERK : L.RF_JERK + 3], rf[L.RF_SNAP : L.RF_SNAP + 3], rf[L.RF_YAW],
+            rf[L.RF_YAW_RATE], rf[L.RF_YAW_ACC], mass, g, gains, integ, dt, res,
+        )  # fmt: skip
+        vs[k, L.VS_OUTER_THRUST] = res[0]
+        for j in range(4):
+            o[KA.OBS_QUAT_REF + j] = res[1 + j]
+        for j in range(3):
+            o[KA.OBS_OMEGA_REF + j] = res[5 + j]
+            o[KA.OBS_ALPHA_REF + j] = res[8 + j]
+    elif vi[k, L.VI_ALT] != 0:
+        vs[k, L.VS_OUTER_THRUST] = altitude_control(
+            meas[k, L.MS_POS + 2], meas[k, L.MS_VEL + 2], q_seen, vf[k, L.VF_Z_REF], 0.0, 0.0,
+            mass, g, gains, integ, dt,
+        )  # fmt: skip
+    else:
+        vs[k, L.VS_OUTER_THRUST] = vf[k, L.VF_THRUST]
+
+
+@numba.njit(cache=True)
 def pre_step(
     k: int,
     i: int,
@@ -123,15 +168,17 @@ def pre_step(
     measure(k, i, vi, vf, meas, sring, rng)
     row = i // nsub - row0
     o = obs[k]
+    rf = ref[k, row]
     for j in range(3):
         o[KA.OBS_GYRO + j] = meas[k, L.MS_GYRO + j]
         o[KA.OBS_ACCEL + j] = meas[k, L.MS_ACCEL + j]
         o[KA.OBS_TAU_PREV + j] = vs[k, L.VS_TAU_PREV + j]
-        o[KA.OBS_OMEGA_REF + j] = ref[k, row, L.RF_OMEGA + j]
-        o[KA.OBS_ALPHA_REF + j] = ref[k, row, L.RF_ALPHA + j]
+        o[KA.OBS_OMEGA_REF + j] = rf[L.RF_OMEGA + j]
+        o[KA.OBS_ALPHA_REF + j] = rf[L.RF_ALPHA + j]
     for j in range(4):
         o[KA.OBS_QUAT + j] = meas[k, L.MS_QUAT + j]
-        o[KA.OBS_QUAT_REF + j] = ref[k, row, L.RF_QUAT + j]
+        o[KA.OBS_QUAT_REF + j] = rf[L.RF_QUAT + j]
+    _outer(k, vi, vf, vs, meas, rf, o)
     o[KA.OBS_T] = i * vf[k, L.VF_H]
     o[KA.OBS_DT] = vf[k, L.VF_DT]
     for j in range(KA.OUT_LEN):
@@ -192,23 +239,7 @@ def _command(
     for j in range(3):
         if math.isfinite(o[KA.OUT_DHAT + j]):
             dhat[j] = o[KA.OUT_DHAT + j]
-    thrust = vf[k, L.VF_THRUST]
-    if has_thrust:
-        thrust = o[KA.OUT_THRUST]
-    elif vi[k, L.VI_ALT] != 0:
-        # altitude hold (PID) with tilt compensation from the position/velocity sensors and the
-        # attitude the controller sees: T = m (g + kp ez + ki int ez - kd vz) / cos(tilt)
-        rm = np.empty((3, 3))
-        K.quat_to_mat(meas[k, L.MS_QUAT : L.MS_QUAT + 4], rm)
-        ez = vf[k, L.VF_Z_REF] - meas[k, L.MS_POS + 2]
-        vs[k, L.VS_Z_INT] += ez * vf[k, L.VF_DT]
-        a_z = (
-            vf[k, L.VF_G]
-            + vf[k, L.VF_KP_Z] * ez
-            + vf[k, L.VF_KI_Z] * vs[k, L.VS_Z_INT]
-            - vf[k, L.VF_KD_Z] * meas[k, L.MS_VEL + 2]
-        )
-        thrust = vf[k, L.VF_MASS_NOMINAL] * max(a_z, 0.0) / max(rm[2, 2], 0.5)
+    thrust = o[KA.OUT_THRUST] if has_thrust else vs[k, L.VS_OUTER_THRUST]
     tau_ctrl = np.empty(3)
     sat = False
     if vi[k, L.VI_ROTORS] == 0:
@@ -305,6 +336,7 @@ def post_step(
     ref: np.ndarray,
     row0: int,
     out: np.ndarray,
+    obs: np.ndarray,
     alloc: np.ndarray,
     alloc_inv: np.ndarray,
     rring: np.ndarray,
@@ -335,6 +367,13 @@ def post_step(
     b = adr[L.AD_BODY]
     r = np.empty((3, 3))
     K.quat_to_mat(qpos[k, qa : qa + 4], r)
+    drag = np.zeros(3)
+    if vi[k, L.VI_DRAG] != 0 and adr[L.AD_FREE] != 0:
+        # state-dependent: the gust's linear rotor drag from the air-relative velocity
+        gust_drag_force(
+            qvel[k, 0:3], tr[L.TR_WIND : L.TR_WIND + 3], qpos[k, qa : qa + 4],
+            vf[k, L.VF_DRAG : L.VF_DRAG + 3], drag,
+        )  # fmt: skip
     for j in range(3):
         qfrc[k, va + j] = tr[L.TR_TORQUE_BODY + j]
         xfrc[k, b, 3 + j] = tr[L.TR_TORQUE_WORLD + j]
@@ -343,10 +382,65 @@ def post_step(
             + r[j, 0] * tr[L.TR_FORCE_BODY]
             + r[j, 1] * tr[L.TR_FORCE_BODY + 1]
             + r[j, 2] * tr[L.TR_FORCE_BODY + 2]
+            + drag[j]
         )
     if ctrl_step:
-        _record(k, i, qpos, qvel, adr, vi, vf, vs, meas, tr, r, ref, row0, out, alloc, acc, log)
+        _record(
+            k, i, qpos, qvel, adr, vi, vf, vs, meas, tr, r, ref, row0, out, obs, alloc, acc, log
+        )
     return L.OK
+
+
+@numba.njit(cache=True)
+def _crossing(level: float, p: float, p_prev: float, t: float, t_prev: float) -> float:
+    """Time the progress first reaches ``level`` at this row (linear between rows)."""
+    if math.isnan(p_prev) or p_prev >= level:
+        return t
+    return t_prev + (level - p_prev) / (p - p_prev) * (t - t_prev)
+
+
+@numba.njit(cache=True)
+def _step_progress(
+    k: int,
+    t: float,
+    q: np.ndarray,
+    qpos: np.ndarray,
+    vi: np.ndarray,
+    vf: np.ndarray,
+    acc: np.ndarray,
+) -> None:
+    """Streamed overshoot and 10-90 % rise time of a step (as quad_ctrl.metrics defines them).
+
+    Attitude: the rotation from the pre-step reference to the body, projected on the step axis,
+    over the step angle. Position: (p - p0) . d / |d|^2.
+    """
+    if vi[k, L.VI_STEP] == 1:
+        qe = np.empty(4)
+        K.error_quat(q, vf[k, L.VF_STEP_Q_BEFORE : L.VF_STEP_Q_BEFORE + 4], qe)
+        if qe[0] < 0.0:
+            for j in range(4):
+                qe[j] = -qe[j]
+        sn = math.sqrt(qe[1] ** 2 + qe[2] ** 2 + qe[3] ** 2)
+        scale = 2.0 * math.atan2(sn, qe[0]) / sn if sn > 1e-12 else 2.0
+        p = 0.0
+        for j in range(3):
+            p += qe[1 + j] * scale * vf[k, L.VF_STEP_AXIS + j]
+        p /= vf[k, L.VF_STEP_ANGLE]
+    else:
+        num, den = 0.0, 0.0
+        for j in range(3):
+            d = vf[k, L.VF_STEP_P1 + j] - vf[k, L.VF_STEP_P0 + j]
+            num += (qpos[k, j] - vf[k, L.VF_STEP_P0 + j]) * d
+            den += d * d
+        p = num / den
+    acc[k, L.AC_PROG_MAX] = max(acc[k, L.AC_PROG_MAX], p)
+    p_prev, t_prev = acc[k, L.AC_PROG_PREV], acc[k, L.AC_T_PREV]
+    if math.isnan(acc[k, L.AC_T10]) and p >= 0.1:
+        acc[k, L.AC_T10] = _crossing(0.1, p, p_prev, t, t_prev)
+    if not math.isnan(acc[k, L.AC_T10]) and math.isnan(acc[k, L.AC_T90]) and p >= 0.9:
+        acc[k, L.AC_T90] = _crossing(0.9, p, p_prev, t, t_prev)
+    acc[k, L.AC_PROG_PREV] = p
+    acc[k, L.AC_T_PREV] = t
 
 
 @numba.njit(cache=True)
@@ -365,6 +459,7 @@ def _record(
     ref: np.ndarray,
     row0: int,
     out: np.ndarray,
+    obs: np.ndarray,
     alloc: np.ndarray,
     acc: np.ndarray,
     log: np.ndarray,
@@ -377,7 +472,8 @@ def _record(
     qa = adr[L.AD_QPOS_QUAT]
     va = adr[L.AD_QVEL_ROT]
     q = qpos[k, qa : qa + 4]
-    qref = ref[k, row - row0, L.RF_QUAT : L.RF_QUAT + 4]
+    qref = obs[k, KA.OBS_QUAT_REF : KA.OBS_QUAT_REF + 4]  # what the law was given
+    rf = ref[k, row - row0]
     qe = np.empty(4)
     K.error_quat(q, qref, qe)
     e = 2.0 * math.atan2(math.sqrt(qe[1] ** 2 + qe[2] ** 2 + qe[3] ** 2), abs(qe[0]))
@@ -423,6 +519,14 @@ def _record(
     acc[k, L.AC_ROWS] = row + 1
     for j in range(4):
         acc[k, L.AC_QUAT_FINAL + j] = q[j]
+    if vi[k, L.VI_POSREF] != 0:
+        ep2 = 0.0
+        for j in range(3):
+            ep2 += (qpos[k, j] - rf[L.RF_POS + j]) ** 2
+        acc[k, L.AC_POS2] += ep2
+        acc[k, L.AC_POS_PEAK] = max(acc[k, L.AC_POS_PEAK], math.sqrt(ep2))
+    if vi[k, L.VI_STEP] != 0 and t >= vf[k, L.VF_STEP_T] - 1e-12:
+        _step_progress(k, t, q, qpos, vi, vf, acc)
     if adr[L.AD_FREE] != 0:
         acc[k, L.AC_ALT_PEAK] = max(acc[k, L.AC_ALT_PEAK], abs(qpos[k, 2] - vf[k, L.VF_Z_REF]))
         acc[k, L.AC_ALT_MIN] = min(acc[k, L.AC_ALT_MIN], qpos[k, 2])
@@ -446,5 +550,8 @@ def _record(
         lr[L.LG_D + j] = d[j]
         lr[L.LG_DHAT + j] = o[KA.OUT_DHAT + j]
         lr[L.LG_GYRO + j] = meas[k, L.MS_GYRO + j]
+    for j in range(3):
+        lr[L.LG_POS_REF + j] = rf[L.RF_POS + j]
+        lr[L.LG_VEL_REF + j] = rf[L.RF_VEL + j]
     lr[L.LG_THRUST] = vs[k, L.VS_THRUST]
     lr[L.LG_SAT] = vs[k, L.VS_SAT]

@@ -50,7 +50,10 @@ VI_RDELAY = 7  # rotor command transport delay in physics steps
 VI_NFAULT = 8  # number of scheduled rotor faults
 VI_EXTERNAL = 9  # 1: the law is a Python compute (filled between driver calls)
 VI_NOISE = 10  # 1: sensor noise on
-VI_LEN = 11
+VI_POSREF = 11  # 1: a position reference flown by the position loop ([position])
+VI_DRAG = 12  # 1: the gust's drag force is evaluated from the state every physics step
+VI_STEP = 13  # streamed step metrics: 0 none, 1 attitude step, 2 position step
+VI_LEN = 14
 
 # --- vf: per-vehicle float configuration -------------------------------------------------------
 VF_H = 0  # physics step [s]
@@ -82,7 +85,17 @@ VF_ROTOR_GAIN = 37  # (4) actuator gain: force = gain * ctrl
 VF_SITE_POS = 41  # (3) imu site position in the body frame [m]
 VF_SITE_QUAT = 44  # (4) imu site orientation in the body frame (w, x, y, z)
 VF_STAND_POS = 48  # (3) world position of the test stand's pivot [m]
-VF_LEN = 51
+VF_OUTER_GAINS = 51  # (8) gains of the position loop or the altitude hold (quad_ctrl.position)
+VF_POS_STD = 59  # white noise std of the position [m] and velocity [m/s] sensors
+VF_VEL_STD = 60
+VF_DRAG = 61  # (3) linear drag per body axis [N s/m]
+VF_STEP_T = 64  # step time [s]
+VF_STEP_Q_BEFORE = 65  # (4) pre-step attitude reference (attitude step)
+VF_STEP_AXIS = 69  # (3) step axis, body frame of the pre-step reference
+VF_STEP_ANGLE = 72  # step angle [rad]
+VF_STEP_P0 = 73  # (3) start (position step) [m]
+VF_STEP_P1 = 76  # (3) target (position step) [m]
+VF_LEN = 79
 
 # --- vs: per-vehicle loop state ---------------------------------------------------------------
 VS_TAU_PREV = 0  # (3) body torque applied over the previous control period (given to the law)
@@ -93,7 +106,9 @@ VS_EFF = 12  # (4) rotor effectiveness (faults) [-]
 VS_THRUST = 16  # collective thrust of the last control step [N]
 VS_SAT = 17  # 1 if the mixer saturated at the last control step
 VS_FAULT_NEXT = 18  # index of the next scheduled fault
-VS_LEN = 19
+VS_OUTER_INT = 19  # (3) integral state of the position loop / altitude hold
+VS_OUTER_THRUST = 22  # collective of the outer loop at the last control step [N]
+VS_LEN = 23
 
 # --- meas: what the controller saw (last control step) ----------------------------------------
 MS_GYRO = 0  # (3) gyro with noise and bias [rad/s]
@@ -118,13 +133,22 @@ TR_TORQUE_BODY = 0  # (3) [N m]
 TR_TORQUE_WORLD = 3  # (3) [N m]
 TR_FORCE_BODY = 6  # (3) [N], at the centre of mass
 TR_FORCE_WORLD = 9  # (3) [N], at the centre of mass
-TR_LEN = 12
+TR_WIND = 12  # (3) wind velocity of the gusts, world [m/s]
+TR_LEN = 15
 
 # --- ref: reference per control step ----------------------------------------------------------
 RF_QUAT = 0  # (4) attitude reference
 RF_OMEGA = 4  # (3) body-rate feed-forward [rad/s]
 RF_ALPHA = 7  # (3) angular-acceleration feed-forward [rad/s^2]
-RF_LEN = 10
+RF_POS = 10  # (3) position reference, world [m]
+RF_VEL = 13  # (3) [m/s]
+RF_ACC = 16  # (3) [m/s^2]
+RF_JERK = 19  # (3) [m/s^3]
+RF_SNAP = 22  # (3) [m/s^4]
+RF_YAW = 25  # heading [rad], its rate [rad/s] and acceleration [rad/s^2]
+RF_YAW_RATE = 26
+RF_YAW_ACC = 27
+RF_LEN = 28
 
 # --- acc: streamed metrics --------------------------------------------------------------------
 AC_IAE = 0  # sum e dt [rad s]
@@ -145,7 +169,14 @@ AC_PEAK_AFTER = 17  # max e for t >= VF_T_AFTER
 AC_ALT_PEAK = 18  # max |z - z_ref| [m]
 AC_QUAT_FINAL = 19  # (4) true attitude of the last row
 AC_ALT_MIN = 23  # lowest height of the body origin [m] (free flight; +inf on the stand)
-AC_LEN = 24
+AC_POS2 = 24  # sum |p - p_ref|^2 [m^2] (position references)
+AC_POS_PEAK = 25  # max |p - p_ref| [m]
+AC_PROG_PREV = 26  # step progress of the previous row after the step (nan: none yet)
+AC_T_PREV = 27  # its time [s]
+AC_T10 = 28  # first 10 % crossing [s] (nan: not yet)
+AC_T90 = 29  # first 90 % crossing after it [s] (nan: not yet)
+AC_PROG_MAX = 30  # max progress after the step (-inf: none)
+AC_LEN = 31
 
 # --- log: one row per control step ------------------------------------------------------------
 LG_T = 0  # time [s]
@@ -164,8 +195,10 @@ LG_SAT = 35  # mixer saturated (0/1)
 LG_QMEAS = 36  # (4) attitude sensor
 LG_QEST = 40  # (4) estimate
 LG_GYRO = 44  # (3) gyro reading [rad/s]
-LG_QREF = 47  # (4) attitude reference
-LG_LEN = 51
+LG_QREF = 47  # (4) attitude reference given to the law
+LG_POS_REF = 51  # (3) position reference, world [m]
+LG_VEL_REF = 54  # (3) velocity reference, world [m/s]
+LG_LEN = 57
 
 # --- status ------------------------------------------------------------------------------------
 ST_CODE = 0

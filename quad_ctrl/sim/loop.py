@@ -22,6 +22,7 @@ import numpy as np
 from mujoco import batch as mjbatch
 from numpy.typing import NDArray
 
+from quad_ctrl import rotations
 from quad_ctrl.controllers import Command, Controller, Observation
 from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.mixer import Mixer
@@ -42,7 +43,6 @@ from quad_ctrl.sim.setup import (
     member,
     mjcf_rotor_time_constant,
     model_kwargs,
-    reference_quat,
     structure,
 )
 
@@ -52,6 +52,22 @@ F64 = NDArray[np.float64]
 
 #: physics steps per window (disturbance and reference tracks are evaluated per window)
 WINDOW_STEPS = 2048
+
+
+#: reference track columns: (offset in ``ref``, key of quad_ctrl.references.reference_tracks, width)
+_REF_COLUMNS = (
+    (L.RF_QUAT, "quat_ref_wxyz", 4),
+    (L.RF_OMEGA, "omega_ref_body", 3),
+    (L.RF_ALPHA, "alpha_ref_body", 3),
+    (L.RF_POS, "pos_ref_world", 3),
+    (L.RF_VEL, "vel_ref_world", 3),
+    (L.RF_ACC, "acc_ref_world", 3),
+    (L.RF_JERK, "jerk_ref_world", 3),
+    (L.RF_SNAP, "snap_ref_world", 3),
+    (L.RF_YAW, "yaw_ref", 1),
+    (L.RF_YAW_RATE, "yaw_rate_ref", 1),
+    (L.RF_YAW_ACC, "yaw_acc_ref", 1),
+)
 
 
 class _PythonLawError(Exception):
@@ -212,7 +228,7 @@ class _Group:
         rows = self.n_max // self.nsub if record else 0
         self.log = np.zeros((n, rows, L.LG_LEN))
         self.status = np.zeros((n, L.ST_LEN), dtype=np.int64)
-        self.dists: list[list[Any]] = []
+        self.pos0 = np.zeros((n, 3))
 
     @staticmethod
     def _sensor_age(sc: Scenario) -> int:
@@ -271,7 +287,6 @@ class _Group:
         dists = [d.cls(d.params) for d in sc.disturbances]
         for dist in dists:
             dist.reset(rng)
-        self.dists.append(dists)
         bias = np.asarray(s.gyro_bias, dtype=float)
         if s.gyro_bias_std > 0:
             bias = bias + rng.normal(0.0, s.gyro_bias_std, 3)
@@ -301,22 +316,83 @@ class _Group:
         self.qvel[k, q.qvel_rot_adr : q.qvel_rot_adr + 3] = w0
         if mem.law is not None:
             self.cparams[k, : mem.law.params.shape[0]] = mem.law.params
+        self._setup_outer(k, mem, q0)
+
+    def _setup_outer(self, k: int, mem: Member, q0: F64) -> None:
+        """Outer loop, gust drag, position/velocity noise and the step of the metrics."""
+        from quad_ctrl.position import altitude_gains, position_gains
+        from quad_ctrl.references import step_spec
+        from quad_ctrl.scenario import POSITION_REFERENCES
+
+        sc, sf = mem.scenario, mem.scenario.file
+        vi, vf, q = self.vi[k], self.vf[k], self.quad
+        # where the imu site starts (the reference's start point)
+        r0 = rotations.quat_to_matrix(q0)
+        origin = self.qpos[k, 0:3] if q.mount == "free" else vf[L.VF_STAND_POS : L.VF_STAND_POS + 3]
+        self.pos0[k] = origin + r0 @ vf[L.VF_SITE_POS : L.VF_SITE_POS + 3]
+        posref = sf.reference.type in POSITION_REFERENCES
+        vi[L.VI_POSREF] = 1 if posref else 0
+        mass = vf[L.VF_MASS_NOMINAL]
+        if posref:
+            vf[L.VF_OUTER_GAINS : L.VF_OUTER_GAINS + 8] = position_gains(sf.position, mass)
+        elif sf.altitude is not None:
+            vf[L.VF_OUTER_GAINS : L.VF_OUTER_GAINS + 8] = altitude_gains(sf.altitude, mass)
+        s = sf.sensors
+        vf[L.VF_POS_STD] = getattr(s, "pos_noise_std", 0.0)
+        vf[L.VF_VEL_STD] = getattr(s, "vel_noise_std", 0.0)
+        if vf[L.VF_POS_STD] > 0 or vf[L.VF_VEL_STD] > 0:
+            vi[L.VI_NOISE] = 1
+        w = sc.wrench_tracks(np.zeros(1), np.random.default_rng(sf.seed))
+        vf[L.VF_DRAG : L.VF_DRAG + 3] = w.drag_coeff_body
+        vi[L.VI_DRAG] = 1 if np.any(w.drag_coeff_body > 0) else 0
+        step = step_spec(sc, self.pos0[k])
+        self.acc[k, [L.AC_PROG_PREV, L.AC_T_PREV, L.AC_T10, L.AC_T90]] = np.nan
+        self.acc[k, L.AC_PROG_MAX] = -np.inf
+        if step is None:
+            vi[L.VI_STEP] = 0
+        elif hasattr(step, "axis_body"):
+            vi[L.VI_STEP] = 1
+            vf[L.VF_STEP_T], vf[L.VF_STEP_ANGLE] = step.t_step, step.angle
+            half = -0.5 * step.angle
+            back = np.concatenate([[np.cos(half)], np.sin(half) * np.asarray(step.axis_body)])
+            vf[L.VF_STEP_Q_BEFORE : L.VF_STEP_Q_BEFORE + 4] = rotations.quat_mul(
+                step.quat_after, back
+            )
+            vf[L.VF_STEP_AXIS : L.VF_STEP_AXIS + 3] = np.asarray(step.axis_body) / np.linalg.norm(
+                step.axis_body
+            )
+        else:
+            vi[L.VI_STEP] = 2
+            vf[L.VF_STEP_T] = step.t_step
+            vf[L.VF_STEP_P0 : L.VF_STEP_P0 + 3] = step.start_world
+            vf[L.VF_STEP_P1 : L.VF_STEP_P1 + 3] = step.target_world
 
     # -- tracks -----------------------------------------------------------------------------------
     def _fill_window(self, i0: int, i_end: int) -> None:
-        from quad_ctrl.disturbances import sum_by_frame
+        """Disturbance wrench of steps i0 .. i_end - 1 and reference of their control rows."""
+        from quad_ctrl.references import reference_tracks
 
         t = np.arange(i0, i_end) * self.h
         row0 = i0 // self.nsub
         rows = (i_end - 1) // self.nsub - row0 + 1
         t_rows = (row0 + np.arange(rows)) * self.period
+        n = len(t)
         self.track[:] = 0.0
         self.ref[:] = 0.0
         for k, mem in enumerate(self.members):
-            body, world = sum_by_frame(self.dists[k], t)
-            self.track[k, : len(t), L.TR_TORQUE_BODY : L.TR_TORQUE_BODY + 3] = body
-            self.track[k, : len(t), L.TR_TORQUE_WORLD : L.TR_TORQUE_WORLD + 3] = world
-            self.ref[k, :rows, L.RF_QUAT : L.RF_QUAT + 4] = reference_quat(mem.scenario, t_rows)
+            sc = mem.scenario
+            # the same draws as at set-up: a fresh generator from the seed, in file order
+            w = sc.wrench_tracks(t, np.random.default_rng(sc.file.seed))
+            tk = self.track[k]
+            tk[:n, L.TR_TORQUE_BODY : L.TR_TORQUE_BODY + 3] = w.torque_body
+            tk[:n, L.TR_TORQUE_WORLD : L.TR_TORQUE_WORLD + 3] = w.torque_world
+            tk[:n, L.TR_FORCE_BODY : L.TR_FORCE_BODY + 3] = w.force_body
+            tk[:n, L.TR_FORCE_WORLD : L.TR_FORCE_WORLD + 3] = w.force_world
+            tk[:n, L.TR_WIND : L.TR_WIND + 3] = w.wind_world
+            tr = reference_tracks(sc, t_rows, pos0_world=self.pos0[k], g=float(self.vf[k, L.VF_G]))
+            rk = self.ref[k]
+            for col, key, width in _REF_COLUMNS:
+                rk[:rows, col : col + width] = np.asarray(tr[key]).reshape(rows, width)
 
     def _args(self, i0: int) -> tuple[Any, ...]:
         return (
@@ -425,7 +501,13 @@ class _Group:
             termination_time=None if code == L.COMPLETED else t_stop,
             message=message,
             metrics=metrics_from_acc(
-                acc, self.period, float(self.vf[k, L.VF_BAND]), self.has_observer, self.rotors
+                acc,
+                self.period,
+                float(self.vf[k, L.VF_BAND]),
+                self.has_observer,
+                self.rotors,
+                step=int(self.vi[k, L.VI_STEP]) != 0,
+                position=int(self.vi[k, L.VI_POSREF]) != 0,
             ),
             peak_error_after=float(acc[L.AC_PEAK_AFTER]),
             altitude_peak_error=float(acc[L.AC_ALT_PEAK]),

@@ -99,7 +99,16 @@ def command_into(cmd: Command, out: F64, n: int) -> None:
         out[:, KA.OUT_HAS_THRUST] = 1.0
 
 
-def metrics_from_acc(acc: F64, dt: float, band: float, observer: bool, rotors: bool) -> Metrics:
+def metrics_from_acc(
+    acc: F64,
+    dt: float,
+    band: float,
+    observer: bool,
+    rotors: bool,
+    *,
+    step: bool = False,
+    position: bool = False,
+) -> Metrics:
     """The run's :class:`~quad_ctrl.metrics.Metrics` from its streamed accumulators ``acc``.
 
     Args:
@@ -108,6 +117,8 @@ def metrics_from_acc(acc: F64, dt: float, band: float, observer: bool, rotors: b
         band: settling band [rad].
         observer: the law estimates the disturbance (observer_rms is reported).
         rotors: rotor actuation (saturation figures are reported).
+        step: the reference has a step (overshoot and rise time are reported).
+        position: a position reference (position tracking figures are reported).
     """
     rows = int(acc[L.AC_ROWS])
     sat_t = float(acc[L.AC_SAT_ROWS] * dt) if rotors else None
@@ -136,6 +147,15 @@ def metrics_from_acc(acc: F64, dt: float, band: float, observer: bool, rotors: b
         final_error=float(acc[L.AC_FINAL]),
         time_saturated=sat_t,
         saturation_counts=sat_c,
+        overshoot=max(0.0, float(acc[L.AC_PROG_MAX]) - 1.0)
+        if step and math.isfinite(acc[L.AC_PROG_MAX])
+        else None,
+        rise_time=float(acc[L.AC_T90] - acc[L.AC_T10])
+        if step and math.isfinite(acc[L.AC_T90])
+        else None,
+        tracking_rms_att=float(math.sqrt(acc[L.AC_ISE] / (rows * dt))),
+        tracking_rms_pos=float(math.sqrt(acc[L.AC_POS2] / rows)) if position else None,
+        position_peak_error=float(acc[L.AC_POS_PEAK]) if position else None,
     )
 
 

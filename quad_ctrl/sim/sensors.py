@@ -118,9 +118,13 @@ def measure(
     K.quat_mul_into(src[L.SR_QUAT : L.SR_QUAT + 4], dq, qm)
     for j in range(4):
         meas[k, L.MS_QMEAS + j] = qm[j]
+    sp, sv = vf[k, L.VF_POS_STD], vf[k, L.VF_VEL_STD]
     for j in range(3):
-        meas[k, L.MS_POS + j] = src[L.SR_POS + j]
-        meas[k, L.MS_VEL + j] = src[L.SR_VEL + j]
+        n = normal(rng, k) * sp if (noisy and sp > 0.0) else 0.0
+        meas[k, L.MS_POS + j] = src[L.SR_POS + j] + n
+    for j in range(3):
+        n = normal(rng, k) * sv if (noisy and sv > 0.0) else 0.0
+        meas[k, L.MS_VEL + j] = src[L.SR_VEL + j] + n
     if vi[k, L.VI_EST] != 0:
         if i == 0:
             for j in range(4):

@@ -22,7 +22,6 @@ __all__ = [
     "member",
     "mjcf_rotor_time_constant",
     "model_kwargs",
-    "reference_quat",
     "structure",
 ]
 
@@ -139,12 +138,3 @@ def inertia_of(sc: Scenario) -> F64:
     """The plant's diagonal inertia [kg m^2] of the scenario's compiled model."""
     m = build_model(sc.file.vehicle.mount, **model_kwargs(sc))
     return QuadModel.from_model(m).inertia.copy()
-
-
-def reference_quat(sc: Scenario, t_rows: F64) -> F64:
-    """Attitude reference at control-step times: identity, then the step of ``[reference]``."""
-    ref = sc.file.reference
-    out = np.tile([1.0, 0.0, 0.0, 0.0], (t_rows.shape[0], 1))
-    if any(v != 0.0 for v in ref.euler_zyx):
-        out[t_rows >= ref.t_step - 1e-12] = rotations.euler_zyx_to_quat(ref.euler_zyx)
-    return out
