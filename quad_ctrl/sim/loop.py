@@ -26,7 +26,7 @@ from quad_ctrl import rotations
 from quad_ctrl.controllers import Command, Controller, Observation
 from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.mixer import Mixer
-from quad_ctrl.model import QuadModel, build_model
+from quad_ctrl.model import QuadModel
 from quad_ctrl.scenario import Scenario
 from quad_ctrl.sim import drivers
 from quad_ctrl.sim import layout as L
@@ -41,8 +41,7 @@ from quad_ctrl.sim.setup import (
     Member,
     initial_state,
     member,
-    mjcf_rotor_time_constant,
-    model_kwargs,
+    plant_models,
     structure,
 )
 
@@ -128,17 +127,11 @@ class _Group:
         self.poll = poll
         self.B = n = len(members)
         sc0 = members[0].scenario
-        # each run's own compiled model (as a single run would compile it): a batch then gives
-        # bit-identical numbers; runs with equal keywords share one model
-        models: dict[str, mujoco.MjModel] = {}
-        self.models = []
-        for mem in members:
-            kw = model_kwargs(mem.scenario)
-            key = repr(sorted(kw.items()))
-            if key not in models:
-                models[key] = build_model(mem.scenario.file.vehicle.mount, **kw)
-            self.models.append(models[key])
-        self.inertias = [QuadModel.from_model(mk).inertia.copy() for mk in self.models]
+        # each run's model made the same way alone or in a batch: bit-identical numbers
+        self.models, one_base = plant_models([mem.scenario for mem in members])
+        self.inertias = [
+            np.array(mk.body_inertia[QuadModel.from_model(mk).body_id]) for mk in self.models
+        ]
         self.model = self.models[0]
         self.quad = QuadModel.from_model(self.model)
         self.rotors = sc0.file.vehicle.actuation == "rotors"
@@ -172,8 +165,16 @@ class _Group:
         else:
             self.data = None
             b = mjbatch.Batch(m, nsim=n, nthread=nthread)
-            if len(models) > 1:
-                b.set_models(self.models)
+            if len({id(mk) for mk in self.models}) > 1:
+                if one_base:
+                    # one model, per-run inertia (mj_setConst per run, as a single run's model
+                    # is made): the cheaper batch layout, the same numbers
+                    inert = b.expand("body_inertia")
+                    for k, jk in enumerate(self.inertias):
+                        inert[k, self.quad.body_id] = jk
+                    b.set_const()
+                else:
+                    b.set_models(self.models)
             b.reset(keyframe=m.key("hover").id)
             self.batch = b
             self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
@@ -267,7 +268,7 @@ class _Group:
         vf[L.VF_K_ACC], vf[L.VF_K_ATT] = s.k_acc, s.k_att
         tau = sf.rotors.time_constant
         if tau is None:
-            tau = mjcf_rotor_time_constant(sc) if self.rotors else 0.0
+            tau = float(QuadModel.from_model(m).rotor_time_constant_mjcf) if self.rotors else 0.0
         vf[L.VF_LAG_E] = math.exp(-self.h / tau) if tau > 0 else 0.0
         vf[L.VF_GYRO_STD], vf[L.VF_ATT_STD] = s.gyro_noise_std, s.attitude_noise_std
         vf[L.VF_ACCEL_STD] = s.accel_noise_std

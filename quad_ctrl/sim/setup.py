@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import Any
 
@@ -17,11 +18,12 @@ from quad_ctrl.scenario import Scenario
 
 __all__ = [
     "Member",
+    "base_model",
     "inertia_of",
     "initial_state",
     "member",
-    "mjcf_rotor_time_constant",
     "model_kwargs",
+    "plant_models",
     "structure",
 ]
 
@@ -117,21 +119,66 @@ def member(sc: Scenario, label: str, force_python: bool) -> Member:
     return Member(sc, label, inst, law)
 
 
-def mjcf_rotor_time_constant(sc: Scenario) -> float:
-    """The MJCF's own first-order rotor lag [s] (dynprm of filter/filterexact rotors; 0: none)."""
-    m = build_model(
-        sc.file.vehicle.mount,
-        timestep=sc.file.physics.timestep,
-        vehicle=getattr(sc, "vehicle_info", None),
-    )
-    q = QuadModel.from_model(m)
-    taus = []
-    for aid in q.rotor_ids:
-        if m.actuator_dyntype[aid] in (mujoco.mjtDyn.mjDYN_FILTER, mujoco.mjtDyn.mjDYN_FILTEREXACT):
-            taus.append(float(m.actuator_dynprm[aid, 0]))
+def _base_kwargs(sc: Scenario) -> dict[str, Any]:
+    kw = model_kwargs(sc)
+    kw.pop("inertia", None)
+    kw.pop("inertia_scale", None)
+    return kw
+
+
+_BASE_MODELS: dict[str, mujoco.MjModel] = {}
+
+
+def base_model(sc: Scenario) -> mujoco.MjModel:
+    """The scenario's model with the MJCF's own inertia (compiled once per process and key)."""
+    kw = _base_kwargs(sc)
+    key = repr((sc.file.vehicle.mount, sorted(kw.items())))
+    if key not in _BASE_MODELS:
+        if len(_BASE_MODELS) > 32:
+            _BASE_MODELS.clear()
+        _BASE_MODELS[key] = build_model(sc.file.vehicle.mount, **kw)
+    return _BASE_MODELS[key]
+
+
+def plant_models(scenarios: list[Scenario]) -> tuple[list[mujoco.MjModel], bool]:
+    """One model per run with its plant inertia, all made the same way (single or batched).
+
+    For a body whose principal axes are the body axes (every shipped vehicle but x2_class) the
+    base model is copied, its diagonal inertia set (explicit, or the MJCF's scaled per axis) and
+    MuJoCo's derived constants recomputed (``mj_setConst``); otherwise the scenario's model is
+    compiled from the spec (the scale then acts on the full tensor). Equal plants share a model.
+
+    Returns:
+        The models, and whether all of them are one base model with another diagonal inertia
+        (a batch can then expand ``body_inertia`` instead of holding a model per run).
+    """
+    out: list[mujoco.MjModel] = []
+    bases: set[int] = set()
+    all_fast = True
+    made: dict[str, mujoco.MjModel] = {}
+    for sc in scenarios:
+        base = base_model(sc)
+        q = QuadModel.from_model(base)
+        b = q.body_id
+        plant = sc.file.plant
+        fast = bool(np.all(np.abs(base.body_iquat[b] - [1.0, 0.0, 0.0, 0.0]) < 1e-15))
+        if plant.inertia is not None:
+            j = np.asarray(plant.inertia, dtype=float)
         else:
-            taus.append(0.0)
-    return max(taus)
+            j = np.asarray(base.body_inertia[b], dtype=float) * np.asarray(plant.scale3(), float)
+        bases.add(id(base))
+        all_fast = all_fast and fast
+        key = repr((id(base), fast, j.tolist(), sorted(model_kwargs(sc).items())))
+        if key not in made:
+            if fast:
+                m = copy.copy(base)
+                m.body_inertia[b] = j
+                mujoco.mj_setConst(m, mujoco.MjData(m))
+            else:
+                m = build_model(sc.file.vehicle.mount, **model_kwargs(sc))
+            made[key] = m
+        out.append(made[key])
+    return out, all_fast and len(bases) == 1
 
 
 def inertia_of(sc: Scenario) -> F64:
