@@ -3,9 +3,11 @@
 Python API::
 
     from quad_ctrl import load_scenario, run
-    scenario = load_scenario("scenarios/paper.toml")
+    scenario = load_scenario("paper")     # a shipped name, or a path such as "my.toml"
     result = run(scenario, "composite")   # RunResult
     print(result.termination, result.metrics.iae)
+
+The version is ``quad_ctrl.__version__``, the one place it is kept (pyproject.toml reads it).
 """
 
 import os as _os
@@ -23,7 +25,7 @@ from quad_ctrl.model import QuadModel, build_model
 from quad_ctrl.runner import RunResult, Simulation, run, run_scenario
 from quad_ctrl.scenario import Scenario, load_scenario, parse_scenario
 
-__version__ = "0.1.0"
+__version__ = "0.3.0"
 
 __all__ = [
     "CONTROLLERS",

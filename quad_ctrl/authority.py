@@ -9,46 +9,69 @@ torques counted at their world components, i.e. about the hover attitude).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import linprog
 
-from quad_ctrl.mixer import Mixer
-from quad_ctrl.scenario import Scenario
+if TYPE_CHECKING:
+    from quad_ctrl.mixer import Mixer
+    from quad_ctrl.scenario import Scenario
 
-__all__ = ["authority_report", "rotor_authority"]
+__all__ = ["authority_report", "rotor_authority", "torque_authority"]
 
 
-def rotor_authority(mixer: Mixer, thrust: float) -> NDArray[np.float64]:
-    """Largest |torque| per body axis (x, y, z) [N m] at collective ``thrust`` [N]."""
+def torque_authority(
+    alloc: ArrayLike, lo: ArrayLike, hi: ArrayLike, thrust: float
+) -> NDArray[np.float64]:
+    """Largest |torque| per body axis (x, y, z) [N m] at collective ``thrust`` [N].
+
+    Args:
+        alloc: (4, n) allocation [T; tau_x; tau_y; tau_z] = A f.
+        lo: (n,) lower rotor command limits.
+        hi: (n,) upper rotor command limits.
+        thrust: collective thrust held while one axis' torque is maximised [N].
+    """
+    a = np.asarray(alloc, dtype=float)
+    bounds = list(zip(np.asarray(lo, float), np.asarray(hi, float), strict=True))
     out = np.zeros(3)
-    bounds = list(zip(mixer.lo, mixer.hi, strict=True))
     for j in range(3):
         best = np.inf
         rows = [0] + [k for k in (1, 2, 3) if k != j + 1]
         for sign in (1.0, -1.0):
             res = linprog(
-                -sign * mixer.alloc[j + 1],
-                A_eq=mixer.alloc[rows],
+                -sign * a[j + 1],
+                A_eq=a[rows],
                 b_eq=np.array([thrust, 0.0, 0.0]),
                 bounds=bounds,
                 method="highs",
             )
-            best = min(best, sign * float(mixer.alloc[j + 1] @ res.x) if res.status == 0 else 0.0)
+            best = min(best, sign * float(a[j + 1] @ res.x) if res.status == 0 else 0.0)
         out[j] = best
     return out
 
 
+def rotor_authority(mixer: Mixer, thrust: float) -> NDArray[np.float64]:
+    """Largest |torque| per body axis (x, y, z) [N m] at collective ``thrust`` [N]."""
+    return torque_authority(mixer.alloc, mixer.lo, mixer.hi, thrust)
+
+
 def authority_report(scenario: Scenario) -> dict[str, Any] | None:
     """Per axis: disturbance peak, authority and their ratio; None for ideal-torque scenarios."""
-    from quad_ctrl.model import QuadModel, build_model
+    from quad_ctrl.mixer import Mixer
+    from quad_ctrl.vehicle import QuadModel, build_model
 
     sf = scenario.file
     if sf.vehicle.actuation != "rotors":
         return None
-    model = build_model(sf.vehicle.mount, rotor_time_constant=0.0)
+    info = getattr(scenario, "vehicle_info", None)
+    model = build_model(
+        sf.vehicle.mount,
+        vehicle=info,
+        names=None if info is not None else getattr(sf.vehicle, "names", None),
+        rotor_time_constant=0.0,
+    )
     quad = QuadModel.from_model(model)
     mixer = Mixer.from_model(model)
     thrust = sf.vehicle.collective_thrust or quad.hover_thrust()

@@ -6,13 +6,18 @@
 * observations (from the sensors only): ``gyro`` (3) [rad/s], ``quat`` (4, w x y z, with the
   scenario's attitude noise), ``accel`` (3) [m/s^2];
 * actions: body torque (3) [N m] for ``actuation = "torque"`` or rotor thrusts (4) [N] for
-  ``"rotors"`` (through the actuators' limits; the action spec says which);
+  ``"rotors"``; the action spec's bounds are the vehicle's limits: ``vehicle.torque_limit``
+  (per axis; no bounds when the scenario sets none) or the rotors' thrust range (the actuators'
+  ``ctrlrange``), and MuJoCo clamps actions to them;
 * reward: ``rewards.tolerance`` of the geodesic attitude error, 1 inside 0.05 rad, a Gaussian
   tail of 0.5 rad, times a small penalty on the body rate;
 * per episode, from the task's random state: the initial attitude (uniform in a cone of
   ``max_initial_angle``) and body rate, a factor on the scenario's plant inertia (uniform in
   ``inertia_scale_range``), and the scenario's disturbances (seeded), held over each control
-  step (the environment's control timestep is the scenario's control period).
+  step (the environment's control timestep is the scenario's control period);
+* the episode ends at the time limit (discount 1: truncated) or when the body rate leaves the
+  scenario's envelope ``limits.omega_max`` (discount 0: terminated, like a run's
+  ``out_of_envelope``).
 """
 
 from __future__ import annotations
@@ -60,6 +65,16 @@ class AttitudeTask(base.Task):
         inertia_scale_range: tuple[float, float] = (1.0, 1.0),
         random: Any = None,
     ) -> None:
+        lo, hi = (float(v) for v in inertia_scale_range)
+        if not (0 < lo <= hi < float("inf")):  # refused here, not at the first reset
+            raise ValueError(
+                f"inertia_scale_range must be (low, high) with 0 < low <= high, finite; got "
+                f"{tuple(inertia_scale_range)}"
+            )
+        for name, v in (("max_initial_angle", max_initial_angle),
+                        ("max_initial_rate", max_initial_rate)):  # fmt: skip
+            if not 0 <= float(v) < float("inf"):
+                raise ValueError(f"{name} must be finite and >= 0, got {v}")
         super().__init__(random=random)
         self.scenario = scenario
         self.max_initial_angle = max_initial_angle
@@ -69,15 +84,30 @@ class AttitudeTask(base.Task):
         self._dist: tuple[np.ndarray, np.ndarray] | None = None
         self._plant_inertia: np.ndarray | None = None
 
-    def action_spec(self, physics: QuadPhysics) -> specs.BoundedArray:
-        """Torques (3) [N m] or rotor thrusts (4) [N]."""
+    def action_spec(self, physics: QuadPhysics) -> specs.Array:
+        """Torques (3) [N m] or rotor thrusts (4) [N], bounded by the actuators' ctrlrange.
+
+        The bounds are the model's: the rotors' thrust range, or ``vehicle.torque_limit``
+        written into the torque actuators by :func:`load`. Ideal torques without a limit give
+        an unbounded ``specs.Array``.
+        """
         q = physics.quad()
-        if self.rotors:
-            lo = physics.model.actuator_ctrlrange[list(q.rotor_ids), 0]
-            hi = physics.model.actuator_ctrlrange[list(q.rotor_ids), 1]
-            return specs.BoundedArray((4,), np.float64, lo, hi, name="rotor_thrust")
-        lim = np.full(3, 5.0)
-        return specs.BoundedArray((3,), np.float64, -lim, lim, name="body_torque")
+        ids = list(q.rotor_ids if self.rotors else q.torque_ids)
+        name = "rotor_thrust" if self.rotors else "body_torque"
+        m = physics.model
+        if not np.all(m.actuator_ctrllimited[ids]):
+            return specs.Array((len(ids),), np.float64, name=name)
+        lo = np.array(m.actuator_ctrlrange[ids, 0], dtype=np.float64)
+        hi = np.array(m.actuator_ctrlrange[ids, 1], dtype=np.float64)
+        return specs.BoundedArray((len(ids),), np.float64, lo, hi, name=name)
+
+    def get_termination(self, physics: QuadPhysics) -> float | None:
+        """0.0 (terminal, discount 0) when |omega| exceeds the envelope, else None."""
+        q = physics.quad()
+        w = physics.data.qvel[q.qvel_rot_adr : q.qvel_rot_adr + 3]
+        if not np.all(np.isfinite(w)) or np.linalg.norm(w) > self.scenario.file.limits.omega_max:
+            return 0.0
+        return None
 
     def initialize_episode(self, physics: QuadPhysics) -> None:
         """Draw the initial state, the plant inertia and the disturbances of this episode."""
@@ -120,6 +150,13 @@ class AttitudeTask(base.Task):
         )
         physics.data.qfrc_applied[q.qvel_rot_adr : q.qvel_rot_adr + 3] = self._dist[0][k]
         physics.data.xfrc_applied[q.body_id, 3:] = self._dist[1][k]
+
+    def disturbance_torque_world(self, physics: QuadPhysics) -> np.ndarray:
+        """The disturbance torque being applied, in the world frame (3,) [N m]."""
+        q = physics.quad()
+        r_world_body = physics.data.xmat[q.body_id].reshape(3, 3)
+        tau_body = physics.data.qfrc_applied[q.qvel_rot_adr : q.qvel_rot_adr + 3]
+        return r_world_body @ tau_body + physics.data.xfrc_applied[q.body_id, 3:]
 
     def get_observation(self, physics: QuadPhysics) -> collections.OrderedDict[str, np.ndarray]:
         """Sensor readings only."""
@@ -164,6 +201,10 @@ def load(
         integrator=sf.physics.integrator,
         rotor_time_constant=sf.rotors.time_constant,
     )
+    if sf.vehicle.actuation == "torque" and sf.vehicle.torque_limit is not None:
+        ids = list(QuadModel.from_model(model).torque_ids)  # the MJCF leaves them unlimited
+        model.actuator_ctrllimited[ids] = 1
+        model.actuator_ctrlrange[ids] = [-sf.vehicle.torque_limit, sf.vehicle.torque_limit]
     buf = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
     mujoco.mj_saveModel(model, None, buf)  # the compiled (MjSpec-edited) model, as MJB
     physics = QuadPhysics.from_byte_string(buf.tobytes())

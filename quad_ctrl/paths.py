@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
-__all__ = ["models_dir", "scenarios_dir", "shipped_scenarios"]
+__all__ = ["models_dir", "resolve_scenario", "scenarios_dir", "shipped_scenarios"]
 
 _PKG = Path(__file__).resolve().parent
 
@@ -31,3 +32,24 @@ def scenarios_dir() -> Path:
 def shipped_scenarios() -> dict[str, Path]:
     """Shipped scenarios by file stem (``paper`` -> ``.../scenarios/paper.toml``)."""
     return {p.stem: p for p in sorted(scenarios_dir().glob("*.toml"))}
+
+
+def resolve_scenario(name: str | os.PathLike[str]) -> Path:
+    """The scenario file meant by ``name``: a path, or the name of a shipped scenario.
+
+    The one rule used by the CLI and the Python API alike: an existing path, or anything that
+    looks like a path (ends in ``.toml`` or holds a folder separator), is taken as a path;
+    otherwise a shipped name (``paper``) is its shipped file. Anything else is returned as a
+    path, which then is reported as not found.
+
+    Args:
+        name: scenario file path or shipped scenario name.
+
+    Returns:
+        The path to read (not checked for existence).
+    """
+    p = Path(name)
+    text = os.fspath(name)
+    if p.exists() or p.suffix == ".toml" or "/" in text or os.sep in text:
+        return p
+    return shipped_scenarios().get(text, p)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -19,8 +20,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 from numpy.typing import NDArray
 
+from quad_ctrl import figstyle
 from quad_ctrl.errors import OutputError
-from quad_ctrl.rotations import geodesic_angle, quat_to_rpy
+from quad_ctrl.rotations import quat_to_rpy
 from quad_ctrl.runner import RunResult
 
 __all__ = ["FIGURES", "series_from_csv", "series_from_result", "write_figures"]
@@ -75,22 +77,66 @@ def series_from_result(r: RunResult) -> Series:
     return {
         "t": r.t,
         "rpy": quat_to_rpy(r.quat_wxyz) if len(r.t) else np.zeros((0, 3)),
-        "att_err": geodesic_angle(r.quat_wxyz)[:, None],
+        "att_err": r.att_err[:, None],  # to the run's reference
         "omega": r.omega_body,
         "tau": r.torque_body,
         "d": r.dist_body,
         "dhat": r.dhat_body,
         "f": r.rotor_thrust,
+        "settling_band": np.array([r.metrics.settling_band]),
     }
 
 
-def series_from_csv(path: Path) -> Series:
-    """The plotted series from a run's ``<label>.csv``."""
+#: most bytes of one CSV row quad-ctrl writes (58 columns of at most 20 characters and commas)
+_MAX_ROW_BYTES = 1300
+_MAX_SUMMARY_BYTES = 64 << 20
+_MAX_ROWS = 10**8
+
+
+def _read_checked_csv(path: Path, expected_rows: int | None) -> list[dict[str, str]]:
+    """Rows of a run CSV, read only if it passes every check (else OutputError).
+
+    It must be a regular file of plausible size, complete, with quad-ctrl's header and (if
+    given) exactly ``expected_rows`` rows.
+    """
+    from quad_ctrl.errors import ConfigError, escape_text
+    from quad_ctrl.outputs import CSV_COLUMNS, ROTOR_COLUMNS
+    from quad_ctrl.resources import read_regular
+
+    shown = escape_text(path)
+    cap = 4096 + _MAX_ROW_BYTES * (expected_rows if expected_rows is not None else _MAX_ROWS)
     try:
-        with path.open(newline="") as fh:
-            rows = list(csv.DictReader(fh))
-    except OSError as exc:
-        raise OutputError(f"{path}: cannot read: {exc.strerror}") from None
+        blob = read_regular(path, "run CSV", cap)
+    except ConfigError as exc:
+        raise OutputError(str(exc)) from None
+    try:
+        text = blob.decode("utf-8")
+    except UnicodeDecodeError:
+        raise OutputError(f"{shown}: not UTF-8 text; not a quad-ctrl run CSV") from None
+    if not text.endswith("\n"):
+        raise OutputError(f"{shown}: truncated (the last line is incomplete)")
+    lines = text.split("\n")[:-1]
+    header = lines[0].split(",") if lines else []
+    plain, rotors = list(CSV_COLUMNS), list(CSV_COLUMNS) + list(ROTOR_COLUMNS)
+    if header not in (plain, rotors):
+        raise OutputError(f"{shown}: not a quad-ctrl run CSV (unexpected header)")
+    n = len(lines) - 1
+    if expected_rows is not None and n != expected_rows:
+        raise OutputError(
+            f"{shown}: holds {n} data rows but summary.json says {expected_rows} (truncated or "
+            "replaced); not plotted"
+        )
+    if n == 0:
+        raise OutputError(f"{shown}: has a header but no data rows; nothing to plot")
+    for k, line in enumerate(lines[1:], start=2):
+        if line.count(",") != len(header) - 1:
+            raise OutputError(f"{shown}:{k}: {line.count(',') + 1} fields, expected {len(header)}")
+    return list(csv.DictReader(lines))
+
+
+def series_from_csv(path: Path, expected_rows: int | None = None) -> Series:
+    """The plotted series from a run's ``<label>.csv`` (checked: see :func:`load_run_dir`)."""
+    rows = _read_checked_csv(Path(path), expected_rows)
 
     def cols(*names: str) -> NDArray[np.float64]:
         return np.array([[float(row[n]) for n in names] for row in rows]).reshape(
@@ -115,58 +161,154 @@ def series_from_csv(path: Path) -> Series:
 
 
 def load_run_dir(run_dir: Path) -> tuple[dict[str, Series], dict[str, Any]]:
-    """Series per controller and the summary of a finished run folder."""
+    """Series per controller and the summary of a finished run folder.
+
+    Reads only regular files inside ``run_dir`` (summary.json of at most 64 MiB; each CSV a
+    plain file name listed by the summary, no path, no symlink out of the folder), each CSV at
+    most the size its row count allows, complete, with quad-ctrl's header and exactly the rows
+    summary.json gives.
+    """
+    from quad_ctrl.errors import ConfigError, escape_text
+    from quad_ctrl.resources import read_regular
+
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise OutputError(f"{escape_text(run_dir)}: not a folder (a finished quad-ctrl run)")
     summary_path = run_dir / "summary.json"
     if not summary_path.is_file():
-        raise OutputError(f"{run_dir}: no summary.json (not a finished quad-ctrl run folder)")
+        raise OutputError(
+            f"{escape_text(run_dir)}: no summary.json (not a finished quad-ctrl run folder)"
+        )
     try:
-        summary = json.loads(summary_path.read_text("utf-8"))
+        summary = json.loads(read_regular(summary_path, "summary.json", _MAX_SUMMARY_BYTES))
         runs = summary["runs"]
-    except (OSError, ValueError, KeyError) as exc:
-        raise OutputError(f"{summary_path}: unreadable summary ({exc})") from None
-    return {lab: series_from_csv(run_dir / info["csv"]) for lab, info in runs.items()}, summary
+        if not isinstance(runs, dict) or not runs:
+            raise ValueError("no runs")
+    except ConfigError as exc:
+        raise OutputError(str(exc)) from None
+    except (ValueError, KeyError, TypeError) as exc:
+        raise OutputError(
+            f"{escape_text(summary_path)}: unreadable summary ({escape_text(exc)})"
+        ) from None
+    root = run_dir.resolve()
+    files: dict[str, tuple[Path, int]] = {}
+    for lab, info in runs.items():
+        name = info.get("csv") if isinstance(info, dict) else None
+        rows = info.get("rows") if isinstance(info, dict) else None
+        shown = escape_text(name)
+        if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z0-9_.-]{1,200}\.csv", name):
+            raise OutputError(
+                f"{escape_text(summary_path)}: runs.{escape_text(lab)}.csv = {shown!r} is not a "
+                "plain file name inside the run folder; not read"
+            )
+        target = run_dir / name
+        if target.resolve().parent != root:
+            raise OutputError(
+                f"{escape_text(summary_path)}: runs.{escape_text(lab)}.csv = {shown!r} leads "
+                "outside the run folder; not read"
+            )
+        if not isinstance(rows, int) or isinstance(rows, bool) or not 0 <= rows <= _MAX_ROWS:
+            raise OutputError(
+                f"{escape_text(summary_path)}: runs.{escape_text(lab)}.rows = "
+                f"{escape_text(rows)!r} is not a row count 0-{_MAX_ROWS:.0e}"
+            )
+        files[lab] = (target, rows)
+    series = {lab: series_from_csv(path, rows) for lab, (path, rows) in files.items()}
+    for lab, info in runs.items():
+        metrics = info.get("metrics") if isinstance(info, dict) else None
+        band = metrics.get("settling_band") if isinstance(metrics, dict) else None
+        if isinstance(band, int | float) and not isinstance(band, bool) and 0 < band <= np.pi:
+            series[lab]["settling_band"] = np.array([float(band)])  # else: no band drawn
+    return series, summary
+
+
+def _panel_curves(
+    series: dict[str, Series], key: str, comp: int
+) -> list[tuple[str, NDArray[np.float64], NDArray[np.float64], dict[str, Any]]]:
+    """(label, t, y, plot keywords) of every curve of one panel, in drawing order."""
+    curves = []
+    true_drawn = False
+    for k, (label, s) in enumerate(series.items()):
+        data, t = s.get(key), s.get("t")
+        if data is None or t is None:
+            continue
+        style = figstyle.controller_style(k)
+        if key == "d":
+            if not true_drawn:  # wide and faint underneath: an estimate on top of it still shows
+                true_kw = {"color": "black", "linewidth": 3.4, "alpha": 0.35, "zorder": 1.5}
+                curves.append(("true d", t, data[:, comp], true_kw))
+                true_drawn = True
+            if s.get("dhat") is not None:
+                curves.append((f"{label} $\\hat d$", t, s["dhat"][:, comp], style))
+            continue
+        curves.append((label, t, data[:, comp], style))
+    return curves
+
+
+def _settling_band(series: dict[str, Series]) -> float | None:
+    """The runs' settling band [rad] (the first one given; all runs of a scenario share it)."""
+    for s in series.values():
+        band = s.get("settling_band")
+        if band is not None and np.size(band) and np.isfinite(np.ravel(band)[0]):
+            return float(np.ravel(band)[0])
+    return None
 
 
 def _figure(
-    name: str, series: dict[str, Series], limits: tuple[float, float] | None
+    name: str,
+    series: dict[str, Series],
+    limits: tuple[float, float] | None,
+    *,
+    settling_band: float | None = None,
 ) -> plt.Figure | None:
+    """One figure (see :mod:`quad_ctrl.figstyle` for the rules it follows), or None.
+
+    Args:
+        name: a key of :data:`FIGURES`.
+        series: label -> plotted series.
+        limits: rotor thrust limits [N] drawn on the rotor panels (None: not drawn).
+        settling_band: the attitude-error band [rad] drawn on the error panel (default: the
+            series' own ``settling_band``).
+    """
     title, panels = FIGURES[name]
-    if name == "rotors.png" and not any(s["f"] is not None for s in series.values()):
+    if name == "rotors.png" and not any(s.get("f") is not None for s in series.values()):
         return None
+    band = settling_band if settling_band is not None else _settling_band(series)
     fig, axes = plt.subplots(
-        len(panels), 1, figsize=(9, 2.2 * len(panels) + 0.6), sharex=True, squeeze=False
+        len(panels),
+        1,
+        figsize=(10.5, 2.5 * len(panels) + 0.6),
+        sharex=True,
+        squeeze=False,
+        layout="constrained",
     )
-    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     for ax, (ylabel, key, comp) in zip(axes[:, 0], panels, strict=True):
-        true_drawn = False
-        for k, (label, s) in enumerate(series.items()):
-            data = s[key]
-            if data is None or s["t"] is None:
-                continue
-            t = s["t"]
-            if key == "d":
-                if not true_drawn:
-                    ax.plot(t, data[:, comp], color="black", lw=1.2, ls="--", label="true d")
-                    true_drawn = True
-                if s["dhat"] is not None:
-                    ax.plot(
-                        t,
-                        s["dhat"][:, comp],
-                        color=colors[k % len(colors)],
-                        lw=1.2,
-                        label=f"{label} $\\hat d$",
-                    )
-                continue
-            ax.plot(t, data[:, comp], color=colors[k % len(colors)], lw=1.2, label=label)
+        curves = _panel_curves(series, key, comp)
+        for label, t, y, kw in curves:
+            ax.plot(t, y, label=label, **kw)
+        include: list[float] = []
         if key == "f" and limits is not None:
             for lim in limits:
                 ax.axhline(lim, color="grey", lw=0.8, ls=":")
+            include += list(limits)
+        if key == "att_err" and band is not None:
+            ax.axhline(band, color="tab:green", lw=1.0, ls="--", zorder=1.8,
+                       label=f"settling band {band:g} rad")  # fmt: skip
+            include.append(band)
+        figstyle.bulk_ylim_with_inset(ax, [(t, y, kw) for _, t, y, kw in curves], include=include)
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
+        figstyle.note_equal_curves(
+            ax,
+            {lab: (t, y) for lab, t, y, _ in curves},
+            loc="upper left",
+            bbox_to_anchor=(1.005, 1.0),
+            fontsize=7,
+        )
     axes[-1, 0].set_xlabel("time t [s]")
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.align_ylabels(axes[:, 0])
+    figstyle.check_units(fig)
     return fig
 
 

@@ -5,8 +5,12 @@ Entity paths (``L`` is the controller label):
 =========================  ==================================================================
 ``/L/world``               3D scene (z up): ``ground`` grid, ``quad`` pose (Transform3D) with
                            ``quad/body`` shapes, ``quad/thrust`` rotor arrows (rotors only) and
-                           ``quad/disturbance`` torque arrow (body frame)
-``/L/attitude``            roll, pitch, yaw (ZYX) and geodesic attitude error [rad]
+                           ``quad/disturbance`` torque arrow (body frame); ``reference``: the
+                           reference pose (position and attitude) as axes
+``/L/attitude``            roll, pitch, yaw (ZYX) and geodesic attitude error to the reference [rad]
+``/L/attitude_ref``        the attitude reference given to the law, ZYX [rad]
+``/L/position``            position and its reference, world [m]
+``/L/velocity``            velocity and its reference, world [m/s]
 ``/L/rates``               body rates omega_x, omega_y, omega_z [rad/s]
 ``/L/torque_cmd``          requested body torque [N m]
 ``/L/torque``              applied body torque [N m]
@@ -36,12 +40,15 @@ from quad_ctrl.rotations import geodesic_angle, quat_to_rpy, wxyz_to_xyzw
 from quad_ctrl.runner import RunResult
 from quad_ctrl.scenario import Scenario
 
-__all__ = ["SERIES", "blueprint", "log_results", "write_rrd"]
+__all__ = ["SERIES", "blueprint", "log_results", "rrd_contents", "write_rrd"]
 
 TIMELINE = "sim_time"
 #: time-series entity -> (view title, component names)
 SERIES: dict[str, tuple[str, list[str]]] = {
     "attitude": ("Euler angles and attitude error [rad]", ["roll", "pitch", "yaw", "att_err"]),
+    "attitude_ref": ("Attitude reference (ZYX) [rad]", ["roll_ref", "pitch_ref", "yaw_ref"]),
+    "position": ("Position and reference [m]", ["x", "y", "z", "x_ref", "y_ref", "z_ref"]),
+    "velocity": ("Velocity and reference [m/s]", ["vx", "vy", "vz", "vx_ref", "vy_ref", "vz_ref"]),
     "rates": ("Body rates [rad/s]", ["omega_x", "omega_y", "omega_z"]),
     "torque_cmd": ("Requested torque [N m]", ["tau_cmd_x", "tau_cmd_y", "tau_cmd_z"]),
     "torque": ("Applied torque [N m]", ["tau_x", "tau_y", "tau_z"]),
@@ -131,7 +138,9 @@ def _ground(rec: rr.RecordingStream, base: str) -> None:
 def log_results(rec: rr.RecordingStream, scenario: Scenario, results: dict[str, RunResult]) -> None:
     """Log every run of ``results`` into ``rec`` (see the module docstring for the layout)."""
     sf = scenario.file
-    quad = QuadModel.from_model(build_model(sf.vehicle.mount))
+    quad = QuadModel.from_model(
+        build_model(sf.vehicle.mount, vehicle=getattr(scenario, "vehicle_info", None))
+    )
     mixer = Mixer.from_model(quad.model) if sf.vehicle.actuation == "rotors" else None
     rotor_pos = np.array(
         [quad.model.site_pos[int(quad.model.actuator(f"rotor{i}").trnid[0])] for i in range(1, 5)]
@@ -178,9 +187,22 @@ def log_results(rec: rr.RecordingStream, scenario: Scenario, results: dict[str, 
             static=True,
         )
         rpy = quat_to_rpy(r.quat_wxyz)
-        e = geodesic_angle(r.quat_wxyz)
+        qref = r.quat_ref_wxyz if r.quat_ref_wxyz is not None else np.tile([1.0, 0, 0, 0], (n, 1))
+        e = geodesic_angle(r.quat_wxyz, qref)
+        pref = r.pos_ref_world if r.pos_ref_world is not None else r.pos_world
+        rec.send_columns(
+            f"{world}/reference",
+            indexes=idx,
+            columns=rr.Transform3D.columns(translation=pref, quaternion=wxyz_to_xyzw(qref)),
+        )
+        rec.log(f"{world}/reference", rr.TransformAxes3D(axis_length=0.15), static=True)
+        vel = r.vel_world if r.vel_world is not None else np.zeros((n, 3))
+        vref = r.vel_ref_world if r.vel_ref_world is not None else np.zeros((n, 3))
         data = {
             "attitude": np.column_stack([rpy, e]),
+            "attitude_ref": quat_to_rpy(qref),
+            "position": np.column_stack([r.pos_world, pref]),
+            "velocity": np.column_stack([vel, vref]),
             "rates": r.omega_body,
             "torque_cmd": r.torque_cmd_body,
             "torque": r.torque_body,
@@ -258,9 +280,15 @@ def write_rrd(
         rotors=scenario.file.vehicle.actuation == "rotors",
         observers=any(r.dhat_body is not None for r in results.values()),
     )
-    rec = rr.RecordingStream("quad_ctrl", recording_id=f"{scenario.name}-seed{scenario.file.seed}")
+    rec = rr.RecordingStream(
+        "quad_ctrl",
+        recording_id=f"{scenario.name}-seed{scenario.file.seed}",
+        send_properties=False,  # its start time is the wall clock: sent below as 0 instead
+    )
     try:
         rec.save(str(target), default_blueprint=bp)
+        rec.set_log_time_enabled(False)  # no wall-clock log_time column: contents reproducible
+        rec.send_recording_start_time_nanos(0)
         log_results(rec, scenario, results)
         rec.flush(timeout_sec=60.0)
         rec.disconnect()  # writes the footer: the file verifies
@@ -270,3 +298,34 @@ def write_rrd(
     except BaseException:
         target.unlink(missing_ok=True)
         raise
+
+
+def rrd_contents(path: str | Path) -> dict[tuple[str, bool], list[str]]:
+    """Decoded contents of a recording, without the ids rerun draws per process.
+
+    Two recordings of the same run (same scenario, seed and results) give equal contents,
+    though not equal bytes: rerun stamps every row with a RowId and every chunk with an id
+    (TUIDs: wall clock + random), gives the embedded blueprint a random recording id, and the
+    compressed chunks differ in length with them. quad-ctrl sends no wall-clock values
+    (``RecordingInfo:start_time`` is 0, no ``log_time`` column).
+
+    Returns:
+        {(entity path, is static): sorted rows}, each row its columns except
+        ``rerun.controls.RowId``, as text.
+    """
+    import pyarrow as pa
+    from rerun.chunk import RrdReader
+
+    out: dict[tuple[str, bool], list[str]] = {}
+    for c in RrdReader(str(path)).stream().to_chunks():
+        rb = c.to_record_batch()
+        cols = [n for n in rb.schema.names if n != "rerun.controls.RowId"]
+        table = pa.Table.from_batches([rb]).select(cols)
+        for i, field in enumerate(table.schema):  # time columns as integer nanoseconds
+            if pa.types.is_duration(field.type) or pa.types.is_timestamp(field.type):
+                table = table.set_column(i, field.name, table.column(i).cast(pa.int64()))
+        rows = table.to_pylist()
+        out.setdefault((c.entity_path, c.is_static), []).extend(
+            repr(sorted(r.items())) for r in rows
+        )
+    return {k: sorted(v) for k, v in out.items()}

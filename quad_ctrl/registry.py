@@ -27,6 +27,8 @@ class Registry(Generic[T]):
         self._items: dict[str, T] = {}
         self._origin: dict[str, str] = {}
         self._loaded_entry_points = entry_point_group is None
+        #: plugins that failed to load: {"name", "entry_point", "distribution", "error"}
+        self.errors: list[dict[str, str]] = []
 
     def register(self, name: str, *, origin: str = "quad_ctrl") -> Callable[[T], T]:
         """Decorator registering ``obj`` under ``name``; a duplicate name raises ValueError."""
@@ -53,13 +55,37 @@ class Registry(Generic[T]):
             return
         self._loaded_entry_points = True
         assert self.entry_point_group is not None
-        for ep in importlib.metadata.entry_points(group=self.entry_point_group):
+        try:
+            eps = list(importlib.metadata.entry_points(group=self.entry_point_group))
+        except Exception as exc:  # a broken installed distribution's metadata
+            self._report("*", self.entry_point_group, "?", exc)
+            return
+        for ep in eps:
             if ep.name in self._items:
                 continue  # a plugin may not shadow a built-in; built-ins win
-            obj = ep.load()
-            self.add(
-                ep.name, obj, origin=f"entry point {ep.value} ({ep.dist.name if ep.dist else '?'})"
-            )
+            dist = ep.dist.name if ep.dist else "?"
+            try:
+                obj = ep.load()
+                self.add(ep.name, obj, origin=f"entry point {ep.value} ({dist})")
+            except (Exception, SystemExit) as exc:  # its import raised: skipped, reported once
+                self._report(ep.name, ep.value, dist, exc)
+
+    def _report(self, name: str, value: str, dist: str, exc: BaseException) -> None:
+        """Record and print (once, on stderr, escaped) a plugin that could not be loaded."""
+        import sys
+
+        from quad_ctrl.errors import escape_text
+
+        error = escape_text(f"{type(exc).__name__}: {exc}")
+        self.errors.append(
+            {"name": name, "entry_point": value, "distribution": dist, "error": error}
+        )
+        print(
+            f"quad-ctrl: warning: {self.kind} plugin {escape_text(name)!r} (entry point "
+            f"{escape_text(value)}, distribution {escape_text(dist)}) failed to load and is "
+            f"skipped: {error}",
+            file=sys.stderr,
+        )
 
     def get(self, name: str) -> T:
         """The object registered as ``name``; UnknownPluginError lists the valid names."""

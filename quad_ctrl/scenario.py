@@ -20,6 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from quad_ctrl.controllers import CONTROLLERS, ControllerParams
 from quad_ctrl.disturbances import DISTURBANCES, DisturbanceParams
 from quad_ctrl.errors import ConfigError, UnknownPluginError
+from quad_ctrl.paths import resolve_scenario, shipped_scenarios
 
 __all__ = ["Scenario", "ScenarioFile", "load_scenario", "parse_scenario", "scenario_from_data"]
 
@@ -50,9 +51,45 @@ class Control(_Strict):
     )
 
 
-class Vehicle(_Strict):
-    """``[vehicle]``: mount and actuation."""
+class VehicleNames(_Strict):
+    """``[vehicle.names]``: the vehicle file's element names where they are not the defaults."""
 
+    body: str | None = Field(
+        default=None, min_length=1, description="the free body (default 'quad', or the only one)"
+    )
+    rotors: tuple[str, str, str, str] | None = Field(
+        default=None, description="the four rotor actuators, in quad_ctrl's rotor order 1..4"
+    )
+    gyro: str | None = Field(default=None, min_length=1, description="gyro sensor (default 'gyro')")
+    accel: str | None = Field(
+        default=None, min_length=1, description="accelerometer sensor (default 'accel')"
+    )
+    quat: str | None = Field(
+        default=None, min_length=1, description="framequat attitude sensor (default 'quat')"
+    )
+    pos: str | None = Field(
+        default=None, min_length=1, description="framepos sensor (default 'pos'; added if absent)"
+    )
+    vel: str | None = Field(
+        default=None,
+        min_length=1,
+        description="framelinvel sensor (default 'vel'; added if absent)",
+    )
+
+
+class Vehicle(_Strict):
+    """``[vehicle]``: which vehicle, its mount and actuation."""
+
+    model: str | None = Field(
+        default=None,
+        min_length=1,
+        max_length=4096,
+        description="vehicle MJCF: a shipped name (quadrotor, x2_class, micro) or a path relative "
+        "to the scenario file; default quadrotor",
+    )
+    names: VehicleNames | None = Field(
+        default=None, description="[vehicle.names]: element names of a file with other names"
+    )
     mount: Literal["stand", "free"] = Field(
         description="'stand': ball joint at the CoM (pure attitude); 'free': free flight"
     )
@@ -62,6 +99,20 @@ class Vehicle(_Strict):
     collective_thrust: Positive | None = Field(
         default=None, description="collective thrust for 'rotors' [N]; default: hover m g"
     )
+    torque_limit: Annotated[float, Field(gt=0, le=1e4)] | None = Field(
+        default=None,
+        description="ideal-torque limit on each body axis for 'torque' (the applied torque "
+        "is clamped to +-limit; rotors are limited by their thrust range); none: unlimited [N m]",
+    )
+
+    @model_validator(mode="after")
+    def _torque_limit_needs_torque(self) -> Vehicle:
+        if self.torque_limit is not None and self.actuation != "torque":
+            raise ValueError(
+                "@vehicle.torque_limit: applies to actuation = 'torque' (rotors are limited "
+                "by their thrust range)"
+            )
+        return self
 
 
 class Plant(_Strict):
@@ -78,13 +129,28 @@ class Plant(_Strict):
     )
     payload_offset: Vec3 = Field(
         default=(0.0, 0.0, 0.0),
-        description="payload position in the body frame [m] (moves the CoM off the pivot)",
+        description="payload position in the body frame from the CoM [m] (moves the CoM off "
+        "the pivot)",
+    )
+    payload_mass_fraction: Annotated[float, Field(ge=0, le=1)] | None = Field(
+        default=None,
+        description="payload as a fraction of the vehicle's mass [-]; exclusive with payload_mass",
+    )
+    payload_offset_unit: Literal["m", "arm"] = Field(
+        default="m",
+        description="unit of payload_offset: 'm', or 'arm' (the vehicle's arm: CoM to the "
+        "farthest rotor in the rotor plane)",
     )
 
     @model_validator(mode="after")
     def _exclusive(self) -> Plant:
         if self.inertia is not None and self.inertia_scale != 1.0:
             raise ValueError("@inertia: give plant.inertia or plant.inertia_scale, not both")
+        if self.payload_mass_fraction is not None and self.payload_mass != 0.0:
+            raise ValueError(
+                "@payload_mass_fraction: give plant.payload_mass or plant.payload_mass_fraction, "
+                "not both"
+            )
         return self
 
     def scale3(self) -> Vec3:
@@ -116,13 +182,153 @@ class Initial(_Strict):
         return self
 
 
-class Reference(_Strict):
-    """``[reference]``: the attitude reference (identity by default), optionally a step."""
+ReferenceType = Literal[
+    "attitude_step",
+    "attitude_sinusoid",
+    "attitude_chirp",
+    "hover",
+    "position_step",
+    "waypoints",
+    "circle",
+    "figure_eight",
+]
+#: reference types flown by the position loop ([position]); the others are attitude references
+POSITION_REFERENCES = frozenset({"hover", "position_step", "waypoints", "circle", "figure_eight"})
+# type -> (keys it accepts besides 'type', keys it requires); see quad_ctrl.references
+_REFERENCE_KEYS: dict[str, tuple[frozenset[str], frozenset[str]]] = {
+    "attitude_step": (frozenset({"euler_zyx", "t_step"}), frozenset()),
+    "attitude_sinusoid": (
+        frozenset({"euler_zyx", "axis", "amplitude", "frequency", "t_start"}),
+        frozenset({"amplitude", "frequency"}),
+    ),
+    "attitude_chirp": (
+        frozenset({"euler_zyx", "axis", "amplitude", "f0", "f1", "sweep_time", "t_start"}),
+        frozenset({"amplitude", "f0", "f1", "sweep_time"}),
+    ),
+    "hover": (frozenset({"position", "yaw"}), frozenset()),
+    "position_step": (frozenset({"position", "t_step", "yaw"}), frozenset({"position"})),
+    "waypoints": (
+        frozenset({"waypoints", "segment_times", "max_speed", "max_acc", "t_start", "yaw"}),
+        frozenset({"waypoints"}),
+    ),
+    "circle": (
+        frozenset({"center", "radius", "period", "ramp_time", "t_start", "yaw"}),
+        frozenset({"center", "radius", "period"}),
+    ),
+    "figure_eight": (
+        frozenset({"center", "radius", "period", "ramp_time", "t_start", "yaw"}),
+        frozenset({"center", "radius", "period"}),
+    ),
+}
 
+
+class Reference(_Strict):
+    """``[reference]``: what the vehicle is asked to do (see :mod:`quad_ctrl.references`).
+
+    ``type`` selects the reference; each type accepts only its own keys. Attitude references
+    (``attitude_*``) drive the attitude law directly (in free flight with the altitude hold);
+    position references (``hover``, ``position_step``, ``waypoints``, ``circle``,
+    ``figure_eight``) drive the position loop ``[position]``, which produces the attitude
+    reference.
+    """
+
+    type: ReferenceType = Field(default="attitude_step", description="reference kind")
     euler_zyx: Vec3 = Field(
-        default=(0.0, 0.0, 0.0), description="[yaw, pitch, roll] reference after t_step [rad]"
+        default=(0.0, 0.0, 0.0),
+        description="attitude_step: [yaw, pitch, roll] reference after t_step; sinusoid/chirp: "
+        "the attitude they oscillate about [rad]",
     )
-    t_step: NonNeg = Field(default=0.0, description="time the reference steps to euler_zyx [s]")
+    t_step: NonNeg = Field(
+        default=0.0, description="time of the step (attitude_step, position_step) [s]"
+    )
+    axis: Vec3 = Field(
+        default=(1.0, 0.0, 0.0),
+        description="sinusoid/chirp: rotation axis in the reference body frame (normalised) [-]",
+    )
+    amplitude: Annotated[float, Field(ge=0, le=math.pi)] = Field(
+        default=0.0, description="sinusoid/chirp: rotation amplitude [rad]"
+    )
+    frequency: Annotated[float, Field(gt=0, le=100)] | None = Field(
+        default=None, description="attitude_sinusoid: frequency [Hz]"
+    )
+    f0: Annotated[float, Field(gt=0, le=100)] | None = Field(
+        default=None, description="attitude_chirp: start frequency [Hz]"
+    )
+    f1: Annotated[float, Field(gt=0, le=100)] | None = Field(
+        default=None, description="attitude_chirp: end frequency [Hz] (held after sweep_time)"
+    )
+    sweep_time: Positive | None = Field(
+        default=None, description="attitude_chirp: time to sweep from f0 to f1 [s]"
+    )
+    t_start: NonNeg = Field(
+        default=0.0, description="time the sinusoid, chirp or trajectory starts [s]"
+    )
+    position: Vec3 | None = Field(
+        default=None,
+        description="hover: position to hold (default: the start); position_step: the target "
+        "(world) [m]",
+    )
+    yaw: float = Field(
+        default=0.0,
+        ge=-2 * math.pi,
+        le=2 * math.pi,
+        description="position references: heading [rad]",
+    )
+    waypoints: tuple[Vec3, ...] = Field(
+        default=(), max_length=1000, description="waypoints: positions visited in order (world) [m]"
+    )
+    segment_times: tuple[Positive, ...] | None = Field(
+        default=None, description="waypoints: duration of each segment [s] (one per waypoint)"
+    )
+    max_speed: Positive | None = Field(
+        default=None, le=50, description="waypoints: peak speed that sets each segment time [m/s]"
+    )
+    max_acc: Positive | None = Field(
+        default=None,
+        le=100,
+        description="waypoints: peak acceleration bound, with max_speed [m/s^2]",
+    )
+    center: Vec3 | None = Field(default=None, description="circle/figure_eight: centre (world) [m]")
+    radius: Annotated[float, Field(gt=0, le=100)] | None = Field(
+        default=None, description="circle: radius; figure_eight: half-width along x [m]"
+    )
+    period: Annotated[float, Field(gt=0, le=1e4)] | None = Field(
+        default=None, description="circle/figure_eight: time of one lap at full speed [s]"
+    )
+    ramp_time: Annotated[float, Field(ge=0, le=1e4)] = Field(
+        default=0.0,
+        description="circle/figure_eight: smooth speed-up from rest to full speed [s]",
+    )
+
+    @model_validator(mode="after")
+    def _keys(self) -> Reference:
+        allowed, required = _REFERENCE_KEYS[self.type]
+        given = self.model_fields_set - {"type"}
+        for key in sorted(given - allowed):
+            raise ValueError(
+                f"@reference.{key}: not a key of type = {self.type!r} "
+                f"(its keys: {', '.join(sorted(allowed))})"
+            )
+        for key in sorted(required - given):
+            raise ValueError(f"@reference.{key}: required for type = {self.type!r}")
+        if self.type in ("attitude_sinusoid", "attitude_chirp"):
+            if sum(a * a for a in self.axis) < 1e-18:
+                raise ValueError("@reference.axis: must not be the zero vector")
+        if self.type == "waypoints":
+            if (self.segment_times is None) == (self.max_speed is None):
+                raise ValueError(
+                    "@reference.segment_times: give segment_times or max_speed (exactly one)"
+                )
+            if self.max_acc is not None and self.max_speed is None:
+                raise ValueError("@reference.max_acc: applies with max_speed")
+            if self.segment_times is not None and len(self.segment_times) != len(self.waypoints):
+                raise ValueError(
+                    f"@reference.segment_times: one per waypoint ({len(self.waypoints)}), "
+                    f"got {len(self.segment_times)}"
+                )
+            if not self.waypoints:
+                raise ValueError("@reference.waypoints: give at least one waypoint")
+        return self
 
 
 class Rotors(_Strict):
@@ -135,8 +341,10 @@ class Rotors(_Strict):
         default=0.0, le=0.5, description="transport delay of the rotor command [s] (whole steps)"
     )
     mixer: Literal["clip", "prioritized"] = Field(
-        default="clip",
-        description="'clip': pseudo-inverse + clipping; 'prioritized': roll/pitch first",
+        default="prioritized",
+        description="'prioritized': roll/pitch first, then yaw, then collective; 'clip': "
+        "pseudo-inverse + per-rotor clipping (loses the roll request when roll and yaw "
+        "saturate together)",
     )
 
 
@@ -154,6 +362,13 @@ class Fault(_Strict):
 class Sensors(_Strict):
     """``[sensors]``: seeded sensor noise and the attitude estimator (MuJoCo applies none)."""
 
+    latency: Literal["one_step", "none"] = Field(
+        default="one_step",
+        description="'one_step': the readings of the state one physics step before the sample "
+        "(what MuJoCo's sensors give after mj_step); 'none': the state at the sampling instant "
+        "(the accelerometer then under the wrench held over the previous step); "
+        "sensors.delay adds on top",
+    )
     gyro_noise_std: NonNeg = Field(
         default=0.0, le=10, description="white gyro noise per axis [rad/s]"
     )
@@ -168,6 +383,12 @@ class Sensors(_Strict):
         default=0.0, le=1, description="attitude-sensor noise, rotation angle per axis [rad]"
     )
     accel_noise_std: NonNeg = Field(default=0.0, le=50, description="accelerometer noise [m/s^2]")
+    pos_noise_std: NonNeg = Field(
+        default=0.0, le=10, description="white position-sensor noise per axis [m]"
+    )
+    vel_noise_std: NonNeg = Field(
+        default=0.0, le=10, description="white velocity-sensor noise per axis [m/s]"
+    )
     estimator: Literal["none", "complementary"] = Field(
         default="none",
         description="'none': the controller gets the (noisy) attitude sensor; 'complementary': a "
@@ -180,12 +401,60 @@ class Sensors(_Strict):
 
 
 class Altitude(_Strict):
-    """``[altitude]``: outer altitude hold for free flight (collective thrust, tilt-compensated)."""
+    """``[altitude]``: altitude hold for free flight with an attitude reference.
+
+    The z row of the position loop (:mod:`quad_ctrl.position`) with x and y free: collective
+    thrust ``T = m (g + kp e_z + ki int(e_z) - kd v_z) / max(cos(tilt), 0.5)`` with the nominal
+    mass m and per-unit-mass gains ``kp = omega_n^2``, ``kd = 2 zeta omega_n``,
+    ``ki = k_i kp``. The defaults (omega_n = 5 rad/s, zeta = 1, k_i = 0.8 1/s, i.e. kp = 25,
+    kd = 10, ki = 20) hold ``payload`` and ``rotor_fault`` within 0.1 m for every built-in law.
+    """
 
     z_ref: float = Field(default=1.0, ge=0, le=100, description="altitude to hold [m]")
-    kp: NonNeg = Field(default=4.0, le=1000, description="altitude gain [1/s^2]")
-    kd: NonNeg = Field(default=3.0, le=1000, description="vertical-velocity gain [1/s]")
-    ki: NonNeg = Field(default=2.0, le=1000, description="integral gain [1/s^3]")
+    bandwidth: Positive = Field(default=5.0, le=100, description="natural frequency [rad/s]")
+    damping: Positive = Field(default=1.0, le=10, description="damping ratio [-]")
+    integral: NonNeg = Field(default=0.8, le=100, description="integral rate k_i [1/s]")
+    i_limit: Positive = Field(
+        default=4.0, le=100, description="bound of the integral's acceleration [m/s^2]"
+    )
+
+    @property
+    def kp(self) -> float:
+        """Height gain per unit mass [1/s^2]."""
+        return self.bandwidth**2
+
+    @property
+    def kd(self) -> float:
+        """Vertical-velocity gain per unit mass [1/s]."""
+        return 2.0 * self.damping * self.bandwidth
+
+    @property
+    def ki(self) -> float:
+        """Integral gain per unit mass [1/s^3]."""
+        return self.integral * self.bandwidth**2
+
+
+class Position(_Strict):
+    """``[position]``: the geometric position loop flying position references.
+
+    Per axis group (x and y share ``*_xy``): ``Kp = m omega_n^2`` [N/m],
+    ``Kd = 2 m zeta omega_n`` [N s/m], ``Ki = k_i Kp`` [N/(m s)], m the nominal mass. The
+    defaults put x/y (2 rad/s) a factor 5 below the ~10 rad/s attitude loops of the shipped
+    gains, and z as the altitude hold. Equations: :mod:`quad_ctrl.position`.
+    """
+
+    bandwidth_xy: Positive = Field(default=2.0, le=100, description="x/y natural frequency [rad/s]")
+    damping_xy: Positive = Field(default=1.0, le=10, description="x/y damping ratio [-]")
+    integral_xy: NonNeg = Field(default=0.3, le=100, description="x/y integral rate [1/s]")
+    bandwidth_z: Positive = Field(default=5.0, le=100, description="z natural frequency [rad/s]")
+    damping_z: Positive = Field(default=1.0, le=10, description="z damping ratio [-]")
+    integral_z: NonNeg = Field(default=0.8, le=100, description="z integral rate [1/s]")
+    i_limit: Positive = Field(
+        default=4.0, le=100, description="bound of each axis's integral acceleration [m/s^2]"
+    )
+    tilt_max: Annotated[float, Field(gt=0, le=1.4)] = Field(
+        default=0.6, description="largest tilt of the desired thrust from vertical [rad]"
+    )
 
 
 class RateLoop(_Strict):
@@ -194,8 +463,11 @@ class RateLoop(_Strict):
     k_rate: tuple[Positive, Positive, Positive] = Field(
         default=(20.0, 20.0, 20.0), description="rate-loop bandwidth per axis [1/s]"
     )
-    inertia: tuple[Positive, Positive, Positive] = Field(
-        default=(0.0042, 0.0042, 0.0084), description="inertia the rate loop assumes [kg m^2]"
+    inertia: tuple[Positive, Positive, Positive] | Literal["vehicle"] | None = Field(
+        default=None,
+        description='inertia the rate loop assumes [kg m^2], or "vehicle"; default: the '
+        "quadrotor's (0.0042, 0.0042, 0.0084) on the quadrotor, else the vehicle's (resolved "
+        "to numbers when the scenario is loaded)",
     )
 
 
@@ -217,6 +489,21 @@ class Acceptance(_Strict):
     )
     max_altitude_error: Positive | None = Field(
         default=None, description="peak |z - z_ref| limit in free flight [m]"
+    )
+    max_overshoot: NonNeg | None = Field(
+        default=None, description="overshoot limit of a step reference (a fraction, 0.1 = 10 %) [-]"
+    )
+    max_rise_time: Positive | None = Field(
+        default=None, description="10-90 % rise-time limit of a step reference [s]"
+    )
+    max_tracking_rms_att: Positive | None = Field(
+        default=None, description="RMS attitude error to the reference limit [rad]"
+    )
+    max_tracking_rms_pos: Positive | None = Field(
+        default=None, description="RMS position error to the reference limit [m]"
+    )
+    max_position_peak_error: Positive | None = Field(
+        default=None, description="peak |p - p_ref| limit [m]"
     )
 
 
@@ -262,7 +549,11 @@ class ScenarioFile(_Strict):
     sensors: Sensors = Sensors()
     altitude: Altitude | None = Field(
         default=None,
-        description="[altitude]: altitude hold (required for mount = 'free' with rotors)",
+        description="[altitude]: altitude hold (required for mount = 'free' with rotors and an "
+        "attitude reference)",
+    )
+    position: Position = Field(
+        default=Position(), description="[position]: the position loop of position references"
     )
     acceptance: Acceptance = Acceptance()
     rate_loop: RateLoop = RateLoop()
@@ -301,13 +592,48 @@ class ScenarioFile(_Strict):
             raise ValueError(
                 "@altitude: the altitude hold needs mount = 'free' and actuation = 'rotors'"
             )
+        flies_position = self.reference.type in POSITION_REFERENCES
+        if flies_position and (self.vehicle.mount != "free" or self.vehicle.actuation != "rotors"):
+            raise ValueError(
+                f"@reference.type: {self.reference.type!r} is a position reference; it needs "
+                "mount = 'free' and actuation = 'rotors'"
+            )
+        if flies_position and self.altitude is not None:
+            raise ValueError(
+                f"@altitude: reference type {self.reference.type!r} is flown by the position "
+                "loop ([position]); remove [altitude]"
+            )
+        acc = self.acceptance
+        ref = self.reference
+        has_step = ref.type == "position_step" or (
+            ref.type == "attitude_step" and any(v != 0.0 for v in ref.euler_zyx)
+        )
+        for key in ("max_overshoot", "max_rise_time"):
+            if getattr(acc, key) is not None and not has_step:
+                raise ValueError(
+                    f"@acceptance.{key}: needs a step reference (attitude_step with a nonzero "
+                    f"euler_zyx, or position_step); reference.type is {ref.type!r}"
+                )
+        for key in ("max_tracking_rms_pos", "max_position_peak_error"):
+            if getattr(acc, key) is not None and not flies_position:
+                raise ValueError(
+                    f"@acceptance.{key}: needs a position reference (reference.type in "
+                    f"{', '.join(sorted(POSITION_REFERENCES))}); got {ref.type!r}"
+                )
+        if "position" in self.model_fields_set and not flies_position:
+            raise ValueError(
+                "@position: the position loop applies to position references (reference.type "
+                f"in {', '.join(sorted(POSITION_REFERENCES))}), not {self.reference.type!r}"
+            )
         if (
             self.vehicle.mount == "free"
             and self.vehicle.actuation == "rotors"
             and self.altitude is None
+            and not flies_position
         ):
             raise ValueError(
-                "@altitude: free flight through rotors needs an [altitude] table (altitude hold)"
+                "@altitude: free flight through rotors with an attitude reference needs an "
+                "[altitude] table (altitude hold)"
             )
         if self.vehicle.collective_thrust is not None and self.vehicle.actuation != "rotors":
             raise ValueError(
@@ -325,6 +651,7 @@ class ControllerSpec:
     name: str
     cls: type
     params: ControllerParams
+    tuning: dict[str, Any] | None = None
 
 
 @dataclass(frozen=True)
@@ -334,6 +661,7 @@ class DisturbanceSpec:
     name: str
     cls: type
     params: DisturbanceParams
+    relative: dict[str, Any] | None = None
 
 
 @dataclass(frozen=True)
@@ -346,6 +674,8 @@ class Scenario:
         disturbances: disturbance entries in file order.
         source: the file path ("<string>" when parsed from text).
         text: the file's text.
+        vehicle_info: the vehicle as loaded (:class:`quad_ctrl.vehicle.VehicleInfo`): its
+            file, mass, inertia, authority; pass it to ``build_model(vehicle=...)``.
     """
 
     file: ScenarioFile
@@ -354,6 +684,11 @@ class Scenario:
     source: str = "<string>"
     text: str = ""
     raw: dict[str, Any] = field(default_factory=dict)
+    vehicle_info: Any = None
+
+    def vehicle_summary(self) -> dict[str, Any] | None:
+        """``summary.json``'s ``vehicle``: {model, sha256, mass, inertia, added}."""
+        return None if self.vehicle_info is None else self.vehicle_info.summary()
 
     @property
     def name(self) -> str:
@@ -395,14 +730,36 @@ class Scenario:
             d.reset(rng)
         return sum_by_frame(dists, t)
 
+    def wrench_tracks(self, t: Any, rng: Any) -> Any:
+        """The summed disturbance wrench at times ``t`` [s] (a WrenchTracks).
+
+        Torques, forces, wind and drag coefficients: :func:`quad_ctrl.disturbances.wrench_tracks`.
+
+        Each model is built fresh and draws its random parameters from ``rng`` in file order,
+        as in :meth:`disturbance_tracks` (the same draws for the same generator state).
+        """
+        from quad_ctrl.disturbances import wrench_tracks
+
+        dists = [d.cls(d.params) for d in self.disturbances]
+        for d in dists:
+            d.reset(rng)
+        return wrench_tracks(dists, t)
+
     def to_json(self) -> dict[str, Any]:
         """The parsed scenario as JSON-ready data (for summary.json)."""
         data = self.file.model_dump(mode="json")
         data["controllers"] = {
-            c.label: {"controller": c.name, **c.params.model_dump(mode="json", by_alias=True)}
+            c.label: {
+                "controller": c.name,
+                **c.params.model_dump(mode="json", by_alias=True),
+                **({"tuning": c.tuning} if c.tuning is not None else {}),
+            }
             for c in self.controllers
         }
-        data["disturbances"] = [d.params.model_dump(mode="json") for d in self.disturbances]
+        data["disturbances"] = [
+            {**d.params.model_dump(mode="json"), **({"relative": d.relative} if d.relative else {})}
+            for d in self.disturbances
+        ]
         data["name"] = self.name
         return data
 
@@ -488,6 +845,54 @@ def _clean_loc(loc: tuple[Any, ...], data: Any) -> tuple[str | int, ...]:
     return tuple(out)
 
 
+def validation_messages(
+    err: ValidationError,
+    source: str,
+    text: str,
+    prefix: tuple[str | int, ...] = (),
+    data: Any = None,
+) -> list[str]:
+    """One ``source:line: key.path: problem (got value)`` message per error in ``err``.
+
+    Errors a union reports once per alternative at the same place are reported once, at the
+    most specific location (the bad item of a vector rather than the union as a whole).
+    """
+    raw = [
+        (e, _clean_loc(tuple(x for x in e["loc"] if x != "__root__"), data)) for e in err.errors()
+    ]
+    # an unknown key usually explains a missing one (a typo): report it first; then the most
+    # specific location (e.g. the bad item of a vector rather than the union as a whole)
+    raw.sort(key=lambda el: (el[0]["type"] != "extra_forbidden", -len(el[1])))
+    out: list[str] = []
+    kept: list[tuple[str | int, ...]] = []
+    for e, inner in raw:
+        loc = prefix + inner
+        kind = e["type"]
+        text_msg = str(e["msg"])
+        cross = re.match(r"^(?:Value error, )?@([\w.]+): (.*)$", text_msg, re.S)
+        if cross:  # a cross-field rule names its own key path
+            loc = prefix + tuple(cross.group(1).split("."))
+        elif any(k[: len(loc)] == loc for k in kept):
+            continue  # another alternative of a union already reported here
+        kept.append(loc)
+        line = find_line(text, loc)
+        where = f"{source}:{line}" if line else source
+        if cross:
+            msg = f"{_fmt_loc(loc)}: {cross.group(2)}"
+        elif kind == "extra_forbidden":
+            msg = f"{_fmt_loc(loc)}: unknown key (value {_short(e.get('input'))})"
+        elif kind == "missing" and loc and isinstance(loc[-1], int):
+            msg = f"{_fmt_loc(loc[:-1])}: too few items (item {loc[-1]} is missing)"
+        elif kind == "missing":
+            msg = f"{_fmt_loc(loc)}: required key is missing"
+        elif kind in ("too_long", "too_short"):
+            msg = f"{_fmt_loc(loc)}: {text_msg}"
+        else:
+            msg = f"{_fmt_loc(loc)}: {text_msg} (got {_short(e.get('input'))})"
+        out.append(f"{where}: {msg}")
+    return out
+
+
 def _raise_validation(
     err: ValidationError,
     source: str,
@@ -495,39 +900,18 @@ def _raise_validation(
     prefix: tuple[str | int, ...] = (),
     data: Any = None,
 ) -> None:
-    raw = [
-        (e, _clean_loc(tuple(x for x in e["loc"] if x != "__root__"), data)) for e in err.errors()
-    ]
-    # an unknown key usually explains a missing one (a typo): report it first; then the most
-    # specific location (e.g. the bad item of a vector rather than the union as a whole)
-    raw.sort(key=lambda el: (el[0]["type"] != "extra_forbidden", -len(el[1])))
-    e, inner = raw[0]
-    loc = prefix + inner
-    kind = e["type"]
-    text_msg = str(e["msg"])
-    cross = re.match(r"^(?:Value error, )?@([\w.]+): (.*)$", text_msg, re.S)
-    if cross:  # a cross-field rule names its own key path
-        loc = prefix + tuple(cross.group(1).split("."))
-    line = find_line(text, loc)
-    where = f"{source}:{line}" if line else source
-    if cross:
-        msg = f"{_fmt_loc(loc)}: {cross.group(2)}"
-    elif kind == "extra_forbidden":
-        msg = f"{_fmt_loc(loc)}: unknown key (value {_short(e.get('input'))})"
-    elif kind == "missing" and loc and isinstance(loc[-1], int):
-        msg = f"{_fmt_loc(loc[:-1])}: too few items (item {loc[-1]} is missing)"
-    elif kind == "missing":
-        msg = f"{_fmt_loc(loc)}: required key is missing"
-    elif kind in ("too_long", "too_short"):
-        msg = f"{_fmt_loc(loc)}: {text_msg}"
-    else:
-        msg = f"{_fmt_loc(loc)}: {text_msg} (got {_short(e.get('input'))})"
-    more = f" (and {len(raw) - 1} more error(s))" if len(raw) > 1 else ""
-    raise ConfigError(f"{where}: {msg}{more}") from None
+    """Raise one ConfigError carrying every message of ``err`` (see validation_messages)."""
+    raise ConfigError.from_messages(validation_messages(err, source, text, prefix, data)) from None
 
 
-def parse_scenario(text: str, source: str = "<string>") -> Scenario:
-    """Validate scenario ``text``; ``source`` names it in error messages."""
+def parse_scenario(text: str, source: str = "<string>", *, vehicle: str | None = None) -> Scenario:
+    """Validate scenario ``text``; ``source`` names it in error messages.
+
+    Args:
+        text: the TOML text.
+        source: its file path (relative vehicle paths are taken from its folder).
+        vehicle: fly it on this vehicle instead (see :func:`scenario_from_data`).
+    """
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -538,85 +922,227 @@ def parse_scenario(text: str, source: str = "<string>") -> Scenario:
         raise ConfigError(f"{source}: TOML value rejected: {exc}") from None
     if not raw:
         raise ConfigError(f"{source}: scenario file is empty")
-    return scenario_from_data(raw, source, text)
+    return scenario_from_data(raw, source, text, vehicle=vehicle)
 
 
-def scenario_from_data(raw: dict[str, Any], source: str = "<data>", text: str = "") -> Scenario:
+def scenario_from_data(
+    raw: dict[str, Any], source: str = "<data>", text: str = "", *, vehicle: str | None = None
+) -> Scenario:
     """Validate parsed scenario data (what tomllib returns); ``text``, if given, gives lines.
+
+    The vehicle is loaded here (:func:`quad_ctrl.vehicle.inspect_vehicle`) and everything
+    stated relative to it is resolved into numbers (:mod:`quad_ctrl.tuning`): controller
+    gains given as bandwidth and damping, ``"vehicle"`` inertias, ``scale_to = "authority"``
+    disturbances, gust coefficients, ``plant.payload_mass_fraction``.
+
+    ``vehicle`` (a shipped name or a path, relative to the working directory) replaces
+    ``[vehicle] model`` and drops ``[vehicle.names]`` (they name another file's elements).
+
+    Every error is collected (top level, each controller table, each disturbance table) and
+    raised as one :class:`ConfigError` whose ``messages`` list them all.
 
     Sweeps and analyses build their variants this way, with no TOML round trip.
     """
     data = _tuplify(raw)
+    if vehicle is not None:
+        veh = dict(data.get("vehicle", {})) if isinstance(data.get("vehicle"), dict) else {}
+        veh.pop("names", None)
+        veh["model"] = str(Path(vehicle).resolve()) if _looks_like_path(vehicle) else vehicle
+        data = {**data, "vehicle": veh}
+    errors: list[str] = []
+    top: ScenarioFile | None = None
+    vinfo: Any = None
     try:
         top = ScenarioFile.model_validate(data)
     except ValidationError as exc:
-        _raise_validation(exc, source, text, data=data)
-        raise  # unreachable
-    _check_plant(top, source, text)
+        errors += validation_messages(exc, source, text, data=data)
+    if top is not None:
+        try:
+            top, vinfo = _resolve_vehicle(top, source, text, vehicle)
+        except ConfigError as exc:
+            errors += exc.messages
+    if top is not None:
+        try:
+            _check_plant(top, source, text, vinfo)
+            _check_limits(top, source, text, vinfo)
+        except ConfigError as exc:
+            errors += exc.messages
+    # the tables are checked also when the top level failed, so that every error is listed
+    tables = top.controllers if top is not None else data.get("controllers")
     ctrls = []
-    for label, table in top.controllers.items():
-        if not re.fullmatch(r"[A-Za-z0-9_-]{1,40}", label):
-            raise ConfigError(
+    for label, table in tables.items() if isinstance(tables, dict) else ():
+        if not isinstance(table, dict):
+            continue  # reported by the top level
+        if not re.fullmatch(r"[A-Za-z0-9_-]{1,40}", str(label)):
+            errors.append(
                 f"{_where(source, text, ('controllers', label))}: controllers.{label}: "
                 "label must be 1-40 letters, digits, '_' or '-'"
             )
+            continue
         body = dict(table)
         name = body.pop("controller", label)
         if not isinstance(name, str):
-            raise ConfigError(
+            errors.append(
                 f"{_where(source, text, ('controllers', label, 'controller'))}: "
                 f"controllers.{label}.controller: must be a string (got {_short(name)})"
             )
+            continue
         try:
             cls = CONTROLLERS.get(name)
         except UnknownPluginError as exc:
-            raise ConfigError(
+            errors.append(
                 f"{_where(source, text, ('controllers', label))}: controllers.{label}: {exc}"
-            ) from None
+            )
+            continue
+        try:
+            body, tuning = _tune_controller(name, body, label, top, vinfo, source, text)
+        except ConfigError as exc:
+            errors += exc.messages
+            continue
         try:
             params = cls.Params.model_validate(body)
         except ValidationError as exc:
-            _raise_validation(exc, source, text, ("controllers", label), data=body)
-            raise
-        ctrls.append(ControllerSpec(label, name, cls, params))
+            errors += validation_messages(exc, source, text, ("controllers", label), data=body)
+            continue
+        ctrls.append(ControllerSpec(label, name, cls, params, tuning))
+    d_tables = top.disturbances if top is not None else data.get("disturbances", ())
     dists = []
-    for i, table in enumerate(top.disturbances):
+    for i, table in enumerate(d_tables if isinstance(d_tables, tuple) else ()):
+        if not isinstance(table, dict):
+            continue  # reported by the top level
         kind = table.get("type")
         if not isinstance(kind, str):
-            raise ConfigError(
+            errors.append(
                 f"{_where(source, text, ('disturbances',))}: disturbances[{i}].type: required "
                 f"string naming the disturbance; valid: {', '.join(DISTURBANCES.names())}"
             )
+            continue
         try:
             cls = DISTURBANCES.get(kind)
         except UnknownPluginError as exc:
-            raise ConfigError(
+            errors.append(
                 f"{_where(source, text, ('disturbances', 'type'))}: disturbances[{i}].type: {exc}"
-            ) from None
+            )
+            continue
         try:
             params = cls.Params.model_validate(dict(table))
         except ValidationError as exc:
-            _raise_validation(exc, source, text, ("disturbances", i), data=dict(table))
-            raise
+            errors += validation_messages(exc, source, text, ("disturbances", i), data=dict(table))
+            continue
         if params.t_end is not None and params.t_end <= params.t_start:
-            raise ConfigError(
+            errors.append(
                 f"{_where(source, text, ('disturbances', 't_end'))}: disturbances[{i}].t_end: "
                 f"must be after t_start = {params.t_start} (got {params.t_end})"
             )
-        dists.append(DisturbanceSpec(kind, cls, params))
-    return Scenario(top, tuple(ctrls), tuple(dists), source=source, text=text, raw=raw)
+            continue
+        try:
+            params, relative = _relative_disturbance(kind, params, i, vinfo, source, text)
+        except ConfigError as exc:
+            errors += exc.messages
+            continue
+        dists.append(DisturbanceSpec(kind, cls, params, relative))
+    if errors or top is None:
+        raise ConfigError.from_messages(errors or [f"{source}: invalid scenario"])
+    return Scenario(
+        top, tuple(ctrls), tuple(dists), source=source, text=text, raw=raw, vehicle_info=vinfo
+    )
 
 
-def _check_plant(top: ScenarioFile, source: str, text: str) -> None:
-    """The plant inertia must be a physical rigid body (MuJoCo refuses A + B < C)."""
+def _looks_like_path(name: str) -> bool:
+    from quad_ctrl.vehicle import shipped_vehicles
+
+    return name not in shipped_vehicles() or "/" in name or name.endswith(".xml")
+
+
+def _resolve_vehicle(
+    top: ScenarioFile, source: str, text: str, override: str | None
+) -> tuple[ScenarioFile, Any]:
+    """Load the vehicle; make the payload fraction and the rate loop's inertia numbers."""
+    from quad_ctrl.tuning import QUADROTOR_RATE_INERTIA
+    from quad_ctrl.vehicle import inspect_vehicle
+
+    veh = top.vehicle
+    src = Path(source)
+    base = src.parent if source not in ("<string>", "<data>") and src.is_file() else None
+    names = veh.names.model_dump(exclude_none=True) if veh.names is not None else None
+    where = (
+        f"--vehicle {override}"
+        if override is not None
+        else f"{_where(source, text, ('vehicle', 'model'))}: vehicle.model"
+    )
+    try:
+        info = inspect_vehicle(veh.model, names, base_dir=base, mount=veh.mount)
+    except ConfigError as exc:
+        raise ConfigError.from_messages([f"{where}: {m}" for m in exc.messages]) from None
+    plant = top.plant
+    if plant.payload_mass_fraction is not None:
+        plant = plant.model_copy(update={"payload_mass": plant.payload_mass_fraction * info.mass})
+    if plant.payload_offset_unit == "arm":
+        off = tuple(float(v * info.arm) for v in plant.payload_offset)
+        plant = plant.model_copy(update={"payload_offset": off, "payload_offset_unit": "m"})
+    rate = top.rate_loop
+    if rate.inertia is None or rate.inertia == "vehicle":
+        j = (
+            QUADROTOR_RATE_INERTIA
+            if rate.inertia is None and info.model == "quadrotor"
+            else info.inertia
+        )
+        rate = rate.model_copy(update={"inertia": tuple(j)})
+    return top.model_copy(update={"plant": plant, "rate_loop": rate}), info
+
+
+def _plant_inertia(top: ScenarioFile, vinfo: Any) -> tuple[float, float, float]:
     from quad_ctrl.model import base_inertia
 
+    if top.plant.inertia is not None:
+        return tuple(top.plant.inertia)  # type: ignore[return-value]
+    base = vinfo.inertia if vinfo is not None else base_inertia()
+    a, b, c = (float(x * f) for x, f in zip(base, top.plant.scale3(), strict=True))
+    return (a, b, c)
+
+
+def _tune_controller(
+    name: str,
+    body: dict[str, Any],
+    label: str,
+    top: ScenarioFile | None,
+    vinfo: Any,
+    source: str,
+    text: str,
+) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    from quad_ctrl.tuning import resolve_controller
+
+    def where(key: str) -> str:
+        return f"{_where(source, text, ('controllers', label, key))}: controllers.{label}.{key}"
+
+    if top is None:
+        return resolve_controller(name, body, None, None, 1.0, where)
+    return resolve_controller(
+        name,
+        body,
+        vinfo,
+        _plant_inertia(top, vinfo) if vinfo is not None else None,
+        top.control.period,
+        where,
+    )
+
+
+def _relative_disturbance(
+    kind: str, params: Any, i: int, vinfo: Any, source: str, text: str
+) -> tuple[Any, dict[str, Any] | None]:
+    from quad_ctrl.tuning import resolve_disturbance
+
+    def where(key: str) -> str:
+        return f"{_where(source, text, ('disturbances', key))}: disturbances[{i}].{key}"
+
+    return resolve_disturbance(kind, params, vinfo, where)
+
+
+def _check_plant(top: ScenarioFile, source: str, text: str, vinfo: Any = None) -> None:
+    """The plant inertia must be a physical rigid body (MuJoCo refuses A + B < C)."""
     plant = top.plant
-    if plant.inertia is not None:
-        j, key = tuple(plant.inertia), "plant.inertia"
-    else:
-        j = tuple(float(b * f) for b, f in zip(base_inertia(), plant.scale3(), strict=True))
-        key = "plant.inertia_scale"
+    j = _plant_inertia(top, vinfo)
+    key = "plant.inertia" if plant.inertia is not None else "plant.inertia_scale"
     a, b, c = j
     if a + b < c or a + c < b or b + c < a:
         raise ConfigError(
@@ -626,30 +1152,54 @@ def _check_plant(top: ScenarioFile, source: str, text: str) -> None:
         )
 
 
+def _check_limits(top: ScenarioFile, source: str, text: str, vinfo: Any = None) -> None:
+    """Bounds MuJoCo's compiler and the step cap impose (see quad_ctrl.resources)."""
+    from quad_ctrl.resources import MJ_MINVAL, check_steps
+
+    plant = top.plant
+    j = _plant_inertia(top, vinfo)
+    key = "plant.inertia" if plant.inertia is not None else "plant.inertia_scale"
+    if min(j) < MJ_MINVAL:
+        raise ConfigError(
+            f"{_where(source, text, tuple(key.split('.')))}: {key}: plant inertia {list(j)} "
+            f"kg m^2 has a component below MuJoCo's mjMINVAL = {MJ_MINVAL:g} kg m^2 (the "
+            "compiler refuses it)"
+        )
+    n_ctrl = math.floor(top.duration / top.control.period + 1e-9)
+    n_steps = n_ctrl * round(top.control.period / top.physics.timestep)
+    check_steps(n_steps, _where(source, text, ("duration",)))
+
+
 def _where(source: str, text: str, loc: tuple[str | int, ...]) -> str:
     line = find_line(text, loc)
     return f"{source}:{line}" if line else source
 
 
-def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file (ConfigError on any problem, nothing else)."""
-    p = Path(path)
-    src = str(path)
+def load_scenario(path: str | Path, *, vehicle: str | None = None) -> Scenario:
+    """Read and validate a scenario file (ConfigError on any problem, nothing else).
+
+    Args:
+        path: a scenario file, or the name of a shipped scenario (``"paper"``), resolved as the
+            CLI does (:func:`quad_ctrl.paths.resolve_scenario`).
+        vehicle: fly it on this vehicle instead of its ``[vehicle] model`` (a shipped name or
+            a path relative to the working directory).
+    """
+    p = resolve_scenario(path)
+    src = str(p)
     if not p.exists():
-        raise ConfigError(f"{src}: scenario file not found")
+        hint = ""
+        if p.suffix != ".toml" and "/" not in src:
+            hint = f" (nor a shipped scenario: {', '.join(shipped_scenarios())})"
+        raise ConfigError(f"{src}: scenario file not found{hint}")
     if p.is_dir():
         raise ConfigError(f"{src}: is a folder, not a scenario file")
-    try:
-        with p.open("rb") as fh:
-            blob = fh.read(_MAX_BYTES + 1)
-    except OSError as exc:
-        raise ConfigError(f"{src}: cannot read: {exc.strerror}") from None
-    if len(blob) > _MAX_BYTES:
-        raise ConfigError(f"{src}: larger than {_MAX_BYTES} bytes; not a scenario")
+    from quad_ctrl.resources import read_regular
+
+    blob = read_regular(p, "scenario file", _MAX_BYTES)  # regular files only: no FIFO, /dev/zero
     try:
         text = blob.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{src}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
     if not text.strip():
         raise ConfigError(f"{src}: scenario file is empty")
-    return parse_scenario(text, src)
+    return parse_scenario(text, src, vehicle=vehicle)

@@ -8,7 +8,7 @@ from typing import ClassVar
 
 import numpy as np
 import pytest
-from pydantic import Field
+from pydantic import Field, ValidationError
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -92,6 +92,44 @@ if "test_scripted" not in CONTROLLERS:
     CONTROLLERS.add("test_scripted", ScriptedController, origin="tests")
 if "test_nan_after" not in DISTURBANCES:
     DISTURBANCES.add("test_nan_after", NanAfter, origin="tests")
+
+
+_OURS = ("quad_ctrl", "tests")
+
+
+def example_params(name: str) -> dict:
+    """The parameters a registered controller declares for generic tests (``{}`` if none)."""
+    return dict(CONTROLLERS.get(name).example_params or {})
+
+
+def _buildable(name: str) -> bool:
+    cls = CONTROLLERS.get(name)
+    try:
+        cls.Params.model_validate(example_params(name))
+    except ValidationError:
+        return False
+    return True
+
+
+def contract_controllers(builtin_params: dict[str, dict]) -> list:
+    """Controllers for the generic contract tests, as ``pytest.param`` s.
+
+    quad_ctrl's own and the test plugins are built with ``builtin_params`` (or their defaults);
+    a third-party plugin installed beside quad_ctrl is built with the ``example_params`` it
+    declares, or skipped, with the reason shown, if it declares none and has required parameters.
+    So the suite passes in a user's environment whatever plugins it holds.
+    """
+    cases = []
+    for name in CONTROLLERS.names():
+        if CONTROLLERS.origin(name) in _OURS or name in builtin_params or _buildable(name):
+            cases.append(pytest.param(name, id=name))
+        else:
+            reason = (
+                f"plugin controller {name!r} ({CONTROLLERS.origin(name)}) declares no "
+                "example_params and needs parameters"
+            )
+            cases.append(pytest.param(name, id=name, marks=pytest.mark.skip(reason=reason)))
+    return cases
 
 
 @pytest.fixture(autouse=True)

@@ -1,109 +1,100 @@
-"""Robustness analysis: the L2 gain of a known linear case, the HJI terms, the analyze command."""
+"""Robustness analysis end to end: ``quad-ctrl analyze`` on the paper, any controller, free flight."""
 
 import json
 
 import numpy as np
 import pytest
-from conftest import PAPER
-from scipy.spatial.transform import Rotation
+from conftest import PAPER, SCENARIOS
 
 from quad_ctrl import load_scenario, parse_scenario
-from quad_ctrl.analysis import hji_value, l2_gain_search, linear_axis_gain
+from quad_ctrl.analysis import linear_axis_gain, region_of_attraction
 from quad_ctrl.cli import main
-from quad_ctrl.rotations import quat_to_matrix, vee_y
 
-LINEAR = """
-seed = 0
-duration = 40.0
-[physics]
-timestep = 0.001
-[control]
-period = 0.001
-[vehicle]
-mount = "stand"
-actuation = "torque"
-[controllers.h]
-controller = "hinf"
-a = 0.08
-b = 0.1
-inertia_nominal = [0.0042, 0.0042, 0.0084]
-"""
+QUICK = ["--nfreq", "3", "--fmin", "1", "--fmax", "50", "--cycles", "2", "--namp", "2",
+         "--roa-samples", "6", "--hji-axes", "20"]  # fmt: skip
 
 
-def test_empirical_l2_gain_matches_the_closed_form_hinf_norm():
-    # plant = the controller's J, 1 mN m: the linear regime, where the gain is |G(j w)|
-    sc = parse_scenario(LINEAR, "linear.toml")
-    freqs = np.array([0.5, 1.0, 1.6, 2.5, 4.0])
-    res = l2_gain_search(sc, "h", freqs, 0.001, 40.0)
-    gx = np.array(res["gain_per_axis"])[:, 0]
-    expected = linear_axis_gain(0.08, 0.1, 0.0042, 2 * np.pi * freqs)
-    np.testing.assert_allclose(gx, expected, rtol=0.03)
-    w = np.logspace(-2, 3, 20000)
-    hinf_norm = linear_axis_gain(0.08, 0.1, 0.0042, w).max()
-    assert res["worst_gain"] <= hinf_norm * 1.03
-    assert np.argmax(gx) == np.argmax(expected)
-
-
-def _v(params, j, r, w):
-    y = vee_y(r)
-    return 0.5 * (
-        params.c_effective * np.sum(y * y, -1)
-        - 2 * params.b * np.sum(y * (j * w), -1)
-        + params.a * np.sum(w * (j * w), -1)
-    )
-
-
-def test_hji_terms_against_finite_differences():
-    sc = load_scenario(PAPER)
-    p = sc.controller("hinf").params
-    j = np.array(p.inertia_nominal)
-    rng = np.random.default_rng(0)
-    q = Rotation.random(50, random_state=1).as_quat()[:, [3, 0, 1, 2]]
-    w = rng.normal(0, 1, (50, 3))
-    hv = hji_value(p, j, q, w)
-    # rebuild H from V by finite differences along the drift (u = d = 0) and the input direction
-    eps = 1e-6
-    r = quat_to_matrix(q)
-    s = np.zeros((50, 3, 3))
-    s[:, 0, 1], s[:, 0, 2], s[:, 1, 2] = -w[:, 2], w[:, 1], -w[:, 0]
-    s[:, 1, 0], s[:, 2, 0], s[:, 2, 1] = w[:, 2], -w[:, 1], w[:, 0]
-    wdot = -np.cross(w, j * w) / j
-    vxf = (
-        _v(p, j, r + eps * r @ s, w + eps * wdot) - _v(p, j, r - eps * r @ s, w - eps * wdot)
-    ) / (2 * eps)
-    vxg = np.stack(
-        [
-            (_v(p, j, r, w + eps * e / j) - _v(p, j, r, w - eps * e / j)) / (2 * eps)
-            for e in np.eye(3)
-        ],
-        axis=1,
-    )
-    y = vee_y(r)
-    h_fd = (
-        vxf
-        + 0.5 * (1 / p.gamma**2 - 1) * np.sum(vxg**2, 1)
-        + 0.5 * (np.sum(y * y, 1) + np.sum(w * w, 1))
-    )
-    np.testing.assert_allclose(hv, h_fd, rtol=1e-6, atol=1e-8)
-    # u = -g^T V_x^T is the hinf law b Y - a omega
-    np.testing.assert_allclose(-vxg, p.b * y - p.a * w, atol=1e-6)
-
-
-def test_analyze_command(tmp_path, capsys):
-    out = tmp_path / "an"
-    argv = ["analyze", str(PAPER), "--out", str(out), "--nfreq", "3", "--gain-duration", "5",
-            "--roa-samples", "6", "--hji-samples", "4000"]  # fmt: skip
+def test_analyze_command_on_the_paper(tmp_path, capsys):
     short = tmp_path / "p.toml"
-    short.write_text(PAPER.read_text().replace("duration = 10.0", "duration = 4.0"))
-    argv[1] = str(short)
-    assert main(argv) == 0
+    short.write_text(PAPER.read_text().replace("duration = 10.0", "duration = 3.0"))
+    out = tmp_path / "an"
+    assert main(["analyze", str(short), "--out", str(out), *QUICK]) == 0
     res = json.loads((out / "analysis.json").read_text())
     for lab in ("hinf", "composite"):
-        e = res["controllers"][lab]
-        assert e["l2_gain"]["gamma"] == pytest.approx(np.sqrt(2))
-        assert e["l2_gain"]["below_gamma"] == (e["l2_gain"]["worst_gain"] < np.sqrt(2))
-        assert 0 <= e["region_of_attraction"]["success_rate"] <= 1
-        # with c* and h = [Y; omega] the HJI holds only in a region (paper-notes: ~60 deg)
-        assert 40 < e["hji"]["holds_up_to_deg"] < 90
+        l2 = res["controllers"][lab]["l2_gain"]
+        assert l2["gamma"] == pytest.approx(np.sqrt(2))
+        assert l2["below_gamma"] == (l2["worst_gain"] < np.sqrt(2))
+        for key in ("worst_gain", "worst_frequency_hz", "worst_axis", "worst_direction",
+                    "worst_amplitude", "on_search_bound"):  # fmt: skip
+            assert l2[key] is not None, key
+        assert abs(np.linalg.norm(l2["worst_direction"]) - 1.0) < 1e-9
+        assert l2["search"]["frequency_range_hz"] == [1.0, 50.0]
+        assert l2["search"]["amplitude_range_nm"] == pytest.approx([0.05, 0.5])
+        assert 1.0 <= l2["worst_gain"] < 1.3  # DC gain sqrt(1 + 1/b^2) = 1.118 and above
+        roa = res["controllers"][lab]["region_of_attraction"]
+        assert 0 <= roa["success_rate"] <= 1 and roa["samples"] == 6
+    hinf = res["controllers"]["hinf"]["hji"]
+    assert hinf["applies"] and 60 < hinf["holds_up_to_deg"] < 64
+    assert set(hinf["holds_up_to_deg_per_axis"]) == {"x", "y", "z"}
+    assert hinf["plant"]["inertia"] == pytest.approx([0.0042 * 1.4, 0.0042 * 1.4, 0.0084 * 1.4])
+    comp = res["controllers"]["composite"]["hji"]
+    assert comp["applies"] is False and comp["holds_up_to_deg"] is None
+    assert "does not apply" in comp["holds_up_to_deg_reason"]
     assert {p.name for p in out.glob("*.png")} == {"l2_gain.png", "roa.png", "hji.png"}
+    text = capsys.readouterr().out
+    assert "HJI holds to" in text and "HJI: does not apply" in text and "default search" in text
     assert main(["analyze", str(short), "--controller", "nope", "--out", str(tmp_path / "x")]) == 2
+    assert main(["analyze", str(short), "--fmax", "600", "--out", str(tmp_path / "y")]) == 2
+    assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
+
+
+def test_analyze_any_controller_in_free_flight(tmp_path, capsys):
+    short = tmp_path / "g.toml"
+    short.write_text(
+        (SCENARIOS / "gust.toml").read_text().replace("duration = 5.0", "duration = 2.0")
+    )
+    out = tmp_path / "an"
+    assert main(["analyze", str(short), "--controller", "lqr", "--out", str(out), *QUICK]) == 0
+    e = json.loads((out / "analysis.json").read_text())["controllers"]["lqr"]
+    assert e["l2_gain"]["worst_gain"] is not None and e["l2_gain"]["gamma"] is None
+    assert e["l2_gain"]["below_gamma"] is None and "no gamma" in e["l2_gain"]["below_gamma_reason"]
+    assert e["hji"]["applies"] is False
+    assert "altitude loss" in e["region_of_attraction"]["criterion"]
+    assert {p.name for p in out.glob("*.png")} == {"l2_gain.png", "roa.png"}
+
+
+def test_free_flight_roa_counts_altitude_loss():
+    sc = load_scenario(SCENARIOS / "gust.toml")
+    raw = dict(sc.raw, duration=2.0)
+    from quad_ctrl.scenario import scenario_from_data
+
+    sc = scenario_from_data(raw, "gust.toml")
+    strict = region_of_attraction(sc, "hinf", 8, 0, altitude_loss_limit=1e-3)
+    loose = region_of_attraction(sc, "hinf", 8, 0, altitude_loss_limit=50.0)
+    losses = np.array(loose["altitude_loss_m"], dtype=float)
+    assert np.all(losses >= 0) and losses.max() > 1e-3  # recovering from a large tilt costs height
+    # the same runs: a sample that fails the strict limit lost more than 1 mm
+    for s, lo, loss in zip(strict["success"], loose["success"], losses, strict=True):
+        assert s == (lo and loss <= 1e-3)
+    assert strict["success_rate"] <= loose["success_rate"]
+
+
+def test_stand_roa_is_total_for_small_angles_and_fails_near_180_deg():
+    text = PAPER.read_text().replace("duration = 10.0", "duration = 6.0")
+    res = region_of_attraction(parse_scenario(text, "p.toml"), "hinf", 40, 1)
+    ang = np.degrees(res["initial_angle_rad"])
+    ok = np.array(res["success"])
+    assert ok[ang < 90].all()
+    assert res["all_succeed_below_deg"] >= min(90.0, ang[~ok].min() if (~ok).any() else 180.0)
+
+
+def test_continuous_closed_form_is_the_small_step_limit_of_the_sampled_one():
+    from quad_ctrl.analysis import discrete_axis_gain
+
+    f = np.array([0.1, 1.0, 5.0, 20.0])  # far below 0.1 x a 100 kHz rate
+    cont = linear_axis_gain(2.1708, 2.0, 0.0056, 2 * np.pi * f)
+    np.testing.assert_allclose(discrete_axis_gain(2.1708, 2.0, 0.0056, 1e-5, 0, f), cont, rtol=1e-3)
+    # the DC gain of z = [Y; omega; u] is sqrt(1 + 1/b^2)
+    assert linear_axis_gain(2.1708, 2.0, 0.0056, np.array([1e-6]))[0] == pytest.approx(
+        np.sqrt(1 + 1 / 4), rel=1e-6
+    )

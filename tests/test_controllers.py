@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import contract_controllers, example_params
 from pydantic import ValidationError
 from scipy.spatial.transform import Rotation
 
@@ -21,7 +22,8 @@ PARAMS = {
 
 def make(name, batch=1, dt=0.001):
     cls = CONTROLLERS.get(name)
-    return cls(cls.Params.model_validate(PARAMS.get(name, {})), dt=dt, batch_size=batch)
+    params = PARAMS[name] if name in PARAMS else example_params(name)
+    return cls(cls.Params.model_validate(params), dt=dt, batch_size=batch)
 
 
 def out_of(cmd):
@@ -43,7 +45,7 @@ def obs(batch, seed=0, t=0.0):
     )
 
 
-NAMES = CONTROLLERS.names()
+NAMES = contract_controllers(PARAMS)  # built-ins, and plugins with their example_params
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -1,10 +1,14 @@
 """The dm_control environment: dm_env conformance, determinism, a random-policy rollout."""
 
+import dataclasses
 import unittest
 
 import numpy as np
-from dm_env import test_utils
+import pytest
+from conftest import PAPER, SCENARIOS
+from dm_env import specs, test_utils
 
+from quad_ctrl import ConfigError, load_scenario, run_scenario
 from quad_ctrl.env import load
 
 
@@ -67,3 +71,53 @@ def test_regulating_policy_earns_more_than_doing_nothing():
         return np.clip(2.0 * yv - 2.1708 * obs["gyro"], -5, 5)
 
     assert run(pd) > 1.5 * run(lambda obs: np.zeros(3))
+
+
+def test_action_bounds_are_the_vehicles_limits(tmp_path):
+    env = load("paper", seed=0, time_limit=0.01)
+    spec = env.action_spec()
+    np.testing.assert_array_equal(spec.minimum, [-50.0] * 3)  # paper.toml: torque_limit = 50
+    np.testing.assert_array_equal(spec.maximum, [50.0] * 3)
+    sc = load_scenario(PAPER)
+    short = dataclasses.replace(sc, file=sc.file.model_copy(update={"duration": 0.005}))
+    peak = max(np.abs(r.torque_body).max() for r in run_scenario(short).values())
+    assert 20.0 < peak < spec.maximum[0]  # the paper's laws apply ~24 N m at t = 0
+    env.reset()
+    env.step(np.array([80.0, -80.0, 10.0]))  # MuJoCo clamps to the limit
+    np.testing.assert_allclose(env.physics.data.actuator_force[-3:], [50.0, -50.0, 10.0])
+    rot = load("rotors_stand", seed=0, time_limit=0.01).action_spec()
+    np.testing.assert_array_equal(rot.minimum, [0.0] * 4)  # the rotors' ctrlrange [N]
+    np.testing.assert_array_equal(rot.maximum, [4.0] * 4)
+    p = tmp_path / "nolimit.toml"
+    p.write_text("\n".join(ln for ln in PAPER.read_text().splitlines() if "torque_limit" not in ln))
+    free = load(str(p), seed=0, time_limit=0.01).action_spec()
+    assert type(free) is specs.Array and free.shape == (3,)  # unlimited: no bounds
+
+
+def test_leaving_the_rate_envelope_ends_the_episode_with_discount_zero():
+    env = load("paper", seed=1, time_limit=1.0)
+    ts = env.reset()
+    steps = 0
+    while not ts.last():
+        ts = env.step(np.full(3, 50.0))
+        steps += 1
+    assert ts.discount == 0.0 and steps < 50
+    assert np.linalg.norm(env.physics.data.qvel[:3]) > 100.0  # limits.omega_max
+    env = load("paper", seed=1, time_limit=0.02)
+    ts = env.reset()
+    while not ts.last():
+        ts = env.step(np.zeros(3))
+    assert ts.discount == 1.0  # the time limit: truncation, not termination
+
+
+def test_torque_limit_is_refused_for_rotors(tmp_path):
+    text = (SCENARIOS / "rotors_stand.toml").read_text()
+    p = tmp_path / "bad.toml"
+    p.write_text(text.replace('actuation = "rotors"', 'actuation = "rotors"\ntorque_limit = 5.0'))
+    with pytest.raises(
+        ConfigError, match=r"vehicle\.torque_limit: applies to actuation = 'torque'"
+    ):
+        load_scenario(p)
+    p.write_text(PAPER.read_text().replace("torque_limit = 50.0", "torque_limit = -1.0"))
+    with pytest.raises(ConfigError, match=r"vehicle\.torque_limit"):
+        load_scenario(p)

@@ -123,7 +123,8 @@ def test_plot_command_from_a_run_folder(tmp_path, capsys):
     figs = sorted(p.name for p in (tmp_path / "run" / "figures").glob("*.png"))
     assert figs == sorted(["attitude.png", "control.png", "rates.png", "disturbance.png"])
     assert main(["plot", str(tmp_path / "nothing")]) == 2
-    assert "summary.json" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "nothing" in err and "quad-ctrl run" in err  # names the folder and what it is not
 
 
 @needs_gl
@@ -142,6 +143,117 @@ def test_video_frame_count_size_and_motion(tmp_path):
     assert write_video(g, sc, res, VideoSpec(width=80, height=60, fps=10, slowmo=2.0)) == 20
     assert mediapy.read_video(g).shape[:3] == (20, 60, 160)
     assert not list(tmp_path.glob(".*partial*"))
+
+
+def _overlay_frames(mount, **overlay):
+    """A frame without and with draw_overlays(**overlay), and a world-to-pixel projection."""
+    from quad_ctrl.model import QuadModel, build_model
+    from quad_ctrl.video import configure_scene, draw_overlays
+
+    m = build_model(mount)
+    configure_scene(m)
+    quad = QuadModel.from_model(m)
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key("hover").id)
+    mujoco.mj_fwdPosition(m, d)
+    w, h = 160, 120
+    cam = m.camera("track").id
+
+    def px(p):  # pinhole projection of the track camera (looks along its -z, y up)
+        c = d.cam_xmat[cam].reshape(3, 3).T @ (np.asarray(p) - d.cam_xpos[cam])
+        f = 0.5 * h / np.tan(np.radians(m.cam_fovy[cam]) / 2)
+        return round(float(h / 2 - f * c[1] / -c[2])), round(float(w / 2 + f * c[0] / -c[2]))
+
+    with mujoco.Renderer(m, h, w) as r:
+        r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+        r.update_scene(d, camera="track")
+        bare = r.render().astype(int)
+        r.update_scene(d, camera="track")
+        n = draw_overlays(r.scene, quad, d, **overlay)
+        drawn = r.render().astype(int)
+    return bare, drawn, n, px, d.xpos[quad.body_id].copy()
+
+
+@needs_gl
+def test_overlays_change_pixels_where_expected():
+    ident = np.array([1.0, 0.0, 0.0, 0.0])
+    bare, drawn, n, px, com = _overlay_frames(
+        "stand", torque_world=np.array([-5.0, 0.0, 0.0]), quat_ref_wxyz=ident, torque_scale=0.1
+    )
+    assert n == 3 + 1 + 3  # stand (base, post, cup), arrow, three reference axes
+    diff = np.abs(drawn - bare).sum(axis=2)
+    post = px(com + np.array([0.0, 0.0, -0.3]))  # the post, 0.3 m below the pivot
+    arrow = px(com + np.array([-0.42, 0.0, 0.0]))  # along the torque: -x, 0.5 m long
+    ref_z = px(com + np.array([0.0, 0.0, 0.2]))  # the reference's z axis (blue)
+    for at in (post, arrow, ref_z):
+        assert diff[at] > 60, at
+    r, g, b = drawn[arrow]
+    assert r > 150 and r > g > b  # orange
+    r, g, b = drawn[ref_z]
+    assert b > 100 and b > 2 * max(r, g)  # blue, blended over the background
+    assert np.abs(drawn[ref_z] - bare[ref_z]).max() < 200  # translucent: a faint ghost
+    beyond = px(com + np.array([-0.58, 0.0, 0.0]))  # past the arrow's tip: background
+    assert diff[beyond] == 0
+    # far from every overlay the image is unchanged
+    assert diff[5:25, 5:25].max() == 0
+    # a tilted reference moves its z axis: the pixel above the pivot is background again
+    tilted = np.array([np.cos(0.6), 0.0, np.sin(0.6), 0.0])  # 1.2 rad about y
+    bare2, drawn2, _, _, _ = _overlay_frames("stand", quat_ref_wxyz=tilted)
+    diff2 = np.abs(drawn2 - bare2).sum(axis=2)
+    assert diff2[ref_z] == 0
+    assert diff2[px(com + 0.2 * np.array([np.sin(1.2), 0.0, np.cos(1.2)]))] > 60  # moved there
+
+
+@needs_gl
+def test_stand_is_drawn_only_on_the_stand():
+    _, _, n_free, _, _ = _overlay_frames("free")
+    assert n_free == 0  # nothing to draw: no stand, no arrow, no reference given
+    bare, drawn, n_stand, px, com = _overlay_frames("stand")
+    assert n_stand == 3
+    diff = np.abs(drawn - bare).sum(axis=2)
+    assert diff[px(com + np.array([0.0, 0.0, -0.3]))] > 60
+    assert diff[px(com + np.array([0.0, 0.0, 0.2]))] == 0  # only the stand: nothing above the pivot
+    # no arrow for a zero torque
+    _, _, n_zero, _, _ = _overlay_frames("free", torque_world=np.zeros(3))
+    assert n_zero == 0
+
+
+@needs_gl
+def test_video_frames_carry_the_overlays(monkeypatch):
+    import quad_ctrl.video as video
+
+    sc = _short(PAPER, 0.2)
+    res = run_scenario(sc)
+    spec = VideoSpec(width=160, height=120, fps=10)
+    with_overlays = next(iter(video.render_frames(sc, res, spec, progress=False)))
+    calls = []
+    monkeypatch.setattr(video, "draw_overlays", lambda *a, **kw: calls.append(kw) or 0)
+    without = next(iter(video.render_frames(sc, res, spec, progress=False)))
+    assert len(calls) == 2  # one per tile
+    kw = calls[0]
+    np.testing.assert_array_equal(kw["quat_ref_wxyz"], [1.0, 0.0, 0.0, 0.0])
+    r0 = res["hinf"]
+    from quad_ctrl.rotations import quat_to_matrix
+
+    np.testing.assert_allclose(
+        kw["torque_world"], quat_to_matrix(r0.quat_wxyz[0]) @ r0.dist_body[0], atol=1e-12
+    )
+    peak = max(np.linalg.norm(r.dist_body, axis=1).max() for r in res.values())
+    assert kw["torque_scale"] * peak == pytest.approx(video.ARROW_MAX_LENGTH)
+    diff = np.abs(with_overlays.astype(int) - without.astype(int)).sum(axis=2)
+    assert (diff[30:, :160] > 60).sum() > 50  # the stand and arrow are in the first tile
+
+
+def test_tile_label_names_the_controller_and_time(rotor_run):
+    import dataclasses as dc
+
+    from quad_ctrl.video import tile_label
+
+    _, res = rotor_run
+    r = res["hinf"]
+    assert tile_label(r, 10) == f"hinf  t = {r.t[10]:6.2f} s"
+    renamed = dc.replace(r, label="mine")
+    assert tile_label(renamed, 0) == f"mine ({r.controller})  t =   0.00 s"
 
 
 def test_bad_media_arguments_refused_before_simulation(tmp_path, capsys):

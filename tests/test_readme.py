@@ -9,7 +9,8 @@ from quad_ctrl.schema_doc import BEGIN, END, markdown
 
 README = (ROOT / "README.md").read_text()
 TEST_CMD = (
-    'python3 -m venv .venv && . .venv/bin/activate && pip install -e ".[test]" && python -m pytest'
+    "python3 -m venv .venv && . .venv/bin/activate && "
+    'pip install -c requirements.lock -e ".[test]" && python -m pytest'
 )
 
 
@@ -25,6 +26,7 @@ def test_quick_start_has_exactly_two_commands_and_ci_runs_the_test_one():
     commands = re.findall(r"```bash\n(.*?)\n```", quick, re.S)
     assert len(commands) == 2
     assert "quad-ctrl run scenarios/paper.toml" in commands[0]
+    assert "pip install -c requirements.lock ." in commands[0]  # the tested versions
     assert commands[1] == TEST_CMD
     assert TEST_CMD in (ROOT / ".ci" / "run").read_text()
 

@@ -440,7 +440,11 @@ def test_free_flight_holds_altitude_and_acceptance_tells_good_from_bad():
     )
     bad = evaluate(strict, r)
     assert not bad["max_settling_time"]["pass"] and bad["max_settling_time"]["value"] > 1.0
-    assert bad["max_att_err"]["pass"]
+    assert bad["max_overshoot"]["pass"] and bad["max_overshoot"]["value"] < 0.1
+    # the rewritten criterion catches pid's overshoot of the step (the old max_att_err did not)
+    p = run(sc, "pid")
+    assert p.completed and not evaluate(sc, p)["max_overshoot"]["pass"]
+    assert p.metrics.overshoot > 0.18
 
 
 def test_composite_rejects_what_pd_laws_cannot():

@@ -7,7 +7,7 @@ from conftest import PAPER, SCENARIOS
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from quad_ctrl import ConfigError, load_scenario, parse_scenario
+from quad_ctrl import CONTROLLERS, ConfigError, load_scenario, parse_scenario
 from quad_ctrl.cli import main
 
 TEXT = PAPER.read_text()
@@ -99,7 +99,8 @@ CORPUS = [
         "unknown_controller",
         mutate("[controllers.hinf]", '[controllers.hinf]\ncontroller = "pidd"'),
         "controllers.hinf",
-        "valid: composite, geometric, hinf, lqr, pid",
+        # every registered name, plugins installed beside quad_ctrl included
+        "unknown controller 'pidd'; valid: " + ", ".join(CONTROLLERS.names()),
     ),
     (
         "unknown_disturbance",
@@ -250,12 +251,14 @@ def test_corpus_refused_with_path_value_and_line(tmp_path, capsys, name, text, p
     assert msg.startswith(str(f)), msg
     assert path in msg, msg
     assert fragment in msg, msg
-    # CLI: one line on stderr, exit 2, nothing written
+    # CLI: one line per error on stderr, each naming the file, exit 2, nothing written
     out_dir = tmp_path / "out"
     rc = main(["run", str(f), "--out", str(out_dir)])
     err = capsys.readouterr().err
     assert rc == 2
-    assert err.count("\n") == 1 and "Traceback" not in err and path in err
+    lines = err.splitlines()
+    assert len(lines) == len(exc.value.messages) >= 1 and "Traceback" not in err and path in err
+    assert all(ln.startswith(f"quad-ctrl: error: {f}") for ln in lines), err
     assert not out_dir.exists()
 
 

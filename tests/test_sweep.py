@@ -9,7 +9,7 @@ import pytest
 from conftest import PAPER
 
 from quad_ctrl import ConfigError, load_scenario
-from quad_ctrl.batch import _run_one, batchable, run_many
+from quad_ctrl.batch import run_many
 from quad_ctrl.cli import main
 from quad_ctrl.rotations import geodesic_angle
 from quad_ctrl.sweep import load_sweep, run_sweep
@@ -68,11 +68,10 @@ def test_batch_equals_sequential_to_1e9_rad():
             }
         )
         runs.append(dataclasses.replace(sc, file=f))
-    assert all(batchable(r, "composite") for r in runs)
     for label in ("hinf", "composite"):
         batched = run_many(runs, label)
         for r, b in zip(runs, batched, strict=True):
-            s = _run_one(r, label)
+            s = run_many([r], label, batch=False)[0]
             err = geodesic_angle(np.array(b["quat_final_wxyz"]), np.array(s["quat_final_wxyz"]))
             assert err < 1e-9
             for m in (
@@ -129,7 +128,7 @@ def test_sweep_cli_outputs(sweep_file, tmp_path, capsys):
         ok = [su for su, c in zip(t["success"], t["controller"], strict=True) if c == lab]
         assert st["success_rate"] == pytest.approx(np.mean(ok))
     figs = {p.name for p in (out / "figures").glob("*.png")}
-    assert "metrics.png" in figs and "success_plant.inertia_scale.png" in figs
+    assert "metrics.png" in figs and "success_vs_plant_inertia_scale.png" in figs
     # the same sweep file and seed give the same table
     out2 = tmp_path / "o2"
     assert main(["sweep", str(sweep_file), "--out", str(out2)]) == 0
@@ -209,7 +208,7 @@ def test_batch_names_a_diverged_vehicle_like_the_single_run_and_spares_the_other
         text.replace("amplitude = [2.0, 2.0, 2.5]", "amplitude = [1e12, 2.0, 2.5]")
     )
     res = run_many([ok, bad, ok], "composite")
-    single = _run_one(bad, "composite")
+    single = run_many([bad], "composite", batch=False)[0]
     assert res[1]["termination"] == single["termination"] == "diverged"
     assert res[1]["termination_time"] == single["termination_time"] == pytest.approx(0.001)
     assert res[0]["termination"] == res[2]["termination"] == "completed"

@@ -42,6 +42,14 @@
     </default>
   </default>
 
+  <!-- Aerodynamic coefficients the testbed's gust model reads (see README.md for sources):
+       k_flap: rotor blade-flapping hub moment per edgewise airspeed [N m/(m/s)];
+       drag_coefficient: linear rotor-drag force per airspeed along body x, y, z [N/(m/s)]. -->
+  <custom>
+    <numeric name="quad_ctrl_k_flap" data="0.02"/>
+    <numeric name="quad_ctrl_drag_coefficient" data="0.3 0.3 0.15"/>
+  </custom>
+
   <asset>
     <material name="frame" rgba="0.15 0.15 0.17 1"/>
     <material name="arm" rgba="0.25 0.25 0.28 1"/>

@@ -12,13 +12,15 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict
 
-__all__ = ["Command", "Controller", "ControllerParams", "Observation"]
+from quad_ctrl.controllers.kernel_api import CompiledLaw
+
+__all__ = ["Command", "CompiledLaw", "Controller", "ControllerParams", "Observation"]
 
 F64 = NDArray[np.float64]
 
@@ -48,6 +50,9 @@ class Observation:
         quat_ref_wxyz: (B, 4) attitude reference (identity by default).
         dt: control period [s].
         t: simulation time of this control step [s].
+        omega_ref_body: (B, 3) body-rate feed-forward of the reference [rad/s] (zeros for a
+            constant reference).
+        alpha_ref_body: (B, 3) angular-acceleration feed-forward [rad/s^2] (zeros likewise).
     """
 
     gyro_body: F64
@@ -57,6 +62,8 @@ class Observation:
     quat_ref_wxyz: F64
     dt: float
     t: float
+    omega_ref_body: F64 | None = None
+    alpha_ref_body: F64 | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -98,6 +105,10 @@ class Controller(ABC):
     Params: ClassVar[type[ControllerParams]] = ControllerParams
     #: True if the controller estimates the disturbance (``Command.dhat_body`` is set).
     has_observer: ClassVar[bool] = False
+    #: Parameters a generic test (or a user trying the plugin) can build the controller with,
+    #: e.g. ``{"kp": 0.8, "kd": 0.1}``; a plugin whose ``Params`` has required keys should declare
+    #: them. ``None``: none declared (quad_ctrl's own test suite then skips generic plugin tests).
+    example_params: ClassVar[dict[str, Any] | None] = None
 
     def __init__(self, params: ControllerParams, *, dt: float, batch_size: int = 1) -> None:
         if not isinstance(params, self.Params):
@@ -118,10 +129,14 @@ class Controller(ABC):
         """The controller's model of the diagonal inertia [kg m^2] (x, y, z), if it has one."""
         return None
 
-    def compiled_kernel_params(self) -> F64 | None:
-        """Parameters for the runner's compiled H-infinity-family loop, or None.
+    def compiled_kernel_params(self) -> F64 | None:  # transitional: removed with the old loop
+        """Parameters of the old compiled loop (None)."""
+        return None
 
-        Only built-ins whose law is :func:`quad_ctrl.controllers._kernels.hinf_family_update`
-        return an array; others run through :meth:`compute` from Python.
+    def compiled(self) -> CompiledLaw | None:
+        """The law as a numba kernel (:mod:`quad_ctrl.controllers.kernel_api`), or None.
+
+        With a kernel the closed loop runs the law inside its compiled code (no Python per
+        step); without one it calls :meth:`compute` once per control step for the whole batch.
         """
         return None

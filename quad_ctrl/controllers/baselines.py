@@ -26,6 +26,8 @@ from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
 from quad_ctrl.controllers.base import Command, Controller, ControllerParams, Observation
+from quad_ctrl.controllers.kernel_api import CompiledLaw
+from quad_ctrl.controllers.laws import geometric_law, lqr_law, pid_law
 from quad_ctrl.controllers.registry import CONTROLLERS
 from quad_ctrl.rotations import quat_conj, quat_mul
 
@@ -85,6 +87,11 @@ class PIDController(Controller):
         tau = -(np.asarray(p.kp) * e + ki * self._int + np.asarray(p.kd) * obs.gyro_body)
         return Command(torque_body=tau)
 
+    def compiled(self) -> CompiledLaw:
+        """The same law as :meth:`compute` (:func:`~quad_ctrl.controllers.laws.pid_law`)."""
+        p = self.params
+        return CompiledLaw(pid_law, np.array([*p.kp, *p.ki, *p.kd, p.i_limit]), 3)
+
 
 class GeometricParams(ControllerParams):
     """Gains of the geometric SO(3) law (Lee et al. 2010)."""
@@ -116,6 +123,11 @@ class GeometricController(Controller):
         om = obs.gyro_body
         gyro = np.cross(om, om * j)
         return Command(torque_body=-p.k_R * e_r - p.k_Omega * om + gyro)
+
+    def compiled(self) -> CompiledLaw:
+        """The same law as :meth:`compute` (:func:`~quad_ctrl.controllers.laws.geometric_law`)."""
+        p = self.params
+        return CompiledLaw(geometric_law, np.array([p.k_R, p.k_Omega, *p.inertia_nominal]), 0)
 
     def nominal_inertia(self) -> F64:
         """Nominal J [kg m^2]."""
@@ -176,6 +188,10 @@ class LQRController(Controller):
         x = np.hstack([error_rotvec(obs.quat_wxyz, obs.quat_ref_wxyz), obs.gyro_body])
         # row-wise products (not BLAS) so a vehicle's result does not depend on the batch size
         return Command(torque_body=-np.sum(x[:, None, :] * self.K[None, :, :], axis=2))
+
+    def compiled(self) -> CompiledLaw:
+        """The same law as :meth:`compute` (:func:`~quad_ctrl.controllers.laws.lqr_law`)."""
+        return CompiledLaw(lqr_law, self.K.reshape(-1).copy(), 0)
 
     def nominal_inertia(self) -> F64:
         """Nominal J [kg m^2]."""

@@ -23,6 +23,8 @@ from pydantic import Field, model_validator
 
 from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers.base import Command, Controller, ControllerParams, Observation
+from quad_ctrl.controllers.kernel_api import CompiledLaw
+from quad_ctrl.controllers.laws import HINF_STATE, hinf_law
 from quad_ctrl.controllers.registry import CONTROLLERS
 
 __all__ = ["CompositeController", "CompositeParams", "HinfController", "HinfParams"]
@@ -111,9 +113,13 @@ class _HinfFamily(Controller):
         """The nominal J the gains were checked against [kg m^2]."""
         return np.array(self.params.inertia_nominal)
 
-    def compiled_kernel_params(self) -> np.ndarray:
-        """Parameter vector of the compiled loop (same law as :meth:`compute`)."""
+    def compiled_kernel_params(self) -> np.ndarray:  # transitional: removed with the old loop
+        """Parameter vector of the old compiled loop."""
         return self._kparams.copy()
+
+    def compiled(self) -> CompiledLaw:
+        """The same law as :meth:`compute`, as the loop's compiled kernel."""
+        return CompiledLaw(hinf_law, self._kparams.copy(), HINF_STATE)
 
 
 @CONTROLLERS.register("hinf")

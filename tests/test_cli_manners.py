@@ -1,0 +1,139 @@
+"""CLI manners: --version, help on no arguments, every validation error listed, shipped names."""
+
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import PAPER
+
+import quad_ctrl
+from quad_ctrl import ConfigError, load_scenario
+from quad_ctrl.cli import main
+from quad_ctrl.paths import resolve_scenario, shipped_scenarios
+
+COMMANDS = ("run", "sweep", "analyze", "plot", "list", "validate", "bench")
+
+# one scenario with eight independent errors; (line, key path, value shown)
+BAD = """\
+seed = -1
+duration = 1.0
+[physics]
+timestep = 0.001
+tmestep = 2
+[control]
+period = "fast"
+[vehicle]
+mount = "stand"
+actuation = "torque"
+[controllers.hinf]
+inertia_nominal = [0.004, 0.004, 0.0084]
+gamma = -3
+[controllers.other]
+controller = "nope"
+[[disturbances]]
+type = "step"
+"""
+EXPECTED = [
+    (5, "physics.tmestep", "unknown key (value 2)"),
+    (7, "control.period", "(got 'fast')"),
+    (1, "seed", "(got -1)"),
+    (11, "controllers.hinf.a", "required key is missing"),
+    (11, "controllers.hinf.b", "required key is missing"),
+    (13, "controllers.hinf.gamma", "(got -3)"),
+    (14, "controllers.other", "unknown controller 'nope'"),
+    (17, "disturbances[0].type", "unknown disturbance 'step'"),
+]
+
+
+def test_version_flag(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out == f"quad-ctrl {quad_ctrl.__version__}\n"
+
+
+def test_no_arguments_prints_the_help_and_exits_2(capsys):
+    assert main([]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == ""
+    assert cap.err.startswith("usage: quad-ctrl")
+    assert all(c in cap.err for c in COMMANDS) and "--version" in cap.err and "--quiet" in cap.err
+    assert "required" not in cap.err  # not argparse's "the following arguments are required"
+
+
+@pytest.mark.skipif(shutil.which("quad-ctrl") is None, reason="console script not on PATH")
+def test_console_script_without_arguments():
+    r = subprocess.run(["quad-ctrl"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and r.stderr.startswith("usage: quad-ctrl") and r.stdout == ""
+    assert "Traceback" not in r.stderr
+
+
+def test_validate_lists_every_error_with_line_key_and_value(tmp_path, capsys):
+    f = tmp_path / "bad.toml"
+    f.write_text(BAD)
+    assert main(["validate", str(f)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == len(EXPECTED), err
+    for line, key, shown in EXPECTED:
+        hits = [e for e in err if e.startswith(f"quad-ctrl: error: {f}:{line}: {key}: ")]
+        assert len(hits) == 1 and shown in hits[0], (line, key, err)
+
+
+def test_the_api_carries_every_message(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text(BAD)
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(f)
+    assert len(exc.value.messages) == len(EXPECTED)
+    assert str(exc.value) == "\n".join(exc.value.messages)
+    assert "more error" not in str(exc.value)
+
+
+def test_one_error_is_one_message(tmp_path, capsys):
+    f = tmp_path / "one.toml"
+    f.write_text(PAPER.read_text().replace("seed = 0", "seed = 'zero'", 1))
+    assert "seed = 'zero'" in f.read_text()
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(f)
+    assert len(exc.value.messages) == 1
+    assert re.fullmatch(rf"{re.escape(str(f))}:\d+: seed: .*\(got 'zero'\)", exc.value.messages[0])
+    assert main(["validate", str(f)]) == 2
+    assert len(capsys.readouterr().err.splitlines()) == 1
+
+
+def test_python_api_takes_shipped_names_like_the_cli(capsys):
+    by_name = load_scenario("paper")
+    by_path = load_scenario(PAPER)
+    assert Path(by_name.source).resolve() == PAPER.resolve() == Path(by_path.source).resolve()
+    assert by_name.file == by_path.file and by_name.source == str(shipped_scenarios()["paper"])
+    for name, path in shipped_scenarios().items():
+        assert resolve_scenario(name) == path
+    assert main(["validate", "paper"]) == 0
+    assert capsys.readouterr().out.startswith(f"ok: {shipped_scenarios()['paper']}: ")
+
+
+def test_an_existing_file_wins_over_a_shipped_name(tmp_path):
+    # the autouse fixture runs each test in tmp_path: a file called "paper" there is a path
+    (tmp_path / "paper").write_text(PAPER.read_text().replace("seed = 0", "seed = 7", 1))
+    sc = load_scenario("paper")
+    assert sc.source == "paper" and sc.file.seed == 7
+    assert resolve_scenario("sub/paper") == Path("sub/paper")  # path-like: never a shipped name
+    assert resolve_scenario("gust.toml") == Path("gust.toml")
+
+
+def test_unknown_name_lists_the_shipped_ones(capsys):
+    with pytest.raises(ConfigError, match=r"papr: scenario file not found \(nor a shipped"):
+        load_scenario("papr")
+    assert main(["run", "papr"]) == 2
+    err = capsys.readouterr().err
+    assert all(n in err for n in shipped_scenarios()) and "Traceback" not in err
+
+
+def test_cli_resolver_is_the_shared_one():
+    import quad_ctrl.cli as cli
+
+    assert not hasattr(cli, "_resolve")  # one rule, in quad_ctrl.paths
+    assert sys.modules["quad_ctrl.scenario"].resolve_scenario is resolve_scenario

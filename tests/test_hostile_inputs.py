@@ -1,0 +1,252 @@
+"""Hostile tests of inputs and resources: valid-then-crash scenarios, caps, non-regular files,
+plot inputs, numeric flags, and ranges given to the dm_control environment."""
+
+import json
+import os
+import threading
+import time
+
+import pytest
+from conftest import PAPER
+
+from quad_ctrl import ConfigError, parse_scenario
+from quad_ctrl.cli import _parser, main
+from quad_ctrl.resources import (
+    BASE_BYTES,
+    BYTES_PER_ROW,
+    MAX_PHYSICS_STEPS,
+    check_model,
+    estimate_run,
+)
+
+TEXT = PAPER.read_text()
+
+
+def _scenario(tmp_path, name="s.toml", **edits):
+    text = TEXT
+    for old, new in edits.items():
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize(
+    ("edits", "fragment"),
+    [
+        ({"inertia_scale = 1.4": "inertia = [1e-300, 1e-300, 1e-300]"}, "mjMINVAL"),
+        (
+            {"timestep = 0.001 ": "timestep = 1e-300 ", "period = 0.001 ": "period = 1e-300 "},
+            "physics steps",
+        ),
+        (
+            {
+                "duration = 10.0": "duration = 1e5",
+                "timestep = 0.001 ": "timestep = 0.0005 ",
+                "period = 0.001 ": "period = 0.0005 ",
+            },
+            "maximum of 1e+08",
+        ),
+    ],
+)
+def test_validate_refuses_what_the_run_could_not_do(tmp_path, capsys, edits, fragment):
+    p = _scenario(tmp_path, **edits)
+    assert main(["validate", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert fragment in err and "Traceback" not in err
+    assert main(["run", str(p), "--out", str(tmp_path / "o")]) == 2
+    assert not (tmp_path / "o").exists()
+
+
+def test_validation_compiles_the_model_like_mujoco():
+    """check_model runs MuJoCo's own compiler: what it refuses is refused, with its message."""
+    import dataclasses
+
+    sc = parse_scenario(TEXT)
+    check_model(sc)  # the shipped scenario compiles
+    plant = sc.file.plant.model_copy(update={"inertia": (1e-300,) * 3, "inertia_scale": 1.0})
+    bad = dataclasses.replace(sc, file=sc.file.model_copy(update={"plant": plant}))
+    with pytest.raises(ConfigError, match=r"MuJoCo.s compiler refuses.*mjMINVAL"):
+        check_model(bad)  # (validation would refuse it earlier, by the stated bound)
+
+
+def test_run_memory_is_estimated_and_refused_up_front(tmp_path, capsys):
+    p = _scenario(tmp_path, **{"duration = 10.0": "duration = 1e5"})
+    t0 = time.perf_counter()
+    assert main(["run", str(p), "--out", str(tmp_path / "o"), "--max-memory", "4G"]) == 2
+    assert time.perf_counter() - t0 < 30  # refused before any simulation
+    err = capsys.readouterr().err
+    est = estimate_run(parse_scenario(p.read_text()), 2)
+    assert est["rows"] == 100_000_000
+    assert est["memory_bytes"] == BASE_BYTES + 100_000_000 * 2 * BYTES_PER_ROW
+    assert f"needs about {est['memory_bytes'] / 2**30:.3g} GiB" in err
+    assert "--max-memory" in err and "4 GiB" in err
+    assert not (tmp_path / "o").exists()
+    # the estimate of the measured case: 10 s of the paper scenario, 2 controllers
+    # the measured case, 10 s of the paper scenario with 2 controllers: peak RSS 313 MiB
+    assert 313 <= estimate_run(parse_scenario(TEXT), 2)["memory_bytes"] / 2**20 <= 1.1 * 313
+    assert MAX_PHYSICS_STEPS == 10**8
+
+
+def _fifo(tmp_path, name):
+    path = tmp_path / name
+    os.mkfifo(path)
+
+    def unblock():  # if anything opens it blocking, a writer arrives after 20 s: the test fails
+        time.sleep(20)
+        try:
+            fd = os.open(path, os.O_WRONLY | os.O_NONBLOCK)
+            os.write(fd, b"x" * 10)
+            os.close(fd)
+        except OSError:
+            pass
+
+    threading.Thread(target=unblock, daemon=True).start()
+    return path
+
+
+def test_only_regular_files_are_read(tmp_path, capsys):
+    fifo = _fifo(tmp_path, "s.toml")
+    for argv in (
+        ["validate", str(fifo)],
+        ["validate", "/dev/zero"],
+        ["validate", str(tmp_path)],
+        ["sweep", str(fifo), "--out", str(tmp_path / "o")],
+        ["sweep", "/dev/zero", "--out", str(tmp_path / "o")],
+    ):
+        t0 = time.perf_counter()
+        assert main(argv) == 2, argv
+        assert time.perf_counter() - t0 < 10, argv
+        err = capsys.readouterr().err
+        assert "Traceback" not in err
+        assert "regular file" in err or "folder" in err, err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("run") / "r"
+    p = d.parent / "short.toml"
+    p.write_text(TEXT.replace("duration = 10.0", "duration = 0.3"))
+    assert main(["run", str(p), "--out", str(d), "--controller", "hinf"]) == 0
+    return d
+
+
+def _copy_run(run_dir, tmp_path):
+    d = tmp_path / "copy"
+    d.mkdir()
+    for name in ("summary.json", "hinf.csv"):
+        (d / name).write_bytes((run_dir / name).read_bytes())
+    return d
+
+
+@pytest.mark.parametrize(
+    "attack",
+    [
+        "dev_zero",
+        "parent",
+        "absolute",
+        "symlink_out",
+        "fifo",
+        "truncated",
+        "header_only",
+        "fewer_rows",
+        "garbage_row",
+    ],
+)
+def test_plot_reads_only_checked_files_inside_the_run_folder(run_dir, tmp_path, capsys, attack):
+    d = _copy_run(run_dir, tmp_path)
+    summary = json.loads((d / "summary.json").read_text())
+    csv_text = (d / "hinf.csv").read_text()
+    lines = csv_text.splitlines(keepends=True)
+    outside = tmp_path / "outside.csv"
+    outside.write_text(csv_text)
+    if attack == "dev_zero":
+        summary["runs"]["hinf"]["csv"] = "/dev/zero"
+    elif attack == "parent":
+        summary["runs"]["hinf"]["csv"] = "../outside.csv"
+    elif attack == "absolute":
+        summary["runs"]["hinf"]["csv"] = str(outside)
+    elif attack == "symlink_out":
+        (d / "hinf.csv").unlink()
+        (d / "hinf.csv").symlink_to(outside)
+    elif attack == "fifo":
+        (d / "hinf.csv").unlink()
+        _fifo(d, "hinf.csv")
+    elif attack == "truncated":
+        (d / "hinf.csv").write_text(csv_text[: len(csv_text) // 2])
+    elif attack == "header_only":
+        (d / "hinf.csv").write_text(lines[0])
+    elif attack == "fewer_rows":
+        (d / "hinf.csv").write_text("".join(lines[:-10]))
+    elif attack == "garbage_row":
+        (d / "hinf.csv").write_text("".join(lines[:5]) + "1,2,3\n" + "".join(lines[6:]))
+    (d / "summary.json").write_text(json.dumps(summary))
+    t0 = time.perf_counter()
+    assert main(["plot", str(d), "--out", str(tmp_path / "figs")]) == 2
+    assert time.perf_counter() - t0 < 10
+    assert "Traceback" not in capsys.readouterr().err
+    assert not (tmp_path / "figs").exists()
+
+
+def test_plot_of_an_intact_run_still_works(run_dir, tmp_path):
+    d = _copy_run(run_dir, tmp_path)
+    assert main(["plot", str(d), "--out", str(tmp_path / "figs")]) == 0
+    assert (tmp_path / "figs" / "attitude.png").stat().st_size > 1000
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["run", "paper", "--fps", "1e-9"],
+        ["run", "paper", "--fps", "0"],
+        ["run", "paper", "--fps", "241"],
+        ["run", "paper", "--fps", "nan"],
+        ["run", "paper", "--slowmo", "1e9"],
+        ["run", "paper", "--size", "4000x4000"],
+        ["run", "paper", "--max-memory", "1K"],
+        ["analyze", "paper", "--nfreq", "1"],
+        ["analyze", "paper", "--roa-samples", "0"],
+        ["bench", "--repeats", "0"],
+        ["bench", "--duration", "1e9"],
+    ],
+)
+def test_numeric_flags_are_bounded_before_any_work(tmp_path, argv, capsys):
+    out = tmp_path / "o"
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--out", str(out)] if argv[0] != "bench" else argv)
+    assert exc.value.code == 2
+    assert "must be" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_every_numeric_flag_states_its_bounds_in_help():
+    import argparse
+    import re
+
+    parser = _parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    missing = []
+    for name, p in sub.choices.items():
+        for action in p._actions:
+            t = action.type
+            numeric = t in (int, float) or getattr(t, "__qualname__", "").startswith(
+                ("_bounded", "_byte_size", "_size", "_seed")
+            )
+            if numeric and not re.search(
+                r"\d+(\.\d+)?(e[+-]?\d+)?[A-Z]?\s*-\s*\d", action.help or ""
+            ):
+                if action.dest != "seed":  # the seed's bounds are in its message: 0..2^63-1
+                    missing.append(f"{name} {action.option_strings}")
+    assert not missing, missing
+
+
+def test_env_load_refuses_bad_ranges_at_construction():
+    from quad_ctrl import env
+
+    for bad in ((-2.0, -1.0), (2.0, 1.0), (0.0, 1.0), (1.0, float("inf"))):
+        with pytest.raises(ValueError, match="inertia_scale_range"):
+            env.load("paper", inertia_scale_range=bad)
+    with pytest.raises(ValueError, match="max_initial_rate"):
+        env.load("paper", max_initial_rate=float("nan"))
