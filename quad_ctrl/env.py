@@ -13,8 +13,11 @@
   tail of 0.5 rad, times a small penalty on the body rate;
 * per episode, from the task's random state: the initial attitude (uniform in a cone of
   ``max_initial_angle``) and body rate, a factor on the scenario's plant inertia (uniform in
-  ``inertia_scale_range``), and the scenario's disturbances (seeded), held over each control
-  step (the environment's control timestep is the scenario's control period);
+  ``inertia_scale_range``), and the seed of the scenario's disturbances and sensor noise (the
+  environment's control timestep is the scenario's control period);
+* the physics is stepped by the one closed loop (:class:`quad_ctrl.sim.session.Session`): the
+  action takes the controller's place, and the scenario's sensors (latency, delay, noise,
+  estimator), mixer, rotor delay/lag/faults, disturbances and forces act as in a run;
 * the episode ends at the time limit (discount 1: truncated) or when the body rate leaves the
   scenario's envelope ``limits.omega_max`` (discount 0: terminated, like a run's
   ``out_of_envelope``).
@@ -23,6 +26,8 @@
 from __future__ import annotations
 
 import collections
+import copy
+import dataclasses
 from typing import Any
 
 import mujoco
@@ -33,15 +38,26 @@ from dm_control.suite import base
 from dm_control.utils import rewards
 from dm_env import specs
 
-from quad_ctrl.model import QuadModel, build_model
+from quad_ctrl.model import QuadModel
 from quad_ctrl.rotations import geodesic_angle
 from quad_ctrl.scenario import Scenario, load_scenario
+from quad_ctrl.sim.session import Session
+from quad_ctrl.sim.setup import plant_models
 
 __all__ = ["AttitudeTask", "QuadPhysics", "load"]
 
 
 class QuadPhysics(Physics):
-    """dm_control Physics with named read-only accessors for the quadrotor."""
+    """dm_control Physics with named read-only accessors, stepped by the closed loop."""
+
+    session: Session | None = None
+
+    def step(self, nstep: int = 1) -> None:
+        """One control period of the loop (the task gave the command); ``nstep`` is implied."""
+        if self.session is None:
+            super().step(nstep)
+            return
+        self.session.step()
 
     def quad(self) -> QuadModel:
         """The named addresses of the model."""
@@ -102,7 +118,10 @@ class AttitudeTask(base.Task):
         return specs.BoundedArray((len(ids),), np.float64, lo, hi, name=name)
 
     def get_termination(self, physics: QuadPhysics) -> float | None:
-        """0.0 (terminal, discount 0) when |omega| exceeds the envelope, else None."""
+        """0.0 (terminal, discount 0) when |omega| exceeds the envelope or the loop failed."""
+        ses = physics.session
+        if ses is not None and not ses.running and ses.termination != "completed":
+            return 0.0
         q = physics.quad()
         w = physics.data.qvel[q.qvel_rot_adr : q.qvel_rot_adr + 3]
         if not np.all(np.isfinite(w)) or np.linalg.norm(w) > self.scenario.file.limits.omega_max:
@@ -129,27 +148,31 @@ class AttitudeTask(base.Task):
                 -self.max_initial_rate, self.max_initial_rate, 3
             )
         seed = int(self.random.randint(0, 2**31 - 1))
-        rng = np.random.default_rng(seed)
-        n = self.scenario.n_steps // self.scenario.n_sub + 1
-        t = np.arange(n) * self.scenario.file.control.period
-        self._dist = self.scenario.disturbance_tracks(t, rng)
+        sc = self.scenario
+        episode = dataclasses.replace(sc, file=sc.file.model_copy(update={"seed": seed}))
+        d = physics.data.ptr
+        physics.session = Session(
+            episode,
+            m,
+            d,
+            quat0_wxyz=quat,
+            omega0_body=d.qvel[q.qvel_rot_adr : q.qvel_rot_adr + 3].copy(),
+            max_steps=2**62,
+        )
 
     def before_step(self, action: np.ndarray, physics: QuadPhysics) -> None:
-        """Write the action and the disturbance of this control step."""
-        q = physics.quad()
+        """Give the action to the loop as the command of this control step."""
         a = np.asarray(action, dtype=float)
         if not np.all(np.isfinite(a)):
             raise ValueError(f"non-finite action {a.tolist()}")
+        assert physics.session is not None
+        spec = self.action_spec(physics)
+        if isinstance(spec, specs.BoundedArray):
+            a = np.clip(a, spec.minimum, spec.maximum)
         if self.rotors:
-            physics.data.ctrl[list(q.rotor_ids)] = a
+            physics.session.command(rotor_thrust=a)
         else:
-            physics.data.ctrl[list(q.torque_ids)] = a
-        assert self._dist is not None
-        k = min(
-            round(physics.data.time / self.scenario.file.control.period), len(self._dist[0]) - 1
-        )
-        physics.data.qfrc_applied[q.qvel_rot_adr : q.qvel_rot_adr + 3] = self._dist[0][k]
-        physics.data.xfrc_applied[q.body_id, 3:] = self._dist[1][k]
+            physics.session.command(torque_body=a)
 
     def disturbance_torque_world(self, physics: QuadPhysics) -> np.ndarray:
         """The disturbance torque being applied, in the world frame (3,) [N m]."""
@@ -159,14 +182,13 @@ class AttitudeTask(base.Task):
         return r_world_body @ tau_body + physics.data.xfrc_applied[q.body_id, 3:]
 
     def get_observation(self, physics: QuadPhysics) -> collections.OrderedDict[str, np.ndarray]:
-        """Sensor readings only."""
-        q = physics.quad()
-        sd = physics.data.sensordata
-        return collections.OrderedDict(
-            gyro=sd[q.gyro_adr : q.gyro_adr + 3].copy(),
-            quat=sd[q.quat_adr : q.quat_adr + 4].copy(),
-            accel=sd[q.accel_adr : q.accel_adr + 3].copy(),
-        )
+        """Sensor readings only: what the loop measured at this control step."""
+        ses = physics.session
+        if ses is None:  # before the first reset (dm_control asks for the spec's shapes)
+            return collections.OrderedDict(
+                gyro=np.zeros(3), quat=np.array([1.0, 0.0, 0.0, 0.0]), accel=np.zeros(3)
+            )
+        return collections.OrderedDict(gyro=ses.gyro, quat=ses.quat, accel=ses.accel)
 
     def get_reward(self, physics: QuadPhysics) -> float:
         """Attitude regulation reward in [0, 1]."""
@@ -193,14 +215,8 @@ def load(
     shipped = shipped_scenarios()
     sc = load_scenario(shipped.get(scenario, scenario))
     sf = sc.file
-    model = build_model(
-        sf.vehicle.mount,
-        inertia=sf.plant.inertia,
-        inertia_scale=None if sf.plant.inertia is not None else sf.plant.scale3(),
-        timestep=sf.physics.timestep,
-        integrator=sf.physics.integrator,
-        rotor_time_constant=sf.rotors.time_constant,
-    )
+    # the loop's own model of the plant (it steps rotor lag, delays and noise itself)
+    model = copy.copy(plant_models([sc])[0][0])
     if sf.vehicle.actuation == "torque" and sf.vehicle.torque_limit is not None:
         ids = list(QuadModel.from_model(model).torque_ids)  # the MJCF leaves them unlimited
         model.actuator_ctrllimited[ids] = 1

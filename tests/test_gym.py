@@ -56,10 +56,14 @@ def test_action_bounds_are_the_vehicles_limits():
     rot.reset(seed=0)
     info = rot.step(np.full(4, 0.5, dtype=np.float32))[-1]
     np.testing.assert_array_equal(info["action_physical"], lo + 0.5 * (hi - lo))
-    # the applied rotor commands are the physical ones
-    np.testing.assert_array_equal(
-        rot.dm_env.physics.data.ctrl[list(rot.dm_env.physics.quad().rotor_ids)], [2.0] * 4
-    )
+    # the loop's rotor command is the physical action (the mixer gives the same thrusts back);
+    # the force MuJoCo applies follows it through the scenario's motor lag
+    from quad_ctrl.sim import layout as L
+
+    ses = rot.dm_env.physics.session
+    np.testing.assert_allclose(ses.g.vs[0, L.VS_F_CMD : L.VS_F_CMD + 4], [2.0] * 4, atol=1e-12)
+    f = rot.dm_env.physics.data.ctrl[list(rot.dm_env.physics.quad().rotor_ids)]
+    assert np.all(f < 2.0) and np.all(f > 9.81 * 0.74 / 4)
 
 
 def test_unlimited_ideal_torque_is_refused(tmp_path):

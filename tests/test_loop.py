@@ -136,28 +136,41 @@ def test_system_exit_inside_compute_ends_the_run_not_the_process():
     assert r.termination == "controller_error" and "SystemExit" in r.message
 
 
-def test_every_entry_point_goes_through_the_one_loop(monkeypatch, tmp_path):
+def test_every_entry_point_goes_through_the_one_loop(monkeypatch):
+    from quad_ctrl.sim import drivers
+
     calls = []
-    real = loop_mod._Group.run
+    for name in ("drive_single", "drive_batch"):
+        real = getattr(drivers, name)
 
-    def spy(self):
-        calls.append(self.B)
-        return real(self)
+        def spy(*a, _real=real, _name=name):
+            calls.append(_name)
+            return _real(*a)
 
-    monkeypatch.setattr(loop_mod._Group, "run", spy)
+        monkeypatch.setattr(drivers, name, spy)
     sc = load_scenario(PAPER)
     raw = copy.deepcopy(sc.raw)
     raw["duration"] = 0.05
     short = scenario_from_data(raw, "short")
-    run(short, "hinf")
-    assert calls == [1]
-    run_many([short] * 3, "hinf")
-    assert calls[-1] == 3
+
+    def used(fn):
+        calls.clear()
+        fn()
+        return set(calls)
+
+    assert used(lambda: run(short, "hinf")) == {"drive_single"}
+    assert used(lambda: run_many([short] * 3, "hinf")) == {"drive_batch"}
     from quad_ctrl.bench import bench
 
-    n = len(calls)
-    bench(str(PAPER), repeats=1, duration=0.05, extras=False)
-    assert len(calls) > n
+    assert "drive_single" in used(lambda: bench(str(PAPER), repeats=1, duration=0.05, extras=False))
+    from quad_ctrl.env import load
+
+    def episode():
+        env = load("paper", seed=0, time_limit=0.01)
+        env.reset()
+        env.step(np.zeros(3))
+
+    assert used(episode) == {"drive_single"}
 
 
 def _numpy_metrics(sc, r):

@@ -122,13 +122,18 @@ class _Group:
         record: bool,
         nthread: int,
         poll: Callable[[], None] | None,
+        *,
+        agent: tuple[mujoco.MjModel, mujoco.MjData] | None = None,
     ) -> None:
         self.members = members
         self.poll = poll
         self.B = n = len(members)
         sc0 = members[0].scenario
         # each run's model made the same way alone or in a batch: bit-identical numbers
-        self.models, one_base = plant_models([mem.scenario for mem in members])
+        if agent is not None:  # a Session: the caller's model and data, the caller's commands
+            self.models, one_base = [agent[0]], True
+        else:
+            self.models, one_base = plant_models([mem.scenario for mem in members])
         self.inertias = [
             np.array(mk.body_inertia[QuadModel.from_model(mk).body_id]) for mk in self.models
         ]
@@ -143,9 +148,15 @@ class _Group:
         law = members[0].law
         self.law = law
         self.external = law is None
-        spec0 = sc0.controller(members[0].label)
-        self.has_observer = bool(spec0.cls.has_observer)
-        if self.external:  # one numpy controller for the whole batch
+        if agent is not None:
+            self.has_observer = False
+            self.pyctrl = None
+        else:
+            spec0 = sc0.controller(members[0].label)
+            self.has_observer = bool(spec0.cls.has_observer)
+        if agent is not None:
+            pass
+        elif self.external:  # one numpy controller for the whole batch
             self.pyctrl: Controller | None = spec0.cls(spec0.params, dt=self.period, batch_size=n)
             self.pyctrl.reset()
         else:
@@ -153,9 +164,10 @@ class _Group:
         m = self.model
         if n == 1:
             self.batch = None
-            self.data = mujoco.MjData(m)
+            self.data = mujoco.MjData(m) if agent is None else agent[1]
             d = self.data
-            mujoco.mj_resetDataKeyframe(m, d, m.key("hover").id)
+            if agent is None:
+                mujoco.mj_resetDataKeyframe(m, d, m.key("hover").id)
             self.qpos, self.qvel = d.qpos.reshape(1, -1), d.qvel.reshape(1, -1)
             self.ctrl = d.ctrl.reshape(1, -1)
             self.qfrc = d.qfrc_applied.reshape(1, -1)
@@ -494,10 +506,12 @@ class _Group:
             message = f"controller {mem.label!r} raised at t = {t_stop:.6g} s: {error}"
         acc = self.acc[k]
         rows = int(acc[L.AC_ROWS])
-        ci = mem.controller.nominal_inertia()
+        ci = mem.controller.nominal_inertia() if mem.controller is not None else None
         return Outcome(
             label=mem.label,
-            controller=mem.scenario.controller(mem.label).name,
+            controller=mem.scenario.controller(mem.label).name
+            if mem.controller is not None
+            else mem.label,
             termination=name,
             termination_time=None if code == L.COMPLETED else t_stop,
             message=message,
