@@ -12,7 +12,6 @@ from quad_ctrl import load_scenario
 from quad_ctrl.batch import run_many
 from quad_ctrl.runner import run
 from quad_ctrl.scenario import scenario_from_data
-from quad_ctrl.sim import loop as loop_mod
 
 BUILTINS = ("hinf", "composite", "pid", "geometric", "lqr")
 
@@ -89,13 +88,31 @@ def test_batch_equals_single_for_a_numpy_plugin_called_once_per_step_for_the_bat
             assert c[key] == pytest.approx(b[key], rel=1e-9, abs=1e-12)
 
 
+def _figure_eight(duration=1.5):
+    sc = load_scenario(SCENARIOS / "figure_eight.toml")
+    raw = copy.deepcopy(sc.raw)
+    raw["duration"] = duration
+    return scenario_from_data(raw, sc.source)
+
+
+@pytest.mark.parametrize("where", ["gust", "figure_eight"])
 @pytest.mark.parametrize("label", BUILTINS)
-def test_compiled_form_equals_numpy_form_of_every_builtin(label):
-    sc = _rotor_noise_estimator(duration=0.5)
+def test_compiled_form_equals_numpy_form_of_every_builtin(label, where):
+    # figure_eight: a turning position-loop reference, so the rate feed-forward is exercised
+    sc = _rotor_noise_estimator(duration=0.5) if where == "gust" else _figure_eight()
     fast, slow = run(sc, label), run(sc, label, force_python=True)
     assert fast.completed and slow.completed
     np.testing.assert_allclose(fast.quat_wxyz, slow.quat_wxyz, rtol=0, atol=1e-10)
     np.testing.assert_allclose(fast.torque_cmd_body, slow.torque_cmd_body, rtol=0, atol=1e-9)
+
+
+def test_the_rate_feed_forward_is_what_tracks_a_turning_reference():
+    # geometric (Lee et al. 2010 with Omega_d, Omega_d') against the paper's hinf law, which
+    # has none: same vehicle, same outer loop, same gains' bandwidth
+    sc = _figure_eight(duration=6.0)
+    geo, hinf = run(sc, "geometric").metrics, run(sc, "hinf").metrics
+    assert geo.tracking_rms_att < 0.5 * hinf.tracking_rms_att
+    assert geo.tracking_rms_pos < 0.5 * hinf.tracking_rms_pos
 
 
 def test_a_raising_plugin_in_a_batch_is_attributed_to_its_own_run():

@@ -1,4 +1,4 @@
-"""Compiled (numba) kernels: rotations, the H-infinity family law and observer, the mixers, the filter.
+"""Compiled (numba) kernels: rotations, the H-infinity law and observer, mixers, the filter.
 
 These are the one implementation of the paper's equations and of the mixers; the numpy-facing
 controller classes, the compiled laws (:mod:`quad_ctrl.controllers.laws`) and the closed loop

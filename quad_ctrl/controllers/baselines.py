@@ -29,7 +29,7 @@ from quad_ctrl.controllers.base import Command, Controller, ControllerParams, Ob
 from quad_ctrl.controllers.kernel_api import CompiledLaw
 from quad_ctrl.controllers.laws import geometric_law, lqr_law, pid_law
 from quad_ctrl.controllers.registry import CONTROLLERS
-from quad_ctrl.rotations import quat_conj, quat_mul
+from quad_ctrl.rotations import quat_conj, quat_mul, quat_to_matrix
 
 __all__ = ["GeometricController", "LQRController", "PIDController", "error_rotvec", "lqr_gain"]
 
@@ -51,6 +51,15 @@ def error_rotvec(quat_wxyz: F64, quat_ref_wxyz: F64) -> F64:
     return v * scale
 
 
+def _ref_rate_body(obs: Observation) -> F64:
+    """The reference's body rate in the body frame, R_e^T omega_ref (zeros without one)."""
+    n = obs.gyro_body.shape[0]
+    if obs.omega_ref_body is None:
+        return np.zeros((n, 3))
+    re = quat_to_matrix(quat_mul(quat_conj(obs.quat_ref_wxyz), obs.quat_wxyz))
+    return np.einsum("nji,nj->ni", re, obs.omega_ref_body)
+
+
 class PIDParams(ControllerParams):
     """Per-axis PID gains on the rotation-vector error."""
 
@@ -62,7 +71,11 @@ class PIDParams(ControllerParams):
 
 @CONTROLLERS.register("pid")
 class PIDController(Controller):
-    """PD/PID attitude law: tau = -(kp e + ki int e + kd omega), e the rotation-vector error."""
+    """PD/PID attitude law: tau = -(kp e + ki int e + kd e_omega), e the rotation-vector error.
+
+    e_omega = omega - R_e^T omega_ref, the rate error to the reference's rate (omega for a
+    constant reference).
+    """
 
     Params = PIDParams
     params: PIDParams
@@ -84,7 +97,8 @@ class PIDController(Controller):
         with np.errstate(divide="ignore", invalid="ignore"):
             lim = np.where(ki > 0, p.i_limit / np.where(ki > 0, ki, 1.0), 0.0)
         np.clip(self._int, -lim, lim, out=self._int)
-        tau = -(np.asarray(p.kp) * e + ki * self._int + np.asarray(p.kd) * obs.gyro_body)
+        e_w = obs.gyro_body - _ref_rate_body(obs)
+        tau = -(np.asarray(p.kp) * e + ki * self._int + np.asarray(p.kd) * e_w)
         return Command(torque_body=tau)
 
     def compiled(self) -> CompiledLaw:
@@ -105,7 +119,7 @@ class GeometricParams(ControllerParams):
 
 @CONTROLLERS.register("geometric")
 class GeometricController(Controller):
-    """Lee-Leok-McClamroch 2010: M = -k_R e_R - k_Omega Omega + Omega x J Omega."""
+    """Lee-Leok-McClamroch 2010: M = -k_R e_R - k_Omega e_Omega + Omega x J Omega + feed-forward."""
 
     Params = GeometricParams
     params: GeometricParams
@@ -114,15 +128,29 @@ class GeometricController(Controller):
         """Stateless."""
 
     def compute(self, obs: Observation) -> Command:
-        """M for every vehicle (constant reference, Omega_d = 0)."""
+        """M for every vehicle, with the reference's rate and acceleration feed-forward.
+
+        Lee et al. 2010, eq. (16): e_Omega = Omega - R_e^T Omega_d and
+        M = -k_R e_R - k_Omega e_Omega + Omega x J Omega - J (Omega x R_e^T Omega_d - R_e^T
+        Omega_d'), R_e = R_d^T R; Omega_d, Omega_d' are the observation's ``omega_ref_body``
+        and ``alpha_ref_body`` (zero for a constant reference).
+        """
         p = self.params
         qe = quat_mul(quat_conj(obs.quat_ref_wxyz), obs.quat_wxyz)
         # e_R = vee(R_e - R_e^T) / 2 with R_e = R_d^T R; for q_e = (w, v) this is 2 w v (= -Y / 2)
         e_r = 2.0 * qe[:, :1] * qe[:, 1:]
         j = np.asarray(p.inertia_nominal)
         om = obs.gyro_body
+        n = om.shape[0]
+        w_d = np.zeros((n, 3)) if obs.omega_ref_body is None else obs.omega_ref_body
+        a_d = np.zeros((n, 3)) if obs.alpha_ref_body is None else obs.alpha_ref_body
+        re = quat_to_matrix(qe)
+        w_d_body = np.einsum("nji,nj->ni", re, w_d)  # R_e^T Omega_d
+        a_d_body = np.einsum("nji,nj->ni", re, a_d)
+        e_w = om - w_d_body
         gyro = np.cross(om, om * j)
-        return Command(torque_body=-p.k_R * e_r - p.k_Omega * om + gyro)
+        ff = -j * (np.cross(om, w_d_body) - a_d_body)
+        return Command(torque_body=-p.k_R * e_r - p.k_Omega * e_w + gyro + ff)
 
     def compiled(self) -> CompiledLaw:
         """The same law as :meth:`compute` (:func:`~quad_ctrl.controllers.laws.geometric_law`)."""
@@ -185,7 +213,8 @@ class LQRController(Controller):
 
     def compute(self, obs: Observation) -> Command:
         """Compute u = -K x for every vehicle."""
-        x = np.hstack([error_rotvec(obs.quat_wxyz, obs.quat_ref_wxyz), obs.gyro_body])
+        e_w = obs.gyro_body - _ref_rate_body(obs)
+        x = np.hstack([error_rotvec(obs.quat_wxyz, obs.quat_ref_wxyz), e_w])
         # row-wise products (not BLAS) so a vehicle's result does not depend on the batch size
         return Command(torque_body=-np.sum(x[:, None, :] * self.K[None, :, :], axis=2))
 

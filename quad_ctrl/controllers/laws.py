@@ -14,8 +14,10 @@ import numpy as np
 
 from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers.kernel_api import (
+    OBS_ALPHA_REF,
     OBS_DT,
     OBS_GYRO,
+    OBS_OMEGA_REF,
     OBS_QUAT,
     OBS_QUAT_REF,
     OBS_TAU_PREV,
@@ -63,34 +65,73 @@ def error_rotvec_into(q: np.ndarray, qref: np.ndarray, e: np.ndarray) -> None:
         e[j] = qe[1 + j] * scale
 
 
+@numba.njit(cache=True)
+def ref_rate_body_into(obs: np.ndarray, out: np.ndarray) -> None:
+    """R_e^T omega_ref: the reference's body rate in the body frame (3), R_e = R_ref^T R."""
+    qe = np.empty(4)
+    K.error_quat(obs[OBS_QUAT : OBS_QUAT + 4], obs[OBS_QUAT_REF : OBS_QUAT_REF + 4], qe)
+    re = np.empty((3, 3))
+    K.quat_to_mat(qe, re)
+    for i in range(3):
+        out[i] = (
+            re[0, i] * obs[OBS_OMEGA_REF]
+            + re[1, i] * obs[OBS_OMEGA_REF + 1]
+            + re[2, i] * obs[OBS_OMEGA_REF + 2]
+        )
+
+
 #: pid params: kp (3), ki (3), kd (3), i_limit; state: integral (3)
 @numba.njit(cache=True)
 def pid_law(obs: np.ndarray, params: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:
     """Tau = -(kp e + ki int(e) + kd omega), integral clamped to |ki int e| <= i_limit."""
     e = np.empty(3)
     error_rotvec_into(obs[OBS_QUAT : OBS_QUAT + 4], obs[OBS_QUAT_REF : OBS_QUAT_REF + 4], e)
+    wr = np.empty(3)
+    ref_rate_body_into(obs, wr)
     dt = obs[OBS_DT]
     for j in range(3):
         kp, ki, kd = params[j], params[3 + j], params[6 + j]
         state[j] += e[j] * dt
         lim = params[9] / ki if ki > 0.0 else 0.0
         state[j] = min(max(state[j], -lim), lim)
-        out[OUT_TORQUE + j] = -(kp * e[j] + ki * state[j] + kd * obs[OBS_GYRO + j])
+        out[OUT_TORQUE + j] = -(kp * e[j] + ki * state[j] + kd * (obs[OBS_GYRO + j] - wr[j]))
 
 
 #: geometric params: k_R, k_Omega, J (3); stateless
 @numba.njit(cache=True)
 def geometric_law(obs: np.ndarray, params: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:
-    """M = -k_R e_R - k_Omega Omega + Omega x J Omega, e_R = 2 w v of q_e (Lee et al. 2010)."""
+    """Lee et al. 2010 eq. (16) with e_R = 2 w v of q_e and the reference's feed-forward.
+
+    M = -k_R e_R - k_Omega (Omega - R_e^T Omega_d) + Omega x J Omega
+        - J (Omega x R_e^T Omega_d - R_e^T Omega_d').
+    """
     qe = np.empty(4)
     K.error_quat(obs[OBS_QUAT : OBS_QUAT + 4], obs[OBS_QUAT_REF : OBS_QUAT_REF + 4], qe)
+    re = np.empty((3, 3))
+    K.quat_to_mat(qe, re)
+    wd = np.empty(3)
+    ad = np.empty(3)
+    for i in range(3):
+        wd[i] = (
+            re[0, i] * obs[OBS_OMEGA_REF]
+            + re[1, i] * obs[OBS_OMEGA_REF + 1]
+            + re[2, i] * obs[OBS_OMEGA_REF + 2]
+        )
+        ad[i] = (
+            re[0, i] * obs[OBS_ALPHA_REF]
+            + re[1, i] * obs[OBS_ALPHA_REF + 1]
+            + re[2, i] * obs[OBS_ALPHA_REF + 2]
+        )
     kr, kw = params[0], params[1]
     w0, w1, w2 = obs[OBS_GYRO], obs[OBS_GYRO + 1], obs[OBS_GYRO + 2]
     h0, h1, h2 = params[2] * w0, params[3] * w1, params[4] * w2
     g = (w1 * h2 - w2 * h1, w2 * h0 - w0 * h2, w0 * h1 - w1 * h0)
+    c = (w1 * wd[2] - w2 * wd[1], w2 * wd[0] - w0 * wd[2], w0 * wd[1] - w1 * wd[0])
     for j in range(3):
         e_r = 2.0 * qe[0] * qe[1 + j]
-        out[OUT_TORQUE + j] = -kr * e_r - kw * obs[OBS_GYRO + j] + g[j]
+        e_w = obs[OBS_GYRO + j] - wd[j]
+        ff = -params[2 + j] * (c[j] - ad[j])
+        out[OUT_TORQUE + j] = -kr * e_r - kw * e_w + g[j] + ff
 
 
 #: lqr params: K (3 x 6, row-major); stateless
@@ -99,8 +140,10 @@ def lqr_law(obs: np.ndarray, params: np.ndarray, state: np.ndarray, out: np.ndar
     """U = -K [theta; omega], theta the rotation-vector attitude error."""
     x = np.empty(6)
     error_rotvec_into(obs[OBS_QUAT : OBS_QUAT + 4], obs[OBS_QUAT_REF : OBS_QUAT_REF + 4], x[:3])
+    wr = np.empty(3)
+    ref_rate_body_into(obs, wr)
     for j in range(3):
-        x[3 + j] = obs[OBS_GYRO + j]
+        x[3 + j] = obs[OBS_GYRO + j] - wr[j]
     for r in range(3):
         s = 0.0
         for c in range(6):
