@@ -16,14 +16,47 @@ import os as _os
 # display, on Mesa's CPU renderer too). A user's own MUJOCO_GL wins.
 _os.environ.setdefault("MUJOCO_GL", "egl")
 
-from quad_ctrl.controllers import CONTROLLERS, Command, Controller, ControllerParams, Observation
-from quad_ctrl.disturbances import DISTURBANCES, Disturbance, DisturbanceParams
 from quad_ctrl.errors import ConfigError, QuadCtrlError, UnknownPluginError
-from quad_ctrl.metrics import Metrics
-from quad_ctrl.mixer import Mixer
-from quad_ctrl.model import QuadModel, build_model
-from quad_ctrl.runner import RunResult, Simulation, run, run_scenario
-from quad_ctrl.scenario import Scenario, load_scenario, parse_scenario
+
+# Everything heavy (mujoco, numpy, numba) is imported on first use (PEP 562), so that
+# ``quad-ctrl`` installs its signal handlers before those imports: a Ctrl-C during start-up
+# then ends with 130 and no traceback (README "Reliability").
+_LAZY = {
+    "CONTROLLERS": "quad_ctrl.controllers",
+    "Command": "quad_ctrl.controllers",
+    "Controller": "quad_ctrl.controllers",
+    "ControllerParams": "quad_ctrl.controllers",
+    "Observation": "quad_ctrl.controllers",
+    "DISTURBANCES": "quad_ctrl.disturbances",
+    "Disturbance": "quad_ctrl.disturbances",
+    "DisturbanceParams": "quad_ctrl.disturbances",
+    "Metrics": "quad_ctrl.metrics",
+    "Mixer": "quad_ctrl.mixer",
+    "QuadModel": "quad_ctrl.model",
+    "build_model": "quad_ctrl.model",
+    "RunResult": "quad_ctrl.runner",
+    "Simulation": "quad_ctrl.runner",
+    "run": "quad_ctrl.runner",
+    "run_scenario": "quad_ctrl.runner",
+    "Scenario": "quad_ctrl.scenario",
+    "load_scenario": "quad_ctrl.scenario",
+    "parse_scenario": "quad_ctrl.scenario",
+}
+
+
+def __getattr__(name: str) -> object:
+    import importlib
+
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'quad_ctrl' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
+
 
 __version__ = "0.3.0"
 

@@ -145,7 +145,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     an.add_argument(
         "--namp", type=_bounded("--namp", 1, 20, integer=True), metavar="N",
-        help="amplitudes tried at the worst frequency, 1-20 (default 3; --full 5)",
+        help="amplitudes tried at the worst frequency, 1-20 (default 3; --full 4, on the grid)",
     )  # fmt: skip
     an.add_argument(
         "--fmin",
@@ -161,7 +161,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     an.add_argument(
         "--nfreq", type=_bounded("--nfreq", 2, 200, integer=True), metavar="N",
-        help="coarse frequency grid, log-spaced, 2-200 (default 16; --full 40)",
+        help="coarse frequency grid, log-spaced, 2-200 (default 16; --full 24)",
     )  # fmt: skip
     an.add_argument(
         "--cycles",
@@ -189,7 +189,8 @@ def _parser() -> argparse.ArgumentParser:
     an.add_argument(
         "--full",
         action="store_true",
-        help="exhaustive L2-gain search (every direction and amplitude on a 40-point grid); slow",
+        help="exhaustive L2-gain search (nine directions x four amplitudes on a 24-point grid, "
+        "longer refinement); several minutes",
     )
     an.add_argument("--seed", type=_seed, default=0, help="seed of the phases and attitudes")
     an.add_argument("--force", action="store_true", help="write into a folder holding other files")

@@ -210,10 +210,7 @@ def load(
     **task_kwargs: Any,
 ) -> control.Environment:
     """A dm_control Environment for a scenario (file or shipped name)."""
-    from quad_ctrl.paths import shipped_scenarios
-
-    shipped = shipped_scenarios()
-    sc = load_scenario(shipped.get(scenario, scenario))
+    sc = load_scenario(scenario)  # a path, or a shipped name (the CLI's rule)
     sf = sc.file
     # the loop's own model of the plant (it steps rotor lag, delays and noise itself)
     model = copy.copy(plant_models([sc])[0][0])

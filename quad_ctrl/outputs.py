@@ -368,10 +368,10 @@ class OutputDir:
                 raise ValueError("not a regular file of at most 64 MiB")
             data = json.loads(m.read_text("utf-8"))
             files = data.get("files", {})
-            if isinstance(files, list):  # format 1: a list of names
-                files = {str(n): {"command": "run"} for n in files}
+            if isinstance(files, list):  # format 1: a list of names, folders among them
+                files = self._format1(files)
             self.files = {str(k): dict(v) for k, v in files.items()}
-            self.dirs = {str(d) for d in data.get("dirs", [])}
+            self.dirs |= {str(d) for d in data.get("dirs", [])}
             for name in [*self.files, *self.dirs]:  # a hostile manifest names nothing outside
                 if self._key(name) != name:
                     raise ValueError(f"bad name {name!r}")
@@ -383,6 +383,21 @@ class OutputDir:
             raise self._err(
                 f"{MANIFEST} is unreadable; remove it or choose another folder"
             ) from None
+
+    def _format1(self, names: list[Any]) -> dict[str, dict[str, Any]]:
+        """Entries of a format-1 manifest (quad-ctrl 0.1-0.3): a listed folder was wholly ours."""
+        command = "sweep" if ".chunks" in names else "run"
+        files: dict[str, dict[str, Any]] = {}
+        for n in map(str, names):
+            p = self.path / n
+            if p.is_dir() and not p.is_symlink() and "/" not in n:
+                self.dirs.add(n)
+                for f in p.iterdir():
+                    if f.is_file() and not f.is_symlink():
+                        files[f"{n}/{f.name}"] = {"command": command}
+            else:
+                files[n] = {"command": command}
+        return files
 
     def _recover(self) -> None:
         """Remove the temporaries of a killed earlier holder (exactly those with its marker)."""

@@ -244,7 +244,8 @@ def _describe_group(cols: list[str], desc: str) -> str:
     axis = m["axis"] if m else ""
     if axis.isdigit():
         return re.sub(rf"\brotor{axis}\b", "each rotor", desc, count=1)
-    return re.sub(rf"\s\b{axis}\b( \([^)]*axis\))?", "", desc, count=1)
+    desc = re.sub(rf"\s\b{axis}\b( \([^)]*axis\))?", "", desc, count=1)
+    return re.sub(r", (body|world)$", r", \1 frame", desc)
 
 
 def columns_markdown() -> str:

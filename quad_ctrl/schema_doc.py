@@ -121,39 +121,42 @@ def _rows(model: type[BaseModel], prefix: str, skip: set[str] = frozenset()) -> 
 
 
 def markdown() -> str:
-    """The key reference as Markdown tables."""
+    """The key reference as Markdown tables (one for the top level, controllers, disturbances).
+
+    What each controller and disturbance is, is in the README's generated list of built-ins
+    (:mod:`quad_ctrl.readme_lists`); here are their keys, one row each.
+    """
     head = "| key | type | range | default | meaning [unit] |\n|---|---|---|---|---|"
     out = ["### Top level and tables", "", head, *_rows(ScenarioFile, "")]
+    out += [
+        "",
+        "### `[controllers.<label>]`",
+        "",
+        "`controller` names the registered controller (default: the label); the other keys are "
+        "its parameters.",
+        "",
+        "| controller | key | type | range | default | meaning [unit] |",
+        "|---|---|---|---|---|---|",
+    ]
     for name in CONTROLLERS.names():
         if CONTROLLERS.origin(name) != "quad_ctrl":
             continue
-        cls = CONTROLLERS.get(name)
-        out += [
-            "",
-            f'### `[controllers.<label>]` with `controller = "{name}"`',
-            "",
-            (cls.__doc__ or "").strip().splitlines()[0],
-            "",
-            head,
-            f'| `controller` | string | registered name | the label | `"{name}"` selects it |',
-            *_rows(cls.Params, ""),
-        ]
+        out += [f"| `{name}` {row}" for row in _rows(CONTROLLERS.get(name).Params, "")]
     first = DISTURBANCES.get(DISTURBANCES.names()[0])
     base = first.Params.__mro__[1]
-    out += ["", "### `[[disturbances]]`: keys of every entry", "", head, *_rows(base, "")]
+    common = _COMMON_DIST | set(base.model_fields)
+    out += ["", "### `[[disturbances]]`", "", "Keys of every entry:", "", head, *_rows(base, "")]
+    out += [
+        "",
+        "Keys of each type:",
+        "",
+        "| type | key | type | range | default | meaning [unit] |",
+        "|---|---|---|---|---|---|",
+    ]
     for name in DISTURBANCES.names():
         if DISTURBANCES.origin(name) != "quad_ctrl":
             continue
-        cls = DISTURBANCES.get(name)
-        out += [
-            "",
-            f'### `[[disturbances]]` with `type = "{name}"`',
-            "",
-            (cls.__doc__ or "").strip().splitlines()[0],
-            "",
-            head,
-            *_rows(cls.Params, "", _COMMON_DIST),
-        ]
+        out += [f"| `{name}` {row}" for row in _rows(DISTURBANCES.get(name).Params, "", common)]
     return "\n".join(out) + "\n"
 
 

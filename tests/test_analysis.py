@@ -79,13 +79,15 @@ def test_free_flight_roa_counts_altitude_loss():
     assert strict["success_rate"] <= loose["success_rate"]
 
 
-def test_stand_roa_is_total_for_small_angles_and_fails_near_180_deg():
+def test_stand_roa_succeeds_from_every_attitude_below_90_deg():
+    # the hinf law on the stand: a geometric PD law, almost global (all but 180 deg rotations)
     text = PAPER.read_text().replace("duration = 10.0", "duration = 6.0")
     res = region_of_attraction(parse_scenario(text, "p.toml"), "hinf", 40, 1)
     ang = np.degrees(res["initial_angle_rad"])
     ok = np.array(res["success"])
-    assert ok[ang < 90].all()
-    assert res["all_succeed_below_deg"] >= min(90.0, ang[~ok].min() if (~ok).any() else 180.0)
+    assert ok[ang < 90].all() and res["all_succeed_below_deg"] >= 90.0
+    assert res["success_rate"] == pytest.approx(ok.mean())
+    assert sum(res["terminations"].values()) == 40
 
 
 def test_continuous_closed_form_is_the_small_step_limit_of_the_sampled_one():

@@ -148,3 +148,19 @@ def test_rotor_free_flight_gain_is_finite_json():
     assert hi == pytest.approx(10 * lo) and 0.01 < hi < 0.5  # half the smallest rotor authority
     assert "rotor torque authority" in res["search"]["amplitude_rule"]
     json.dumps(res, allow_nan=False)
+
+
+def test_full_search_measures_nine_directions_at_every_grid_amplitude():
+    sc = parse_scenario(LINEAR.format(latency="none"), "linear.toml")
+    cfg = GainSearch.exhaustive(f_min_hz=3.0, f_max_hz=6.0, n_freq=2, n_amp=2, golden_iters=2,
+                                direction_rounds=1, t_min=2.0, t_max=2.0)  # fmt: skip
+    assert cfg.full
+    res = l2_gain_search(sc, "h", cfg)
+    grid = res["grid"]
+    assert len(grid["amplitudes_nm"]) == 2
+    assert all(len(d) == 9 for per_f in grid["gain_per_direction"] for d in per_f)
+    stages = {e["stage"] for e in res["evaluations"]}
+    assert stages == {"grid", "direction", "frequency", "amplitude"}
+    # the worst case is at least the best single measurement on the grid
+    best_grid = max(x for per_f in grid["gain_per_direction"] for d in per_f for x in d)
+    assert res["worst_gain"] >= best_grid

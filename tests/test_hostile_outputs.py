@@ -334,3 +334,14 @@ def test_sigint_during_start_up_gives_130_without_traceback(tmp_path):
         _, err = proc.communicate(timeout=120)
         assert "Traceback" not in err, (delay, err)
         assert proc.returncode in (0, 130), (delay, proc.returncode, err)
+
+
+def test_a_folder_of_the_previous_manifest_format_is_still_ours(short, tmp_path):
+    d = tmp_path / "d"
+    (d / "figures").mkdir(parents=True)
+    (d / "hinf.csv").write_text("old")
+    (d / "figures" / "attitude.png").write_text("old figure")
+    (d / MANIFEST).write_text(json.dumps({"files": ["hinf.csv", "figures", "summary.json"]}))
+    assert main(["run", str(short), "--out", str(d)]) == 0  # no --force needed
+    assert main(["plot", str(d)]) == 0  # replaces the old figure it owns
+    assert (d / "figures" / "attitude.png").read_bytes()[:4] == b"\x89PNG"

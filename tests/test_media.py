@@ -279,7 +279,15 @@ def test_killed_run_leaves_no_final_named_partial_files(tmp_path, sig, code):
     out, media = tmp_path / "out", tmp_path / "media"
     media.mkdir()
     old = media / "run.rrd"
-    old.write_bytes(b"an earlier good recording")
+    short = tmp_path / "s.toml"
+    short.write_text(PAPER.read_text().replace("duration = 10.0", "duration = 0.2"))
+    # an earlier good recording, quad-ctrl's own (a foreign file at --rrd is refused)
+    subprocess.run(
+        [sys.executable, "-m", "quad_ctrl.cli", "run", str(short), "--out", str(out), "--rrd",
+         str(old)],
+        check=True, capture_output=True,
+    )  # fmt: skip
+    earlier = old.read_bytes()
     cmd = [
         sys.executable,
         "-m",
@@ -313,13 +321,11 @@ def test_killed_run_leaves_no_final_named_partial_files(tmp_path, sig, code):
     assert proc.returncode == code, err
     assert "Traceback" not in err
     assert not (media / "run.mp4").exists()
-    assert old.read_bytes() == b"an earlier good recording"
-    assert not (out / "summary.json").exists()
+    assert old.read_bytes() == earlier
+    assert (out / "summary.json").exists()  # the earlier run's, untouched
     if sig != signal.SIGKILL:
         assert not list(media.glob(".*partial*")) and not list(out.glob(".*partial*"))
     # a re-run into the same folder cleans stale temporaries and succeeds
-    short = tmp_path / "s.toml"
-    short.write_text(PAPER.read_text().replace("duration = 10.0", "duration = 0.2"))
     assert main(["run", str(short), "--out", str(out)]) == 0
     assert not list(out.glob(".*partial*"))
 

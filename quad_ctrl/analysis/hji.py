@@ -195,6 +195,8 @@ def _region(params: Any, j: F64, n_axes: int) -> dict[str, Any]:
     unb = s["unbounded"][k]
     if np.isnan(unb):
         why = "holds up to 180 deg on every axis searched"
+    elif unb and worst < 1e-6:
+        why = "Q(R) is not negative definite even at hover: sup over omega is +inf"
     elif unb:
         why = "Q(R) stops being negative definite: sup over omega is +inf beyond this angle"
     else:

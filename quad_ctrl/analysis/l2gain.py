@@ -2,8 +2,7 @@
 
 The gain of one test is ||z||_2 / ||d||_2 with z = [Y; omega; u] (u the applied torque) for a
 sinusoidal body torque d from rest under a half-sine window, a whole number of cycles long
-(``l2_ratio`` of
-``quad_ctrl.batch.run_many``). Every such ratio is a lower bound of the loop's L2 gain, so the
+(``l2_ratio`` of ``quad_ctrl.batch.run_many``). Every such ratio is a lower bound of the loop's L2 gain, so the
 search reports the largest ratio it measured, with the input that produced it:
 
 1. **coarse grid**: log-spaced frequencies from ``f_min`` to 0.4 x the control rate, each body
@@ -29,13 +28,14 @@ from __future__ import annotations
 import math
 import time
 from collections import Counter
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from quad_ctrl.analysis.directions import m_directions, m_from_gains, normalise, top_direction
+from quad_ctrl.analysis.l2result import result
 from quad_ctrl.analysis.variants import Probe, gain_scenario, probe_timing
 from quad_ctrl.batch import run_many
 from quad_ctrl.scenario import Scenario
@@ -44,6 +44,8 @@ __all__ = ["GainSearch", "default_amplitude_range", "l2_gain_search", "planned_r
 
 C128 = NDArray[np.complex128]
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+#: tests per ``run_many`` call (progress granularity; one batch per call)
+CHUNK = 96
 
 
 @dataclass(frozen=True)
@@ -79,7 +81,7 @@ class GainSearch:
     @classmethod
     def exhaustive(cls, **kw: Any) -> GainSearch:
         """The ``--full`` search: a dense grid, every direction and amplitude on it."""
-        base = dict(n_freq=40, n_amp=5, golden_iters=16, brackets=3, direction_rounds=4, full=True)
+        base = dict(n_freq=24, n_amp=4, golden_iters=12, direction_rounds=3, full=True)
         base.update({k: v for k, v in kw.items() if v is not None})
         return cls(**base)
 
@@ -134,9 +136,15 @@ class _Search:
             for f, a, v in pts
         ]
         durs = [self.timing(p.freq_hz)[1] for p in probes]
-        rows = run_many(
-            [gain_scenario(self.sc, p, t) for p, t in zip(probes, durs, strict=True)], self.label
-        )
+        rows: list[dict[str, Any]] = [{} for _ in probes]
+        order = sorted(range(len(probes)), key=lambda i: durs[i])  # equal lengths batch together
+        for c in range(0, len(order), CHUNK):
+            idx = order[c : c + CHUNK]
+            part = run_many([gain_scenario(self.sc, probes[i], durs[i]) for i in idx], self.label)
+            for i, r in zip(idx, part, strict=True):
+                rows[i] = r
+            if self.bar is not None:
+                self.bar.update(len(idx))
         out: list[float | None] = []
         for p, t, r in zip(probes, durs, rows, strict=True):
             g = r.get("l2_ratio")
@@ -157,8 +165,6 @@ class _Search:
             if gain is not None and (self.best is None or gain > self.best["gain"]):
                 self.best = {**e, "direction": p.vector()}
             out.append(gain)
-        if self.bar is not None:
-            self.bar.update(len(pts))
         return out
 
     def direction_at(
@@ -297,7 +303,7 @@ def l2_gain_search(
     flat = s.measure([(f, a, d) for f in freqs for a in s.coarse_amps for d in dirs], "grid")
     s.grid = np.array([np.nan if v is None else v for v in flat]).reshape(n_f, n_a, len(dirs))
     if s.best is None:
-        return _result(s)
+        return result(s)
     worst = np.max(np.where(np.isnan(s.grid), -np.inf, s.grid), axis=2)
     k, m = np.unravel_index(int(np.argmax(worst)), worst.shape)
     known = [None if np.isnan(x) else float(x) for x in s.grid[k, m]]
@@ -322,117 +328,4 @@ def l2_gain_search(
     if cfg.full or s.best["amplitude"] != a_m:  # the direction again at the new amplitude
         s.direction_at(f_star, s.best["amplitude"], None, "direction")
     s.perturb(s.best["frequency_hz"], s.best["amplitude"], s.best["direction"])
-    return _result(s)
-
-
-def _settings(s: _Search) -> dict[str, Any]:
-    d = asdict(s.cfg)
-    d.update(
-        frequency_range_hz=[float(s.freqs[0]), float(s.freqs[-1])],
-        control_rate_hz=1.0 / s.period,
-        amplitude_range_nm=[s.amps[0], s.amps[-1]],
-        amplitudes_nm=s.amps,
-        amplitude_rule=s.amp_rule,
-        noise_and_bias_removed=True,
-        from_rest=True,
-    )
-    return d
-
-
-def _grid(s: _Search) -> dict[str, Any]:
-    g = s.grid
-
-    def clean(x: float) -> float | None:
-        return None if np.isnan(x) else float(x)
-
-    return {
-        "frequencies_hz": [float(f) for f in s.freqs],
-        "durations_s": [s.timing(float(f))[1] for f in s.freqs],
-        "amplitudes_nm": s.coarse_amps,
-        "gain": [
-            [
-                clean(np.max(np.where(np.isnan(r), -np.inf, r)))
-                if not np.all(np.isnan(r))
-                else None
-                for r in per_f
-            ]
-            for per_f in g
-        ],
-        "gain_per_direction": [[[clean(x) for x in r] for r in per_f] for per_f in g],
-        "directions": "x, y, z"
-        + (", then axis pairs in phase and 90 deg apart" if g.shape[2] > 3 else ""),
-    }
-
-
-def _bounds(s: _Search) -> list[str]:
-    """Which bounds of the search the worst case lies on."""
-    b = s.best
-    assert b is not None
-    hits = []
-    tol = max(0.02, math.log(s.bracket[1] / s.bracket[0]))
-    if abs(math.log(b["frequency_hz"] / s.freqs[0])) <= tol:
-        hits.append("frequency_min")
-    if abs(math.log(b["frequency_hz"] / s.freqs[-1])) <= tol:
-        hits.append("frequency_max")
-    if len(s.amps) > 1 and s.amp_gains:  # at an end and still rising towards it
-        ag = [-math.inf if x is None else x for x in s.amp_gains]
-        if b["amplitude"] == s.amps[0] and ag[0] > ag[1] * 1.001:
-            hits.append("amplitude_min")
-        if b["amplitude"] == s.amps[-1] and ag[-1] > ag[-2] * 1.001:
-            hits.append("amplitude_max")
-    return hits
-
-
-def _result(s: _Search) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    b = s.best
-    if b is None:
-        why = f"no test run completed ({', '.join(f'{k}: {n}' for k, n in s.fails.items())})"
-        for key in (
-            "worst_gain",
-            "worst_frequency_hz",
-            "worst_axis",
-            "worst_direction",
-            "worst_phase_rad",
-            "worst_amplitude",
-            "on_search_bound",
-        ):
-            out[key] = None
-            out[f"{key}_reason"] = why
-        out["search_bounds_hit"] = []
-    else:
-        v = normalise(b["direction"])
-        hits = _bounds(s)
-        out.update(
-            worst_gain=b["gain"],
-            worst_frequency_hz=b["frequency_hz"],
-            worst_axis="xyz"[int(np.argmax(np.abs(v)))],
-            worst_direction=[float(x) for x in np.abs(v)],
-            worst_phase_rad=[float(x) for x in np.angle(v)],
-            worst_amplitude=b["amplitude"],
-            worst_duration_s=b["duration_s"],
-            on_search_bound=bool(hits),
-            search_bounds_hit=hits,
-            found_in_stage=b["stage"],
-        )
-    out["search"] = _settings(s)
-    out["grid"] = _grid(s)
-    out["amplitude_sweep"] = {
-        "frequency_hz": s.amp_freq,
-        "amplitudes_nm": s.amps,
-        "gain": s.amp_gains,
-    }
-    if s.fails:
-        out["failed_note"] = (
-            f"{sum(s.fails.values())} test run(s) did not complete; the loop's gain for those "
-            "inputs is not bounded by worst_gain"
-        )
-    out.update(
-        runs=len(s.evals),
-        failed_runs=int(sum(s.fails.values())),
-        failed_terminations=dict(s.fails),
-        simulated_time_s=s.sim_time,
-        wall_time_s=time.perf_counter() - s.t0,
-        evaluations=s.evals,
-    )
-    return out
+    return result(s)

@@ -152,10 +152,13 @@ def summary_line(label: str, e: dict[str, Any]) -> str:
     if h["applies"]:
         n, p = h["nominal"], h["plant"]
         ax = "/".join(f"{n['holds_up_to_deg_per_axis'][a]:.1f}" for a in "xyz")
-        text += (
-            f"; HJI holds to {n['holds_up_to_deg']:.1f} deg (x/y/z {ax}, nominal J), "
-            f"{p['holds_up_to_deg']:.1f} deg (plant J)"
-        )
+        if n["holds_up_to_deg"] < 1e-6:
+            text += f"; HJI fails at every attitude error ({n['failure']})"
+        else:
+            text += (
+                f"; HJI holds to {n['holds_up_to_deg']:.1f} deg (x/y/z {ax}, nominal J), "
+                f"{p['holds_up_to_deg']:.1f} deg (plant J)"
+            )
     else:
         text += "; HJI: does not apply"
     return text
@@ -238,19 +241,20 @@ def figures(out_dir: Path | str, result: dict[str, Any]) -> list[str]:
                 r = h[which]
                 vals = [r["holds_up_to_deg_per_axis"][a] for a in "xyz"] + [r["holds_up_to_deg"]]
                 pos = np.arange(4) + (2 * k + m - len(certified) + 0.5) * width
-                ax.bar(
+                bars = ax.bar(
                     pos,
                     vals,
                     width,
                     label=f"{lab}, {which} J",
                     color=figstyle.controller_style(2 * k + m)["color"],
                 )
+                ax.bar_label(bars, fmt="%.1f", fontsize=7)
         ax.set_xticks(np.arange(4), ["x axis", "y axis", "z axis", "worst axis (sphere)"])
         ax.set_xlabel("rotation axis [-]")
         ax.set_ylabel("largest attitude error with sup_omega H <= 0 [deg]")
         ax.set_title("HJI inequality (8) of the hinf law, h(x) = [Y; omega], exact in omega")
         ax.grid(True, axis="y", alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=8, loc="lower center")
         fig.tight_layout()
         figstyle.check_units(fig)
         fig.savefig(out / "hji.png", dpi=110)

@@ -90,8 +90,14 @@ def run_loop(
         nthread: threads of ``mujoco.batch`` (0: all cores).
         force_python: run every law through its numpy ``compute`` (tests, benchmarks).
         batch: group runs into batches (False: every run alone, B = 1).
-        poll: called between windows (e.g. to act on a pending signal); may raise.
+        poll: called between windows of physics steps; default
+            :func:`quad_ctrl.signals.raise_if_requested` (a pending SIGINT/SIGTERM ends the
+            run there, as :class:`~quad_ctrl.signals.Interrupted`).
     """
+    if poll is None:
+        from quad_ctrl import signals
+
+        poll = signals.raise_if_requested
     members = [member(sc, lab, force_python) for sc, lab in runs]
     groups: dict[Any, list[int]] = {}
     for idx, m in enumerate(members):
