@@ -656,8 +656,21 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``quad-ctrl``; returns the exit code."""
+def entry() -> None:
+    """The ``quad-ctrl`` console script: :func:`main`, then exit with its code.
+
+    The signal handlers stay installed to the end of the process, so a signal that arrives
+    while the interpreter shuts down is a flag too, never a traceback or a kill.
+    """
+    sys.exit(main(restore_handlers=False))
+
+
+def main(argv: list[str] | None = None, *, restore_handlers: bool = True) -> int:
+    """Entry point of ``quad-ctrl``; returns the exit code.
+
+    ``restore_handlers`` puts back the caller's SIGINT/SIGTERM handlers on return (for
+    in-process callers such as tests; the console script keeps ours).
+    """
     from quad_ctrl import signals
 
     installed = signals.install()  # first: a signal from here on is a flag, never a traceback
@@ -671,7 +684,7 @@ def main(argv: list[str] | None = None) -> int:
         print("quad-ctrl: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
-        if installed:
+        if installed and restore_handlers:
             signals.restore()
 
 
@@ -720,4 +733,4 @@ def _main(argv: list[str] | None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -256,3 +256,29 @@ def test_position_step_overshoot_and_rise_time_are_streamed_like_numpy():
     assert r.metrics.rise_time == pytest.approx(ref.rise_time, rel=1e-9)
     assert r.metrics.overshoot == pytest.approx(ref.overshoot, rel=1e-9, abs=1e-12)
     assert r.metrics.tracking_rms_pos == pytest.approx(ref.tracking_rms_pos, rel=1e-9)
+
+
+@pytest.mark.parametrize("bad", ["not a law", "raises"])
+def test_a_plugin_whose_compiled_form_is_broken_ends_as_controller_error(bad, monkeypatch):
+    from quad_ctrl.controllers import CONTROLLERS
+
+    cls = CONTROLLERS.get("test_scripted")
+
+    def compiled(self):
+        if bad == "raises":
+            raise IndexError("kernel params of the wrong length")
+        return (1, 2, 3)
+
+    monkeypatch.setattr(cls, "compiled", compiled)
+    sc = load_scenario(PAPER)
+    raw = copy.deepcopy(sc.raw)
+    raw["duration"] = 0.01
+    raw["controllers"] = {
+        "c": {"controller": "test_scripted", "torque": [0.0, 0.0, 0.0]},
+        "hinf": raw["controllers"]["hinf"],
+    }
+    scn = scenario_from_data(raw, "broken")
+    r = run(scn, "c")
+    assert r.termination == "controller_error" and len(r.t) == 0
+    assert ("IndexError" if bad == "raises" else "CompiledLaw") in r.message
+    assert run(scn, "hinf").completed  # the other controllers are unaffected

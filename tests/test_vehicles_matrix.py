@@ -32,10 +32,14 @@ PD = ("hinf", "geometric", "lqr")
 #   also 23 % of its authority (14 % on the quadrotor): its smaller rotors' lower tip speed.
 #   With the bandwidths scaled by sqrt(520 / 207) the micro repeats the quadrotor's numbers
 #   (test_micro_at_the_authority_scaled_bandwidth_repeats_the_quadrotor).
+# * step_reference, pid (overshoot 24 % against 10 %): the integral accumulates the error of
+#   the step while the vehicle turns and releases it as overshoot (integral zero at 0.2 wn);
+#   the same on every vehicle, as the tuning makes the loops alike.
 # * rotor_fault on the micro, PD laws: the lost rotor's torque exceeds what the PD stiffness
 #   holds within the envelope: the vehicle flips (hinf, geometric: out_of_envelope).
 _PD_FINAL = {c: ["max_final_error"] for c in PD}
 EXPECTED_FAILURES: dict[tuple[str, str], dict[str, list[str]]] = {
+    **{("step_reference", v): {"pid": ["max_overshoot"]} for v in VEHICLES},
     ("gust", "quadrotor"): {c: ["max_att_err"] for c in ("hinf", "pid", "geometric", "lqr")},
     ("gust", "x2_class"): {"lqr": ["max_att_err"]},
     ("gust", "micro"): {c: ["max_att_err"] for c in ("hinf", "composite", "pid", "geometric",

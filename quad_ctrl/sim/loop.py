@@ -69,6 +69,30 @@ _REF_COLUMNS = (
 )
 
 
+def _failed_before_start(m: Member) -> Outcome:
+    """The outcome of a run whose controller could not even be built (a plugin's error)."""
+    acc = np.zeros(L.AC_LEN)
+    sf = m.scenario.file
+    spec = m.scenario.controller(m.label)
+    return Outcome(
+        label=m.label,
+        controller=spec.name,
+        termination="controller_error",
+        termination_time=0.0,
+        message=f"controller {m.label!r} raised before the run: {m.error}",
+        metrics=metrics_from_acc(acc, sf.control.period, sf.metrics.settling_band, False, False),
+        peak_error_after=float("nan"),
+        altitude_peak_error=float("nan"),
+        altitude_min=None,
+        quat_final_wxyz=np.full(4, np.nan),
+        log=None,
+        plant_inertia=np.full(3, np.nan),
+        controller_inertia=None,
+        has_observer=bool(spec.cls.has_observer),
+        rotors=sf.vehicle.actuation == "rotors",
+    )
+
+
 class _PythonLawError(Exception):
     """A Python controller raised inside a batch (the batch is rerun run by run)."""
 
@@ -100,10 +124,13 @@ def run_loop(
         poll = signals.raise_if_requested
     members = [member(sc, lab, force_python) for sc, lab in runs]
     groups: dict[Any, list[int]] = {}
+    out: list[Outcome | None] = [None] * len(members)
     for idx, m in enumerate(members):
+        if m.error is not None:
+            out[idx] = _failed_before_start(m)
+            continue
         key = structure(m) if batch else ("alone", idx)
         groups.setdefault(key, []).append(idx)
-    out: list[Outcome | None] = [None] * len(members)
     for idxs in groups.values():
         try:
             res = _Group([members[j] for j in idxs], record, nthread, poll).run()

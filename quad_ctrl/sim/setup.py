@@ -53,8 +53,9 @@ class Member:
 
     scenario: Scenario
     label: str
-    controller: Controller  # a B = 1 instance (compiled laws; the group builds its own for Python)
+    controller: Controller | None  # a B = 1 instance (a Session's agent has none)
     law: KA.CompiledLaw | None
+    error: str | None = None  # the plugin failed before its run (the run is controller_error)
 
 
 def plant_inertia(sc: Scenario) -> tuple[float, float, float] | None:
@@ -109,13 +110,13 @@ def structure(m: Member) -> tuple[Any, ...]:
 def member(sc: Scenario, label: str, force_python: bool) -> Member:
     """The run of controller ``label`` of ``sc`` (its compiled form unless ``force_python``)."""
     spec = sc.controller(label)
-    inst = spec.cls(spec.params, dt=sc.file.control.period, batch_size=1)
-    law = None if force_python else inst.compiled()
-    if law is not None and not isinstance(law, KA.CompiledLaw):
-        raise TypeError(
-            f"controller {spec.name!r}: compiled() must return a CompiledLaw or None, "
-            f"got {type(law).__name__}"
-        )
+    try:  # a plugin's bug here ends its run as controller_error, named, not the process
+        inst = spec.cls(spec.params, dt=sc.file.control.period, batch_size=1)
+        law = None if force_python else inst.compiled()
+        if law is not None and not isinstance(law, KA.CompiledLaw):
+            raise TypeError(f"compiled() must return a CompiledLaw or None, got {law!r:.60}")
+    except (Exception, SystemExit) as exc:
+        return Member(sc, label, None, None, error=f"{type(exc).__name__}: {exc}")
     return Member(sc, label, inst, law)
 
 
