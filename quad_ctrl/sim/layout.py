@@ -205,3 +205,6 @@ ST_CODE = 0
 ST_STEP = 1
 ST_DETAIL = 2
 ST_LEN = 3
+
+#: physics steps per window (disturbance and reference tracks are evaluated per window)
+WINDOW_STEPS = 2048

@@ -1,0 +1,205 @@
+"""Configuration of a group's vehicles: the loop's arrays, per-vehicle settings, outer loop.
+
+Each function takes the group (:class:`quad_ctrl.sim.loop._Group`) whose arrays it fills.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from quad_ctrl import rotations
+from quad_ctrl.controllers import kernel_api as KA
+from quad_ctrl.mixer import Mixer
+from quad_ctrl.model import QuadModel
+from quad_ctrl.scenario import Scenario
+from quad_ctrl.sim import layout as L
+from quad_ctrl.sim.setup import Member, initial_state
+
+__all__ = ["allocate", "configure_outer", "configure_vehicle", "sensor_age"]
+
+F64 = NDArray[np.float64]
+
+
+def allocate(g: Any, record: bool) -> None:
+    """The loop's per-vehicle arrays of group ``g`` (layouts in :mod:`quad_ctrl.sim.layout`)."""
+    n, q = g.B, g.quad
+    mem = g.members
+    adr = np.zeros(L.AD_LEN, dtype=np.int64)
+    adr[L.AD_QPOS_QUAT], adr[L.AD_QVEL_ROT] = q.qpos_quat_adr, q.qvel_rot_adr
+    adr[L.AD_BODY], adr[L.AD_FREE] = q.body_id, 1 if q.mount == "free" else 0
+    adr[L.AD_ROTOR : L.AD_ROTOR + 4] = q.rotor_ids
+    adr[L.AD_TORQUE : L.AD_TORQUE + 3] = q.torque_ids
+    g.adr = adr
+    g.vi = np.zeros((n, L.VI_LEN), dtype=np.int64)
+    g.vf = np.zeros((n, L.VF_LEN))
+    g.vs = np.zeros((n, L.VS_LEN))
+    g.meas = np.zeros((n, L.MS_LEN))
+    sdelay = [sensor_age(m.scenario) for m in mem]
+    rdelay = [round(m.scenario.file.rotors.delay / g.h) for m in mem]
+    g.sring = np.zeros((n, max(sdelay) + 1, L.SR_LEN))
+    g.rring = np.zeros((n, max(rdelay) + 1, 4))
+    g.rng = np.zeros(n, dtype=np.uint64)
+    g.falloc = np.zeros((n, 3, 4))
+    g.alloc = np.zeros((n, 4, 4))
+    g.alloc_inv = np.zeros((n, 4, 4))
+    nf = max([len(m.scenario.file.faults) for m in mem] + [1])
+    g.faults = np.zeros((n, nf, 3))
+    g.window = max(1, L.WINDOW_STEPS // g.nsub) * g.nsub
+    g.track = np.zeros((n, g.window, L.TR_LEN))
+    g.ref = np.zeros((n, g.window // g.nsub + 1, L.RF_LEN))
+    g.obs = np.zeros((n, KA.OBS_LEN))
+    g.out = np.zeros((n, KA.OUT_LEN))
+    law = g.law
+    np_ = 1 if law is None else law.params.shape[0]
+    ns = 1 if law is None else max(law.state_size, 1)
+    g.cparams = np.zeros((n, np_))
+    g.cstate = np.zeros((n, ns))
+    g.acc = np.zeros((n, L.AC_LEN))
+    g.acc[:, L.AC_LAST_OUT] = -1.0
+    g.acc[:, L.AC_ALT_MIN] = np.inf
+    rows = g.n_max // g.nsub if record else 0
+    g.log = np.zeros((n, rows, L.LG_LEN))
+    g.status = np.zeros((n, L.ST_LEN), dtype=np.int64)
+    g.pos0 = np.zeros((n, 3))
+
+
+def sensor_age(sc: Scenario) -> int:
+    """Age of the readings [physics steps]: the latency plus ``sensors.delay``."""
+    sf = sc.file
+    latency = getattr(sf.sensors, "latency", "one_step")
+    return (1 if latency == "one_step" else 0) + round(sf.sensors.delay / sf.physics.timestep)
+
+
+def configure_vehicle(g: Any, k: int, mem: Member) -> None:
+    """Vehicle k's configuration, actuators and initial state in group ``g``."""
+    sc, sf = mem.scenario, mem.scenario.file
+    q, m = g.quad, g.models[k]
+    vi, vf, vs = g.vi[k], g.vf[k], g.vs[k]
+    vi[L.VI_NSUB], vi[L.VI_NSTEPS] = g.nsub, sc.n_steps
+    vi[L.VI_ROTORS] = 1 if g.rotors else 0
+    vi[L.VI_MIXER] = 1 if sf.rotors.mixer == "prioritized" else 0
+    vi[L.VI_ALT] = 1 if sf.altitude is not None else 0
+    vi[L.VI_EST] = 1 if sf.sensors.estimator == "complementary" else 0
+    vi[L.VI_SDELAY] = sensor_age(sc)
+    vi[L.VI_RDELAY] = round(sf.rotors.delay / g.h)
+    vi[L.VI_NFAULT] = len(sf.faults)
+    vi[L.VI_EXTERNAL] = 1 if g.external else 0
+    s = sf.sensors
+    vi[L.VI_NOISE] = 1 if (s.gyro_noise_std or s.attitude_noise_std or s.accel_noise_std) else 0
+    thrust = sf.vehicle.collective_thrust
+    vf[L.VF_H], vf[L.VF_DT] = g.h, g.period
+    vf[L.VF_OMEGA_MAX] = sf.limits.omega_max
+    vf[L.VF_THRUST] = thrust if thrust is not None else q.hover_thrust()
+    vf[L.VF_MASS_NOMINAL] = q.mass
+    vf[L.VF_MASS_PLANT] = float(m.body_subtreemass[q.body_id])
+    vf[L.VF_G] = float(np.linalg.norm(m.opt.gravity))
+    if sf.altitude is not None:
+        a = sf.altitude
+        vf[L.VF_Z_REF], vf[L.VF_KP_Z], vf[L.VF_KD_Z], vf[L.VF_KI_Z] = a.z_ref, a.kp, a.kd, a.ki
+    else:
+        vf[L.VF_Z_REF] = float(m.key("hover").qpos[2]) if q.mount == "free" else 0.0
+    vf[L.VF_K_ACC], vf[L.VF_K_ATT] = s.k_acc, s.k_att
+    tau = sf.rotors.time_constant
+    if tau is None:
+        tau = float(QuadModel.from_model(m).rotor_time_constant_mjcf) if g.rotors else 0.0
+    vf[L.VF_LAG_E] = math.exp(-g.h / tau) if tau > 0 else 0.0
+    vf[L.VF_GYRO_STD], vf[L.VF_ATT_STD] = s.gyro_noise_std, s.attitude_noise_std
+    vf[L.VF_ACCEL_STD] = s.accel_noise_std
+    vf[L.VF_K_RATE : L.VF_K_RATE + 3] = sf.rate_loop.k_rate
+    vf[L.VF_J_RATE : L.VF_J_RATE + 3] = sf.rate_loop.inertia
+    vf[L.VF_BAND] = sf.metrics.settling_band
+    vf[L.VF_T_AFTER] = sf.acceptance.max_att_err_after
+    lim = getattr(sf.vehicle, "torque_limit", None)
+    vf[L.VF_TORQUE_LIM] = np.inf if lim is None else float(lim)
+    if q.mount != "free":
+        vf[L.VF_STAND_POS : L.VF_STAND_POS + 3] = m.body_pos[q.body_id]
+    imu = int(m.sensor("gyro").objid[0])
+    vf[L.VF_SITE_POS : L.VF_SITE_POS + 3] = m.site_pos[imu]
+    vf[L.VF_SITE_QUAT : L.VF_SITE_QUAT + 4] = m.site_quat[imu]
+    # disturbances, then the per-run gyro bias, from the scenario's generator (file order)
+    rng = np.random.default_rng(sf.seed)
+    dists = [d.cls(d.params) for d in sc.disturbances]
+    for dist in dists:
+        dist.reset(rng)
+    bias = np.asarray(s.gyro_bias, dtype=float)
+    if s.gyro_bias_std > 0:
+        bias = bias + rng.normal(0.0, s.gyro_bias_std, 3)
+    vf[L.VF_GYRO_BIAS : L.VF_GYRO_BIAS + 3] = bias
+    g.rng[k] = np.uint64(sf.seed) ^ np.uint64(0x5DEECE66D)
+    # actuators
+    vs[L.VS_EFF : L.VS_EFF + 4] = 1.0
+    if g.rotors:
+        mixer = Mixer.from_model(m)
+        g.alloc[k], g.alloc_inv[k] = mixer.alloc, mixer.alloc_inv
+        for j, aid in enumerate(q.rotor_ids):
+            lo, hi = m.actuator_ctrlrange[aid] if m.actuator_ctrllimited[aid] else (0, np.inf)
+            vf[L.VF_ROTOR_LO + j], vf[L.VF_ROTOR_HI + j] = lo, hi
+            vf[L.VF_ROTOR_GAIN + j] = m.actuator_gainprm[aid, 0]
+            g.falloc[k, :, j] = mixer.alloc[0, j] * np.array([0.0, 0.0, 1.0])
+        f0, _ = mixer.allocate(vf[L.VF_THRUST], np.zeros(3))
+        vs[L.VS_F_CMD : L.VS_F_CMD + 4] = f0
+        vs[L.VS_F_ACT : L.VS_F_ACT + 4] = f0
+        vs[L.VS_THRUST] = vf[L.VF_THRUST]
+        g.rring[k, :, :] = f0
+        g.ctrl[k, list(q.rotor_ids)] = f0 / vf[L.VF_ROTOR_GAIN : L.VF_ROTOR_GAIN + 4]
+    for fi, f in enumerate(sorted(sf.faults, key=lambda f: (round(f.t / g.h), f.rotor))):
+        g.faults[k, fi] = (round(f.t / g.h), f.rotor - 1, f.effectiveness)
+    # initial state
+    q0, w0 = initial_state(sc)
+    g.qpos[k, q.qpos_quat_adr : q.qpos_quat_adr + 4] = q0
+    g.qvel[k, q.qvel_rot_adr : q.qvel_rot_adr + 3] = w0
+    if mem.law is not None:
+        g.cparams[k, : mem.law.params.shape[0]] = mem.law.params
+    configure_outer(g, k, mem, q0)
+
+
+def configure_outer(g: Any, k: int, mem: Member, q0: F64) -> None:
+    """Outer loop, gust drag, position/velocity noise and the step of the metrics."""
+    from quad_ctrl.position import altitude_gains, position_gains
+    from quad_ctrl.references import step_spec
+    from quad_ctrl.scenario import POSITION_REFERENCES
+
+    sc, sf = mem.scenario, mem.scenario.file
+    vi, vf, q = g.vi[k], g.vf[k], g.quad
+    # where the imu site starts (the reference's start point)
+    r0 = rotations.quat_to_matrix(q0)
+    origin = g.qpos[k, 0:3] if q.mount == "free" else vf[L.VF_STAND_POS : L.VF_STAND_POS + 3]
+    g.pos0[k] = origin + r0 @ vf[L.VF_SITE_POS : L.VF_SITE_POS + 3]
+    posref = sf.reference.type in POSITION_REFERENCES
+    vi[L.VI_POSREF] = 1 if posref else 0
+    mass = vf[L.VF_MASS_NOMINAL]
+    if posref:
+        vf[L.VF_OUTER_GAINS : L.VF_OUTER_GAINS + 8] = position_gains(sf.position, mass)
+    elif sf.altitude is not None:
+        vf[L.VF_OUTER_GAINS : L.VF_OUTER_GAINS + 8] = altitude_gains(sf.altitude, mass)
+    s = sf.sensors
+    vf[L.VF_POS_STD] = getattr(s, "pos_noise_std", 0.0)
+    vf[L.VF_VEL_STD] = getattr(s, "vel_noise_std", 0.0)
+    if vf[L.VF_POS_STD] > 0 or vf[L.VF_VEL_STD] > 0:
+        vi[L.VI_NOISE] = 1
+    w = sc.wrench_tracks(np.zeros(1), np.random.default_rng(sf.seed))
+    vf[L.VF_DRAG : L.VF_DRAG + 3] = w.drag_coeff_body
+    vi[L.VI_DRAG] = 1 if np.any(w.drag_coeff_body > 0) else 0
+    step = step_spec(sc, g.pos0[k])
+    g.acc[k, [L.AC_PROG_PREV, L.AC_T_PREV, L.AC_T10, L.AC_T90]] = np.nan
+    g.acc[k, L.AC_PROG_MAX] = -np.inf
+    if step is None:
+        vi[L.VI_STEP] = 0
+    elif hasattr(step, "axis_body"):
+        vi[L.VI_STEP] = 1
+        vf[L.VF_STEP_T], vf[L.VF_STEP_ANGLE] = step.t_step, step.angle
+        half = -0.5 * step.angle
+        back = np.concatenate([[np.cos(half)], np.sin(half) * np.asarray(step.axis_body)])
+        vf[L.VF_STEP_Q_BEFORE : L.VF_STEP_Q_BEFORE + 4] = rotations.quat_mul(step.quat_after, back)
+        vf[L.VF_STEP_AXIS : L.VF_STEP_AXIS + 3] = np.asarray(step.axis_body) / np.linalg.norm(
+            step.axis_body
+        )
+    else:
+        vi[L.VI_STEP] = 2
+        vf[L.VF_STEP_T] = step.t_step
+        vf[L.VF_STEP_P0 : L.VF_STEP_P0 + 3] = step.start_world
+        vf[L.VF_STEP_P1 : L.VF_STEP_P1 + 3] = step.target_world

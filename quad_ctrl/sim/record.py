@@ -1,0 +1,184 @@
+"""The loop's record of a control step: streamed metrics and the optional log row.
+
+Part of the one closed loop (:mod:`quad_ctrl.sim.kernel` calls :func:`record`); the metrics
+equal their numpy definitions in :mod:`quad_ctrl.metrics` (tested).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from quad_ctrl.controllers import _kernels as K
+from quad_ctrl.controllers import kernel_api as KA
+from quad_ctrl.sim import layout as L
+
+__all__ = ["record"]
+
+
+@numba.njit(cache=True)
+def _crossing(level: float, p: float, p_prev: float, t: float, t_prev: float) -> float:
+    """Time the progress first reaches ``level`` at this row (linear between rows)."""
+    if math.isnan(p_prev) or p_prev >= level:
+        return t
+    return t_prev + (level - p_prev) / (p - p_prev) * (t - t_prev)
+
+
+@numba.njit(cache=True)
+def _step_progress(
+    k: int,
+    t: float,
+    q: np.ndarray,
+    qpos: np.ndarray,
+    vi: np.ndarray,
+    vf: np.ndarray,
+    acc: np.ndarray,
+) -> None:
+    """Streamed overshoot and 10-90 % rise time of a step (as quad_ctrl.metrics defines them).
+
+    Attitude: the rotation from the pre-step reference to the body, projected on the step axis,
+    over the step angle. Position: (p - p0) . d / |d|^2.
+    """
+    if vi[k, L.VI_STEP] == 1:
+        qe = np.empty(4)
+        K.error_quat(q, vf[k, L.VF_STEP_Q_BEFORE : L.VF_STEP_Q_BEFORE + 4], qe)
+        if qe[0] < 0.0:
+            for j in range(4):
+                qe[j] = -qe[j]
+        sn = math.sqrt(qe[1] ** 2 + qe[2] ** 2 + qe[3] ** 2)
+        scale = 2.0 * math.atan2(sn, qe[0]) / sn if sn > 1e-12 else 2.0
+        p = 0.0
+        for j in range(3):
+            p += qe[1 + j] * scale * vf[k, L.VF_STEP_AXIS + j]
+        p /= vf[k, L.VF_STEP_ANGLE]
+    else:
+        num, den = 0.0, 0.0
+        for j in range(3):
+            d = vf[k, L.VF_STEP_P1 + j] - vf[k, L.VF_STEP_P0 + j]
+            num += (qpos[k, j] - vf[k, L.VF_STEP_P0 + j]) * d
+            den += d * d
+        p = num / den
+    acc[k, L.AC_PROG_MAX] = max(acc[k, L.AC_PROG_MAX], p)
+    p_prev, t_prev = acc[k, L.AC_PROG_PREV], acc[k, L.AC_T_PREV]
+    if math.isnan(acc[k, L.AC_T10]) and p >= 0.1:
+        acc[k, L.AC_T10] = _crossing(0.1, p, p_prev, t, t_prev)
+    if not math.isnan(acc[k, L.AC_T10]) and math.isnan(acc[k, L.AC_T90]) and p >= 0.9:
+        acc[k, L.AC_T90] = _crossing(0.9, p, p_prev, t, t_prev)
+    acc[k, L.AC_PROG_PREV] = p
+    acc[k, L.AC_T_PREV] = t
+
+
+@numba.njit(cache=True)
+def record(
+    k: int,
+    i: int,
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    adr: np.ndarray,
+    vi: np.ndarray,
+    vf: np.ndarray,
+    vs: np.ndarray,
+    meas: np.ndarray,
+    tr: np.ndarray,
+    r: np.ndarray,
+    ref: np.ndarray,
+    row0: int,
+    out: np.ndarray,
+    obs: np.ndarray,
+    alloc: np.ndarray,
+    acc: np.ndarray,
+    log: np.ndarray,
+) -> None:
+    """Streamed metrics of the control step from the true state, and its log row."""
+    nsub = vi[k, L.VI_NSUB]
+    row = i // nsub
+    dt = vf[k, L.VF_DT]
+    t = i * vf[k, L.VF_H]
+    qa = adr[L.AD_QPOS_QUAT]
+    va = adr[L.AD_QVEL_ROT]
+    q = qpos[k, qa : qa + 4]
+    qref = obs[k, KA.OBS_QUAT_REF : KA.OBS_QUAT_REF + 4]  # what the law was given
+    rf = ref[k, row - row0]
+    qe = np.empty(4)
+    K.error_quat(q, qref, qe)
+    e = 2.0 * math.atan2(math.sqrt(qe[1] ** 2 + qe[2] ** 2 + qe[3] ** 2), abs(qe[0]))
+    tau_app = np.empty(3)
+    if vi[k, L.VI_ROTORS] != 0:
+        for j in range(3):
+            s = 0.0
+            for m in range(4):
+                s += alloc[k, j + 1, m] * vs[k, L.VS_F_ACT + m] * vs[k, L.VS_EFF + m]
+            tau_app[j] = s
+    else:
+        for j in range(3):
+            tau_app[j] = vs[k, L.VS_TAU_PREV + j]
+    u2 = tau_app[0] ** 2 + tau_app[1] ** 2 + tau_app[2] ** 2
+    d = np.empty(3)
+    for j in range(3):
+        d[j] = (
+            tr[L.TR_TORQUE_BODY + j]
+            + r[0, j] * tr[L.TR_TORQUE_WORLD]
+            + r[1, j] * tr[L.TR_TORQUE_WORLD + 1]
+            + r[2, j] * tr[L.TR_TORQUE_WORLD + 2]
+        )
+    o = out[k]
+    acc[k, L.AC_IAE] += e * dt
+    acc[k, L.AC_ISE] += e * e * dt
+    acc[k, L.AC_ITAE] += t * e * dt
+    acc[k, L.AC_PEAK] = max(acc[k, L.AC_PEAK], e)
+    if e > vf[k, L.VF_BAND]:
+        acc[k, L.AC_LAST_OUT] = row
+    if t >= vf[k, L.VF_T_AFTER] - 1e-12:
+        acc[k, L.AC_PEAK_AFTER] = max(acc[k, L.AC_PEAK_AFTER], e)
+    acc[k, L.AC_PEAK_U2] = max(acc[k, L.AC_PEAK_U2], u2)
+    acc[k, L.AC_ENERGY] += u2 * dt
+    re = np.empty((3, 3))
+    K.quat_to_mat(qe, re)
+    y0, y1, y2 = re[1, 2] - re[2, 1], re[2, 0] - re[0, 2], re[0, 1] - re[1, 0]
+    w2 = qvel[k, va] ** 2 + qvel[k, va + 1] ** 2 + qvel[k, va + 2] ** 2
+    acc[k, L.AC_Z2] += (y0 * y0 + y1 * y1 + y2 * y2 + w2 + u2) * dt
+    for j in range(3):
+        acc[k, L.AC_D2] += d[j] * d[j] * dt
+        acc[k, L.AC_OBS2] += (d[j] - o[KA.OUT_DHAT + j]) ** 2
+    acc[k, L.AC_FINAL] = e
+    acc[k, L.AC_ROWS] = row + 1
+    for j in range(4):
+        acc[k, L.AC_QUAT_FINAL + j] = q[j]
+    if vi[k, L.VI_POSREF] != 0:
+        ep2 = 0.0
+        for j in range(3):
+            ep2 += (qpos[k, j] - rf[L.RF_POS + j]) ** 2
+        acc[k, L.AC_POS2] += ep2
+        acc[k, L.AC_POS_PEAK] = max(acc[k, L.AC_POS_PEAK], math.sqrt(ep2))
+    if vi[k, L.VI_STEP] != 0 and t >= vf[k, L.VF_STEP_T] - 1e-12:
+        _step_progress(k, t, q, qpos, vi, vf, acc)
+    if adr[L.AD_FREE] != 0:
+        acc[k, L.AC_ALT_PEAK] = max(acc[k, L.AC_ALT_PEAK], abs(qpos[k, 2] - vf[k, L.VF_Z_REF]))
+        acc[k, L.AC_ALT_MIN] = min(acc[k, L.AC_ALT_MIN], qpos[k, 2])
+    if row >= log.shape[1]:
+        return
+    lr = log[k, row]
+    lr[L.LG_T] = t
+    for j in range(4):
+        lr[L.LG_QUAT + j] = q[j]
+        lr[L.LG_QMEAS + j] = meas[k, L.MS_QMEAS + j]
+        lr[L.LG_QEST + j] = meas[k, L.MS_QEST + j]
+        lr[L.LG_QREF + j] = qref[j]
+        lr[L.LG_F_CMD + j] = vs[k, L.VS_F_CMD + j]
+        lr[L.LG_F_ACT + j] = vs[k, L.VS_F_ACT + j] * vs[k, L.VS_EFF + j]
+    for j in range(3):
+        lr[L.LG_OMEGA + j] = qvel[k, va + j]
+        lr[L.LG_POS + j] = qpos[k, j] if adr[L.AD_FREE] != 0 else vf[k, L.VF_STAND_POS + j]
+        lr[L.LG_VEL + j] = qvel[k, j] if adr[L.AD_FREE] != 0 else 0.0
+        lr[L.LG_TAU_CMD + j] = o[KA.OUT_TORQUE + j]
+        lr[L.LG_TAU + j] = tau_app[j]
+        lr[L.LG_D + j] = d[j]
+        lr[L.LG_DHAT + j] = o[KA.OUT_DHAT + j]
+        lr[L.LG_GYRO + j] = meas[k, L.MS_GYRO + j]
+    for j in range(3):
+        lr[L.LG_POS_REF + j] = rf[L.RF_POS + j]
+        lr[L.LG_VEL_REF + j] = rf[L.RF_VEL + j]
+    lr[L.LG_THRUST] = vs[k, L.VS_THRUST]
+    lr[L.LG_SAT] = vs[k, L.VS_SAT]
