@@ -19,7 +19,7 @@ from quad_ctrl.scenario import Scenario
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.setup import Member, initial_state
 
-__all__ = ["allocate", "configure_outer", "configure_vehicle", "sensor_age"]
+__all__ = ["allocate", "configure_outer", "configure_vehicle", "sensor_age", "site_position"]
 
 F64 = NDArray[np.float64]
 
@@ -115,6 +115,9 @@ def configure_vehicle(g: Any, k: int, mem: Member) -> None:
     vf[L.VF_T_AFTER] = sf.acceptance.max_att_err_after
     lim = getattr(sf.vehicle, "torque_limit", None)
     vf[L.VF_TORQUE_LIM] = np.inf if lim is None else float(lim)
+    vf[L.VF_COM_BODY : L.VF_COM_BODY + 3] = getattr(
+        QuadModel.from_model(m), "com_body", np.zeros(3)
+    )
     if q.mount != "free":
         vf[L.VF_STAND_POS : L.VF_STAND_POS + 3] = m.body_pos[q.body_id]
     imu = int(m.sensor("gyro").objid[0])
@@ -157,6 +160,19 @@ def configure_vehicle(g: Any, k: int, mem: Member) -> None:
     configure_outer(g, k, mem, q0)
 
 
+def site_position(g: Any, k: int, r_world_body: F64) -> F64:
+    """World position [m] of vehicle k's imu site at attitude ``r_world_body`` (its qpos).
+
+    Free flight: origin + R r_site; on the stand: pivot + R (r_site - c), c the centre of mass.
+    """
+    vf, q = g.vf[k], g.quad
+    site = vf[L.VF_SITE_POS : L.VF_SITE_POS + 3]
+    if q.mount == "free":
+        return g.qpos[k, 0:3] + r_world_body @ site
+    com = vf[L.VF_COM_BODY : L.VF_COM_BODY + 3]
+    return vf[L.VF_STAND_POS : L.VF_STAND_POS + 3] + r_world_body @ (site - com)
+
+
 def configure_outer(g: Any, k: int, mem: Member, q0: F64) -> None:
     """Outer loop, gust drag, position/velocity noise and the step of the metrics."""
     from quad_ctrl.position import altitude_gains, position_gains
@@ -164,11 +180,10 @@ def configure_outer(g: Any, k: int, mem: Member, q0: F64) -> None:
     from quad_ctrl.scenario import POSITION_REFERENCES
 
     sc, sf = mem.scenario, mem.scenario.file
-    vi, vf, q = g.vi[k], g.vf[k], g.quad
+    vi, vf = g.vi[k], g.vf[k]
     # where the imu site starts (the reference's start point)
     r0 = rotations.quat_to_matrix(q0)
-    origin = g.qpos[k, 0:3] if q.mount == "free" else vf[L.VF_STAND_POS : L.VF_STAND_POS + 3]
-    g.pos0[k] = origin + r0 @ vf[L.VF_SITE_POS : L.VF_SITE_POS + 3]
+    g.pos0[k] = site_position(g, k, r0)
     posref = sf.reference.type in POSITION_REFERENCES
     vi[L.VI_POSREF] = 1 if posref else 0
     mass = vf[L.VF_MASS_NOMINAL]

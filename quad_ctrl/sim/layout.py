@@ -84,7 +84,7 @@ VF_ROTOR_HI = 33  # (4)
 VF_ROTOR_GAIN = 37  # (4) actuator gain: force = gain * ctrl
 VF_SITE_POS = 41  # (3) imu site position in the body frame [m]
 VF_SITE_QUAT = 44  # (4) imu site orientation in the body frame (w, x, y, z)
-VF_STAND_POS = 48  # (3) world position of the test stand's pivot [m]
+VF_STAND_POS = 48  # (3) world position of the test stand's pivot (the centre of mass) [m]
 VF_OUTER_GAINS = 51  # (8) gains of the position loop or the altitude hold (quad_ctrl.position)
 VF_POS_STD = 59  # white noise std of the position [m] and velocity [m/s] sensors
 VF_VEL_STD = 60
@@ -95,7 +95,8 @@ VF_STEP_AXIS = 69  # (3) step axis, body frame of the pre-step reference
 VF_STEP_ANGLE = 72  # step angle [rad]
 VF_STEP_P0 = 73  # (3) start (position step) [m]
 VF_STEP_P1 = 76  # (3) target (position step) [m]
-VF_LEN = 79
+VF_COM_BODY = 79  # (3) centre of mass in the body frame [m]
+VF_LEN = 82
 
 # --- vs: per-vehicle loop state ---------------------------------------------------------------
 VS_TAU_PREV = 0  # (3) body torque applied over the previous control period (given to the law)
@@ -166,9 +167,9 @@ AC_ROWS = 11  # rows done
 AC_SAT_ROWS = 12  # rows with a saturated mixer
 AC_SAT_COUNT = 13  # (4) rows each rotor sat on a limit
 AC_PEAK_AFTER = 17  # max e for t >= VF_T_AFTER
-AC_ALT_PEAK = 18  # max |z - z_ref| [m]
+AC_ALT_PEAK = 18  # max |z - z_ref| of the imu site (the point the outer loop holds) [m]
 AC_QUAT_FINAL = 19  # (4) true attitude of the last row
-AC_ALT_MIN = 23  # lowest height of the body origin [m] (free flight; +inf on the stand)
+AC_ALT_MIN = 23  # lowest height of the imu site [m] (free flight; +inf on the stand)
 AC_POS2 = 24  # sum |p - p_ref|^2 [m^2] (position references)
 AC_POS_PEAK = 25  # max |p - p_ref| [m]
 AC_PROG_PREV = 26  # step progress of the previous row after the step (nan: none yet)
@@ -182,7 +183,7 @@ AC_LEN = 31
 LG_T = 0  # time [s]
 LG_QUAT = 1  # (4) true attitude
 LG_OMEGA = 5  # (3) true body rate [rad/s]
-LG_POS = 8  # (3) true position of the body origin, world [m]
+LG_POS = 8  # (3) true position of the centre of mass, world [m]
 LG_VEL = 11  # (3) true velocity, world [m/s]
 LG_TAU_CMD = 14  # (3) requested torque [N m]
 LG_TAU = 17  # (3) applied torque over the following physics step [N m]

@@ -163,7 +163,9 @@ class _Group:
             self.models, one_base = [agent[0]], True
         else:
             self.models, one_base = plant_models([mem.scenario for mem in members])
-        self.inertias = [
+        # the plant's body-frame diagonal (reported) and MuJoCo's principal moments (batched)
+        self.inertias = [QuadModel.from_model(mk).inertia.copy() for mk in self.models]
+        self.principal = [
             np.array(mk.body_inertia[QuadModel.from_model(mk).body_id]) for mk in self.models
         ]
         self.model = self.models[0]
@@ -211,7 +213,7 @@ class _Group:
                     # one model, per-run inertia (mj_setConst per run, as a single run's model
                     # is made): the cheaper batch layout, the same numbers
                     inert = b.expand("body_inertia")
-                    for k, jk in enumerate(self.inertias):
+                    for k, jk in enumerate(self.principal):
                         inert[k, self.quad.body_id] = jk
                     b.set_const()
                 else:

@@ -31,7 +31,7 @@ def _step_progress(
     k: int,
     t: float,
     q: np.ndarray,
-    qpos: np.ndarray,
+    p_site: np.ndarray,
     vi: np.ndarray,
     vf: np.ndarray,
     acc: np.ndarray,
@@ -57,7 +57,7 @@ def _step_progress(
         num, den = 0.0, 0.0
         for j in range(3):
             d = vf[k, L.VF_STEP_P1 + j] - vf[k, L.VF_STEP_P0 + j]
-            num += (qpos[k, j] - vf[k, L.VF_STEP_P0 + j]) * d
+            num += (p_site[j] - vf[k, L.VF_STEP_P0 + j]) * d
             den += d * d
         p = num / den
     acc[k, L.AC_PROG_MAX] = max(acc[k, L.AC_PROG_MAX], p)
@@ -123,6 +123,23 @@ def record(
             + r[1, j] * tr[L.TR_TORQUE_WORLD + 1]
             + r[2, j] * tr[L.TR_TORQUE_WORLD + 2]
         )
+    # the imu site (the point the outer loop and the references describe) and the centre of mass
+    origin = np.empty(3)  # of the body frame; on the stand, pivot - R c
+    for j in range(3):
+        if adr[L.AD_FREE] != 0:
+            origin[j] = qpos[k, j]
+        else:
+            origin[j] = vf[k, L.VF_STAND_POS + j]
+            for m in range(3):
+                origin[j] -= r[j, m] * vf[k, L.VF_COM_BODY + m]
+    p_site = np.empty(3)
+    p_com = np.empty(3)
+    for j in range(3):
+        p_site[j] = origin[j]
+        p_com[j] = origin[j]
+        for m in range(3):
+            p_site[j] += r[j, m] * vf[k, L.VF_SITE_POS + m]
+            p_com[j] += r[j, m] * vf[k, L.VF_COM_BODY + m]
     o = out[k]
     acc[k, L.AC_IAE] += e * dt
     acc[k, L.AC_ISE] += e * e * dt
@@ -149,14 +166,14 @@ def record(
     if vi[k, L.VI_POSREF] != 0:
         ep2 = 0.0
         for j in range(3):
-            ep2 += (qpos[k, j] - rf[L.RF_POS + j]) ** 2
+            ep2 += (p_site[j] - rf[L.RF_POS + j]) ** 2
         acc[k, L.AC_POS2] += ep2
         acc[k, L.AC_POS_PEAK] = max(acc[k, L.AC_POS_PEAK], math.sqrt(ep2))
     if vi[k, L.VI_STEP] != 0 and t >= vf[k, L.VF_STEP_T] - 1e-12:
-        _step_progress(k, t, q, qpos, vi, vf, acc)
+        _step_progress(k, t, q, p_site, vi, vf, acc)
     if adr[L.AD_FREE] != 0:
-        acc[k, L.AC_ALT_PEAK] = max(acc[k, L.AC_ALT_PEAK], abs(qpos[k, 2] - vf[k, L.VF_Z_REF]))
-        acc[k, L.AC_ALT_MIN] = min(acc[k, L.AC_ALT_MIN], qpos[k, 2])
+        acc[k, L.AC_ALT_PEAK] = max(acc[k, L.AC_ALT_PEAK], abs(p_site[2] - vf[k, L.VF_Z_REF]))
+        acc[k, L.AC_ALT_MIN] = min(acc[k, L.AC_ALT_MIN], p_site[2])
     if row >= log.shape[1]:
         return
     lr = log[k, row]
@@ -170,7 +187,7 @@ def record(
         lr[L.LG_F_ACT + j] = vs[k, L.VS_F_ACT + j] * vs[k, L.VS_EFF + j]
     for j in range(3):
         lr[L.LG_OMEGA + j] = qvel[k, va + j]
-        lr[L.LG_POS + j] = qpos[k, j] if adr[L.AD_FREE] != 0 else vf[k, L.VF_STAND_POS + j]
+        lr[L.LG_POS + j] = p_com[j]
         lr[L.LG_VEL + j] = qvel[k, j] if adr[L.AD_FREE] != 0 else 0.0
         lr[L.LG_TAU_CMD + j] = o[KA.OUT_TORQUE + j]
         lr[L.LG_TAU + j] = tau_app[j]

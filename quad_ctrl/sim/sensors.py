@@ -71,9 +71,9 @@ def sample_sensors(
             out[L.SR_ACCEL + j] = fb[j] / mass
     else:
         for j in range(3):
-            out[L.SR_POS + j] = (
-                vf[k, L.VF_STAND_POS + j] + r[j, 0] * sp[0] + r[j, 1] * sp[1] + r[j, 2] * sp[2]
-            )
+            out[L.SR_POS + j] = vf[k, L.VF_STAND_POS + j]
+            for m in range(3):  # pivot + R (r_site - c)
+                out[L.SR_POS + j] += r[j, m] * (sp[m] - vf[k, L.VF_COM_BODY + m])
             out[L.SR_VEL + j] = 0.0
             out[L.SR_ACCEL + j] = r[2, j] * vf[k, L.VF_G]
     # the accelerometer reads in the site frame

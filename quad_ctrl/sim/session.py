@@ -20,6 +20,7 @@ from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.scenario import Scenario
 from quad_ctrl.sim import drivers
 from quad_ctrl.sim import layout as L
+from quad_ctrl.sim.configure import site_position
 from quad_ctrl.sim.loop import _Group
 from quad_ctrl.sim.outcome import TERMINATIONS, describe
 from quad_ctrl.sim.setup import Member
@@ -64,12 +65,7 @@ class Session:
         if omega0_body is not None:
             g.qvel[0, q.qvel_rot_adr : q.qvel_rot_adr + 3] = np.asarray(omega0_body, dtype=float)
         qn = g.qpos[0, q.qpos_quat_adr : q.qpos_quat_adr + 4]
-        origin = (
-            g.qpos[0, 0:3] if q.mount == "free" else g.vf[0, L.VF_STAND_POS : L.VF_STAND_POS + 3]
-        )
-        g.pos0[0] = (
-            origin + rotations.quat_to_matrix(qn) @ g.vf[0, L.VF_SITE_POS : L.VF_SITE_POS + 3]
-        )
+        g.pos0[0] = site_position(g, 0, rotations.quat_to_matrix(qn))
         if max_steps is not None:
             g.vi[0, L.VI_NSTEPS] = int(max_steps)
             g.n_max = int(max_steps)
