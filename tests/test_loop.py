@@ -282,3 +282,47 @@ def test_a_plugin_whose_compiled_form_is_broken_ends_as_controller_error(bad, mo
     assert r.termination == "controller_error" and len(r.t) == 0
     assert ("IndexError" if bad == "raises" else "CompiledLaw") in r.message
     assert run(scn, "hinf").completed  # the other controllers are unaffected
+
+
+def test_the_loop_applies_disturbance_forces_in_their_frames_at_the_centre_of_mass():
+    # free body, no rotors, no control torque, tilted and yawed: a world force cancels gravity
+    # and a body-frame force accelerates the vehicle along R f / m exactly (constant attitude)
+    from quad_ctrl.rotations import euler_zyx_to_quat, quat_to_matrix
+
+    m, g = 0.74, 9.81
+    euler = (0.4, 0.3, -0.2)
+    f_body = np.array([0.5, -0.2, 0.3])
+    text = f"""
+seed = 0
+duration = 0.5
+[physics]
+timestep = 0.001
+integrator = "RK4"
+[control]
+period = 0.001
+[vehicle]
+mount = "free"
+actuation = "torque"
+[initial]
+euler_zyx = {list(euler)}
+[[disturbances]]
+type = "constant"
+frame = "world"
+force = [0.0, 0.0, {m * g}]
+[[disturbances]]
+type = "constant"
+frame = "body"
+force = {f_body.tolist()}
+[controllers.c]
+controller = "test_scripted"
+torque = [0.0, 0.0, 0.0]
+"""
+    from quad_ctrl import parse_scenario
+
+    r = run(parse_scenario(text), "c")
+    assert r.completed
+    np.testing.assert_allclose(r.omega_body, 0.0, atol=1e-9)  # no torque: the attitude holds
+    a = quat_to_matrix(euler_zyx_to_quat(euler)) @ f_body / m
+    expected = r.pos_world[0] + 0.5 * a * r.t[:, None] ** 2
+    np.testing.assert_allclose(r.pos_world, expected, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(r.vel_world, a * r.t[:, None], rtol=0, atol=1e-9)

@@ -133,7 +133,8 @@ def configure_vehicle(g: Any, k: int, mem: Member) -> None:
         bias = bias + rng.normal(0.0, s.gyro_bias_std, 3)
     vf[L.VF_GYRO_BIAS : L.VF_GYRO_BIAS + 3] = bias
     g.rng[k] = np.uint64(sf.seed) ^ np.uint64(0x5DEECE66D)
-    # actuators
+    # actuators: nothing from the keyframe's controls (ideal torque flies no rotor thrust)
+    g.ctrl[k, :] = 0.0
     vs[L.VS_EFF : L.VS_EFF + 4] = 1.0
     if g.rotors:
         mixer = Mixer.from_model(m)
