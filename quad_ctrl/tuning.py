@@ -161,9 +161,10 @@ def resolve_controller(
     if "inertia_nominal" in body:
         v = body["inertia_nominal"]
         if v == "vehicle":
-            if vehicle is None:
-                return table, None  # the vehicle's own error is reported
-            j_nom, j_src = vehicle.inertia, "vehicle"
+            if vehicle is None:  # it did not load (its error is reported): check the rest
+                j_nom, j_src = _DEFAULT_J[name], "vehicle (not loaded)"
+            else:
+                j_nom, j_src = vehicle.inertia, "vehicle"
         else:
             j_nom, j_src = _vec3(v, "inertia_nominal", where), "given"
     elif not shipped_quad:
@@ -179,7 +180,7 @@ def resolve_controller(
             )
         body.pop("inertia_nominal", None)
     elif j_src != "default":
-        body["inertia_nominal"] = tuple(j_nom)
+        body["inertia_nominal"] = tuple(float(x) for x in j_nom)
     record: dict[str, Any] = {"inertia_nominal": list(j_nom), "inertia_source": j_src}
     if tuned:
         for k in ("bandwidth", "damping"):

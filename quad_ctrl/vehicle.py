@@ -152,8 +152,9 @@ def resolve_vehicle(
         p = Path(base_dir) / p
     if not p.exists():
         raise ConfigError(
-            f"{p}: vehicle model file not found (a path is taken relative to the scenario "
-            f"file; shipped vehicles: {', '.join(shipped)})"
+            f"{p}: vehicle model file not found (a relative path is taken from the scenario "
+            f"file's folder, or from the working directory for --vehicle; shipped vehicles: "
+            f"{', '.join(shipped)})"
         )
     if p.is_dir():
         raise ConfigError(f"{p}: vehicle model is a folder, not an MJCF file")

@@ -376,10 +376,15 @@ def test_cli_run_on_a_users_file_and_with_vehicle_override(tmp_path):
 
 def test_cli_refuses_a_bad_vehicle_with_exit_2_and_writes_nothing(tmp_path):
     _user(tmp_path, BAD_SIGNS)
-    (tmp_path / "s.toml").write_text(SHORT.format(model="user_x2.xml", names=""))
+    (tmp_path / "s.toml").write_text(
+        SHORT.format(model="user_x2.xml", names="").replace(
+            "damping = 0.9", 'damping = 0.9\ninertia_nominal = "vehicle"'
+        )
+    )
     for extra in ([], ["--vehicle", "user_x2.xml"], ["--vehicle", "nope.xml"]):
         r = _cli(["run", "s.toml", "--out", "out", *extra], tmp_path)
         assert r.returncode == 2, r.stderr
         assert "Traceback" not in r.stderr and r.stderr.startswith("quad-ctrl: error: ")
+        assert r.stderr.count("quad-ctrl: error: ") == 1  # the vehicle's error, no knock-on ones
         assert not (tmp_path / "out").exists()
     assert "--vehicle user_x2.xml" in r.stderr or "nope.xml" in r.stderr

@@ -2,8 +2,8 @@
 
 The gain of one test is ||z||_2 / ||d||_2 with z = [Y; omega; u] (u the applied torque) for a
 sinusoidal body torque d from rest under a half-sine window, a whole number of cycles long
-(``l2_ratio`` of ``quad_ctrl.batch.run_many``). Every such ratio is a lower bound of the loop's L2 gain, so the
-search reports the largest ratio it measured, with the input that produced it:
+(``l2_ratio`` of ``quad_ctrl.batch.run_many``). Every such ratio is a lower bound of the
+loop's L2 gain, so the search reports the largest ratio it measured, with its input:
 
 1. **coarse grid**: log-spaced frequencies from ``f_min`` to 0.4 x the control rate, each body
    axis, at the top of the amplitude range (``--full``: the nine directions of step 2 at every
@@ -46,6 +46,8 @@ C128 = NDArray[np.complex128]
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 #: tests per ``run_many`` call (progress granularity; one batch per call)
 CHUNK = 96
+#: relative gain difference below which two tests count as equally bad
+SAME = 1e-3
 
 
 @dataclass(frozen=True)
@@ -313,19 +315,23 @@ def l2_gain_search(
         return float(freqs[max(k - 1, 0)]), float(freqs[min(k + 1, n_f - 1)])
 
     lines = [(*bracket(int(k)), s.coarse_amps[m], v)]
+    seen = [(int(k), int(m), float(worst[k, m]))]
     axes = m_directions()[:3]
     for ax in range(3):  # each axis from its own best grid point (peaks of equal height differ)
         col = np.where(np.isnan(s.grid[:, :, ax]), -np.inf, s.grid[:, :, ax])
         if np.isfinite(col.max()):
             ka, ma = np.unravel_index(int(np.argmax(col)), col.shape)
-            if ka == k and ma == m and abs(v[ax]) > 0.999:
-                continue  # the same line as the worst direction's
+            if any(abs(ka - k0) <= 1 and ma == m0 and abs(col[ka, ma] / g0 - 1) < SAME
+                   for k0, m0, g0 in seen):  # fmt: skip
+                continue  # a bracket already searched, at the same gain (e.g. J_x = J_y)
+            seen.append((int(ka), int(ma), float(col[ka, ma])))
             lines.append((*bracket(int(ka)), s.coarse_amps[ma], axes[ax]))
     s.golden(lines)
-    a_m = s.best["amplitude"]
+    a_m, g_m = s.best["amplitude"], s.best["gain"]
     s.amp_freq = f_star = s.best["frequency_hz"]
     s.amp_gains = s.measure([(f_star, a, s.best["direction"]) for a in amps], "amplitude")
-    if cfg.full or s.best["amplitude"] != a_m:  # the direction again at the new amplitude
+    moved = s.best["amplitude"] != a_m and s.best["gain"] > g_m * (1 + SAME)
+    if cfg.full or moved:  # the direction again at the new amplitude
         s.direction_at(f_star, s.best["amplitude"], None, "direction")
     s.perturb(s.best["frequency_hz"], s.best["amplitude"], s.best["direction"])
     return result(s)

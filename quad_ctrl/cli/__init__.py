@@ -1,0 +1,127 @@
+"""The ``quad-ctrl`` command line: run, list, validate, bench.
+
+Exit codes: 0 every run completed; 1 a run ended abnormally; 2 bad input (scenario, arguments,
+paths, caps); 75 the output folder is locked by another quad-ctrl process (its pid is named);
+130 interrupted (SIGINT); 143 terminated (SIGTERM).
+
+Modules: :mod:`~quad_ctrl.cli.parser` (the argument parser), one per command
+(:mod:`~quad_ctrl.cli.run`, :mod:`~quad_ctrl.cli.sweep`, :mod:`~quad_ctrl.cli.analyze`,
+:mod:`~quad_ctrl.cli.plot`, :mod:`~quad_ctrl.cli.catalog` for ``list`` and ``validate``,
+:mod:`~quad_ctrl.cli.bench`) and :mod:`~quad_ctrl.cli.exits` (the codes). Each command imports
+what it needs when it runs, so importing this package stays light (no MuJoCo): the signal
+handlers are installed before anything heavy loads. ``python -m quad_ctrl.cli`` runs
+:func:`entry` (``__main__.py``). Assigning a name here (``monkeypatch.setattr``) also sets it
+in the submodule that uses it.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+
+from quad_ctrl import progress
+from quad_ctrl._compat import forward_patches
+from quad_ctrl.cli.analyze import _cmd_analyze as _cmd_analyze
+from quad_ctrl.cli.bench import _cmd_bench as _cmd_bench
+from quad_ctrl.cli.catalog import _cmd_list as _cmd_list
+from quad_ctrl.cli.catalog import _cmd_validate as _cmd_validate
+from quad_ctrl.cli.exits import EXIT_BAD_INPUT as EXIT_BAD_INPUT
+from quad_ctrl.cli.exits import EXIT_INTERRUPTED as EXIT_INTERRUPTED
+from quad_ctrl.cli.exits import EXIT_LOCKED as EXIT_LOCKED
+from quad_ctrl.cli.exits import EXIT_OK as EXIT_OK
+from quad_ctrl.cli.exits import EXIT_RUN_FAILED as EXIT_RUN_FAILED
+from quad_ctrl.cli.exits import EXIT_TERMINATED as EXIT_TERMINATED
+from quad_ctrl.cli.parser import _bounded as _bounded
+from quad_ctrl.cli.parser import _byte_size as _byte_size
+from quad_ctrl.cli.parser import _Parser as _Parser
+from quad_ctrl.cli.parser import _parser as _parser
+from quad_ctrl.cli.parser import _positive as _positive
+from quad_ctrl.cli.parser import _seed as _seed
+from quad_ctrl.cli.parser import _size as _size
+from quad_ctrl.cli.plot import _cmd_plot as _cmd_plot
+from quad_ctrl.cli.run import _cmd_run as _cmd_run
+from quad_ctrl.cli.run import _num as _num
+from quad_ctrl.cli.run import _target_file as _target_file
+from quad_ctrl.cli.sweep import _cmd_sweep as _cmd_sweep
+from quad_ctrl.errors import ConfigError, QuadCtrlError
+
+__all__ = ["main"]
+
+
+def entry() -> None:
+    """The ``quad-ctrl`` console script: :func:`main`, then exit with its code.
+
+    The signal handlers stay installed to the end of the process, so a signal that arrives
+    while the interpreter shuts down is a flag too, never a traceback or a kill.
+    """
+    sys.exit(main(restore_handlers=False))
+
+
+def main(argv: list[str] | None = None, *, restore_handlers: bool = True) -> int:
+    """Entry point of ``quad-ctrl``; returns the exit code.
+
+    ``restore_handlers`` puts back the caller's SIGINT/SIGTERM handlers on return (for
+    in-process callers such as tests; the console script keeps ours).
+    """
+    from quad_ctrl import signals
+
+    installed = signals.install()  # first: a signal from here on is a flag, never a traceback
+    try:
+        return _main(argv)
+    except signals.Interrupted as exc:
+        print(f"quad-ctrl: {'interrupted' if exc.signum == signal.SIGINT else 'terminated'}",
+              file=sys.stderr)  # fmt: skip
+        return signals.exit_code(exc.signum)
+    except KeyboardInterrupt:
+        print("quad-ctrl: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    finally:
+        if installed and restore_handlers:
+            signals.restore()
+
+
+def _main(argv: list[str] | None) -> int:
+    from quad_ctrl import signals
+    from quad_ctrl.errors import FolderLocked, escape_text
+
+    parser = _parser()
+    if not (sys.argv[1:] if argv is None else argv):
+        parser.print_help(sys.stderr)
+        return EXIT_BAD_INPUT
+    try:
+        args = parser.parse_args(argv)
+        quiet_before = progress.is_quiet()
+        progress.set_quiet(quiet_before or args.quiet)
+        handler = {
+            "run": _cmd_run,
+            "plot": _cmd_plot,
+            "sweep": _cmd_sweep,
+            "analyze": _cmd_analyze,
+            "list": _cmd_list,
+            "validate": _cmd_validate,
+            "bench": _cmd_bench,
+        }
+        from quad_ctrl import mjlog, outputs
+
+        mjlog.install()  # MuJoCo's warnings into our messages, never MUJOCO_LOG.TXT
+        since = outputs.generation()
+        try:
+            code = handler[args.cmd](args)
+        finally:
+            progress.set_quiet(quiet_before)
+            outputs.close_all(since)  # a folder not committed: temporaries gone, lock released
+        signals.raise_if_requested()  # a signal during the last step still ends 130 / 143
+        return code
+    except ConfigError as exc:
+        for message in exc.messages or (str(exc),):  # every error of a file, one per line
+            print(f"quad-ctrl: error: {escape_text(message)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except FolderLocked as exc:
+        print(f"quad-ctrl: error: {escape_text(exc)}", file=sys.stderr)
+        return EXIT_LOCKED
+    except QuadCtrlError as exc:  # OutputError and the rest
+        print(f"quad-ctrl: error: {escape_text(exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+forward_patches(__name__)

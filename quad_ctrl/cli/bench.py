@@ -1,0 +1,28 @@
+"""``quad-ctrl bench``: the loop's speed against bare MuJoCo stepping."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from quad_ctrl.cli.exits import EXIT_OK
+from quad_ctrl.errors import ConfigError
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from quad_ctrl.studies.bench import bench
+
+    if args.repeats < 1 or not args.duration > 0:
+        raise ConfigError("bench: --repeats must be >= 1 and --duration > 0")
+    res = bench(
+        args.scenario,
+        repeats=args.repeats,
+        duration=args.duration,
+        extras=not args.loop_only,
+    )
+    if args.json:
+        print(json.dumps(res))
+    else:
+        for k, v in res.items():
+            print(f"{k:>26}: {v}")
+    return EXIT_OK

@@ -1,0 +1,55 @@
+"""``quad-ctrl list`` and ``quad-ctrl validate``: what is shipped, what a file holds."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from quad_ctrl.cli.exits import EXIT_OK
+from quad_ctrl.errors import escape_text
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    from quad_ctrl.controllers import CONTROLLERS
+    from quad_ctrl.disturbances import DISTURBANCES
+    from quad_ctrl.paths import shipped_scenarios
+    from quad_ctrl.vehicle import shipped_vehicles
+
+    data = {
+        "controllers": CONTROLLERS.names(),
+        "disturbances": DISTURBANCES.names(),
+        "scenarios": list(shipped_scenarios()),
+        "vehicles": list(shipped_vehicles()),
+        # model edits a scenario can make (MjSpec), besides the torque disturbances above
+        "model_effects": ["payload", "inertia", "rotor_loss", "motor_lag", "rotor_delay"],
+    }
+    # plugins whose import raised: skipped (and reported once on stderr), the rest works
+    plugin_errors = CONTROLLERS.errors + DISTURBANCES.errors
+    if args.json:
+        print(json.dumps({**data, "plugin_errors": plugin_errors}))
+        return EXIT_OK
+    for key, names in data.items():
+        print(f"{key}:")
+        for n in names:
+            origin = ""
+            if key == "controllers" and CONTROLLERS.origin(n) != "quad_ctrl":
+                origin = f"  ({CONTROLLERS.origin(n)})"
+            print(f"  {n}{origin}")
+    return EXIT_OK
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from quad_ctrl.resources import check_model, estimate_run
+    from quad_ctrl.scenario import load_scenario
+
+    sc = load_scenario(args.scenario)
+    check_model(sc)  # MuJoCo's compiler, from the MjSpec, without stepping
+    labels = ", ".join(f"{c.label} ({c.name})" for c in sc.controllers)
+    est = estimate_run(sc, len(sc.controllers))
+    print(
+        f"ok: {escape_text(sc.source)}: scenario {sc.name}, {sc.n_steps} physics steps of "
+        f"{sc.file.physics.timestep} s, controllers: {labels}, "
+        f"{len(sc.disturbances)} disturbance(s); a run needs about "
+        f"{est['memory_bytes'] / 2**20:.0f} MiB"
+    )
+    return EXIT_OK

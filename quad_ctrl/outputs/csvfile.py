@@ -1,0 +1,179 @@
+"""The per-controller CSV of a run: its columns (with units) and its writers."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from quad_ctrl import signals
+from quad_ctrl.locking import MARKER
+from quad_ctrl.outputs.fileio import _UMASK, _fsync_write
+from quad_ctrl.rotations import geodesic_angle, quat_to_rpy
+from quad_ctrl.runner import RunResult
+
+if TYPE_CHECKING:
+    from quad_ctrl.outputs.folder import OutputDir
+
+__all__ = ["CSV_COLUMNS", "ROTOR_COLUMNS", "csv_columns", "write_csv", "write_csvs"]
+
+#: CSV columns always present, with units (rotor columns f1..f4 [N] only when rotors fly).
+CSV_COLUMNS: dict[str, str] = {
+    "t": "s, time of the control step",
+    "roll": "rad, ZYX Euler roll (phi) of the true attitude",
+    "pitch": "rad, ZYX Euler pitch (theta)",
+    "yaw": "rad, ZYX Euler yaw (psi)",
+    "att_err": "rad, geodesic attitude error to the reference (quat_ref_*) given to the law",
+    "omega_x": "rad/s, true body rate x (roll axis)",
+    "omega_y": "rad/s, true body rate y",
+    "omega_z": "rad/s, true body rate z",
+    "tau_cmd_x": "N m, requested body torque x",
+    "tau_cmd_y": "N m, requested body torque y",
+    "tau_cmd_z": "N m, requested body torque z",
+    "tau_x": "N m, applied body torque x (after actuator limits / mixer)",
+    "tau_y": "N m, applied body torque y",
+    "tau_z": "N m, applied body torque z",
+    "d_x": "N m, true disturbance torque, body x",
+    "d_y": "N m, true disturbance torque, body y",
+    "d_z": "N m, true disturbance torque, body z",
+    "dhat_x": "N m, observer estimate x (empty without an observer)",
+    "dhat_y": "N m, observer estimate y",
+    "dhat_z": "N m, observer estimate z",
+    "quat_w": "-, true attitude quaternion w (body to world)",
+    "quat_x": "-, quaternion x",
+    "quat_y": "-, quaternion y",
+    "quat_z": "-, quaternion z",
+    "quat_meas_w": "-, attitude sensor reading w (with its noise)",
+    "quat_meas_x": "-, attitude sensor x",
+    "quat_meas_y": "-, attitude sensor y",
+    "quat_meas_z": "-, attitude sensor z",
+    "quat_est_w": "-, attitude estimate w (the sensor itself without an estimator)",
+    "quat_est_x": "-, attitude estimate x",
+    "quat_est_y": "-, attitude estimate y",
+    "quat_est_z": "-, attitude estimate z",
+    "roll_meas": "rad, ZYX roll of the attitude sensor reading",
+    "pitch_meas": "rad, ZYX pitch of the attitude sensor reading",
+    "yaw_meas": "rad, ZYX yaw of the attitude sensor reading",
+    "roll_est": "rad, ZYX roll of the attitude estimate",
+    "pitch_est": "rad, ZYX pitch of the attitude estimate",
+    "yaw_est": "rad, ZYX yaw of the attitude estimate",
+    "gyro_x": "rad/s, gyro reading x the controller got (noise and bias included)",
+    "gyro_y": "rad/s, gyro reading y",
+    "gyro_z": "rad/s, gyro reading z",
+    "pos_x": "m, CoM position x (world)",
+    "pos_y": "m, CoM position y (world)",
+    "pos_z": "m, CoM position z (world)",
+    "vel_x": "m/s, CoM velocity x (world; 0 on the test stand)",
+    "vel_y": "m/s, CoM velocity y (world)",
+    "vel_z": "m/s, CoM velocity z (world)",
+    "pos_ref_x": "m, position reference x (world)",
+    "pos_ref_y": "m, position reference y (world)",
+    "pos_ref_z": "m, position reference z (world)",
+    "vel_ref_x": "m/s, velocity reference x (world)",
+    "vel_ref_y": "m/s, velocity reference y (world)",
+    "vel_ref_z": "m/s, velocity reference z (world)",
+    "quat_ref_w": "-, attitude reference w given to the law (position flight: the outer loop's)",
+    "quat_ref_x": "-, attitude reference x",
+    "quat_ref_y": "-, attitude reference y",
+    "quat_ref_z": "-, attitude reference z",
+}
+ROTOR_COLUMNS = {
+    **{f"f{i}": f"N, thrust commanded to rotor{i} (mixer output)" for i in range(1, 5)},
+    **{f"f{i}_act": f"N, thrust rotor{i} produced in the last physics step" for i in range(1, 5)},
+    "thrust_cmd": "N, collective thrust requested (fixed, or the altitude hold's)",
+    "saturated": "-, 1 if the mixer could not meet the request",
+}
+
+
+def csv_columns(result: RunResult) -> list[str]:
+    """Column names of ``result``'s CSV."""
+    cols = list(CSV_COLUMNS)
+    if result.rotor_thrust is not None:
+        cols += list(ROTOR_COLUMNS)
+    return cols
+
+
+def _or_zeros(a: Any, n: int, width: int) -> Any:
+    return a if a is not None else np.zeros((n, width))
+
+
+def _csv_text(result: RunResult) -> str:
+    rpy = quat_to_rpy(result.quat_wxyz) if len(result.t) else np.zeros((0, 3))
+    parts = [
+        result.t[:, None],
+        rpy,
+        geodesic_angle(result.quat_wxyz, result.quat_ref_wxyz)[:, None],
+        result.omega_body,
+        result.torque_cmd_body,
+        result.torque_body,
+        result.dist_body,
+    ]
+    before = np.hstack(parts) if len(result.t) else np.zeros((0, 17))
+    n = len(result.t)
+    qm = result.quat_meas_wxyz if result.quat_meas_wxyz is not None else result.quat_wxyz
+    qe = result.quat_est_wxyz if result.quat_est_wxyz is not None else qm
+    gm = result.gyro_meas_body if result.gyro_meas_body is not None else result.omega_body
+    after_parts = [
+        result.quat_wxyz,
+        qm,
+        qe,
+        quat_to_rpy(qm) if n else np.zeros((0, 3)),
+        quat_to_rpy(qe) if n else np.zeros((0, 3)),
+        gm,
+        result.pos_world,
+        _or_zeros(result.vel_world, n, 3),
+        _or_zeros(result.pos_ref_world, n, 3),
+        _or_zeros(result.vel_ref_world, n, 3),
+        result.quat_ref_wxyz
+        if result.quat_ref_wxyz is not None
+        else np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
+    ]
+    if result.rotor_thrust is not None:
+        fa = (
+            result.rotor_thrust_actual
+            if result.rotor_thrust_actual is not None
+            else result.rotor_thrust
+        )
+        tc = result.thrust_collective if result.thrust_collective is not None else np.zeros(n)
+        sat = result.saturated if result.saturated is not None else np.zeros(n, dtype=bool)
+        after_parts += [result.rotor_thrust, fa, tc[:, None], sat[:, None].astype(float)]
+    n_after = sum(p.shape[1] for p in after_parts)
+    after = np.hstack(after_parts) if n else np.zeros((0, n_after))
+    g = "%.12g"
+    if result.dhat_body is not None:
+        mat = np.hstack([before, result.dhat_body, after])
+        fmt = ",".join([g] * mat.shape[1])
+    else:
+        mat = np.hstack([before, after])
+        fmt = ",".join([g] * before.shape[1]) + ",,," + "," + ",".join([g] * after.shape[1])
+    lines = [",".join(csv_columns(result))]
+    lines += [fmt % tuple(row) for row in mat]
+    return "\n".join(lines) + "\n"
+
+
+def write_csv(result: RunResult, path: Path) -> None:
+    """Write one controller's CSV atomically (temporary beside it, then renamed)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.stem}.{MARKER}.partial{path.suffix}")
+    try:
+        _fsync_write(tmp, _csv_text(result).encode("utf-8"))
+        os.chmod(tmp, 0o666 & ~_UMASK)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def write_csvs(out: OutputDir, results: dict[str, RunResult], staging: Any = None) -> list[str]:
+    """Stage every controller's CSV in ``out`` (renamed by the commit); returns the names.
+
+    ``staging`` is accepted for compatibility and ignored: ``out`` stages.
+    """
+    names = [f"{label}.csv" for label in results]
+    out.claim([*names, "summary.json"])
+    for label, r in results.items():
+        signals.raise_if_requested()
+        out.stage_text(f"{label}.csv", _csv_text(r))
+    return names

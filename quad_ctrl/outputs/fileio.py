@@ -1,0 +1,29 @@
+"""Low-level file writing shared by the output writers: the umask, fsync'd writes, hashes."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+#: the process's umask, read once (files are renamed into place with mode 0o666 & ~umask)
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+
+
+def _hash_file(path: Path) -> tuple[int, str]:
+    """Size [bytes] and sha256 of a file."""
+    h = hashlib.sha256()
+    size = 0
+    with open(path, "rb") as fh:
+        while block := fh.read(1 << 20):
+            h.update(block)
+            size += len(block)
+    return size, h.hexdigest()
+
+
+def _fsync_write(path: Path, data: bytes) -> None:
+    with open(path, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())

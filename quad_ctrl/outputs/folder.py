@@ -1,0 +1,347 @@
+"""The output folder: safe, atomic, locked, owned through its manifest (:class:`OutputDir`).
+
+Safety rules (:class:`OutputDir`): a file is quad-ctrl's only if the folder's manifest
+(``.quad_ctrl-outputs.json``) lists it; a folder holding other files is used only with
+``force``, which still never overwrites or deletes them. Every output is staged under a
+temporary name carrying this process's random marker and renamed when complete, the summary
+last; the folder is locked for the command's life.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import shutil
+import weakref
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from quad_ctrl import signals
+from quad_ctrl.errors import OutputError, escape_text
+from quad_ctrl.locking import LOCK_NAME, FolderLock
+from quad_ctrl.outputs.fileio import _UMASK, _hash_file
+from quad_ctrl.outputs.manifest import MANIFEST, _ManifestMixin
+from quad_ctrl.outputs.staging import _StagingMixin
+
+__all__ = ["OutputDir", "close_all", "generation"]
+
+
+class OutputDir(_ManifestMixin, _StagingMixin):
+    """An output folder owned through its manifest, locked for the command's life.
+
+    Rules (each is tested, see README "Reliability"):
+
+    * A file is quad-ctrl's only if ``.quad_ctrl-outputs.json`` (the manifest) lists it; a file
+      outside the folder (``--rrd``/``--video`` elsewhere) only if the manifest lists its
+      absolute path with the same size and sha256.
+    * A folder holding other files is refused unless ``force``; ``force`` only allows writing
+      beside them: a foreign file is never overwritten, renamed or deleted. ``resume`` never
+      implies ``force``.
+    * Every output is staged under ``.<stem>.<marker>.partial<ext>`` (``marker``: this process's
+      random :data:`quad_ctrl.locking.MARKER`, journaled in the lock file before any temporary is
+      created) and renamed by :meth:`commit`; the manifest lists a name before it is renamed
+      into place, so a kill at any point leaves either the old file or the new one, owned.
+    * The folder is locked (:class:`quad_ctrl.locking.FolderLock`); a second writer gets
+      :class:`~quad_ctrl.errors.FolderLocked` (exit 75) naming the holder's pid.
+    * On failure (:meth:`rollback`, also on leaving a ``with`` block by an exception) every
+      temporary is removed and folders this command created are removed again if empty.
+
+    Args:
+        path: the folder (created if missing; removed again if the command fails before writing).
+        force: allow a folder that holds files quad-ctrl did not write (they stay untouched).
+        resume: the command continues earlier work here (sweeps); does not imply ``force``.
+        command: the command writing (``run``, ``plot``, ``sweep``, ``analyze``); a commit
+            removes this command's earlier outputs that it did not write again, never another
+            command's.
+        option: the option that named the folder, for messages.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        force: bool = False,
+        resume: bool = False,
+        command: str = "run",
+        option: str = "--out",
+    ) -> None:
+        self.path = Path(path)
+        self.force = force
+        self.resume = resume
+        self.command = command
+        self.option = option
+        self.files: dict[str, dict[str, Any]] = {}
+        self.dirs: set[str] = set()
+        self.external: dict[str, dict[str, Any]] = {}
+        self.extra: dict[str, Any] = {}
+        self.foreign: set[str] = set()
+        self._staged: dict[str, tuple[Path, Path, bool]] = {}  # key -> (tmp, final, external)
+        self._stage_dirs: list[Path] = []
+        self._written: set[str] = set()
+        self._declared: set[str] = set()
+        self._created: list[Path] = []
+        self._lock: FolderLock | None = None
+        self.committed = False
+        self.generation = next(_COUNTER)
+        self._open()
+        _OPEN.add(self)
+
+    # ----------------------------------------------------------------------------- opening
+    def _err(self, what: str) -> OutputError:
+        return OutputError(f"{self.option} {escape_text(self.path)}: {what}")
+
+    def _open(self) -> None:
+        p = self.path
+        if p.exists() and not p.is_dir():
+            raise self._err("exists and is not a folder")
+        anc = p.absolute()
+        missing: list[Path] = []
+        while not os.path.lexists(anc):
+            missing.append(anc)
+            anc = anc.parent
+        if not anc.is_dir():
+            raise self._err(f"cannot create folder: {escape_text(anc)} is not a folder")
+        if not os.access(anc, os.W_OK | os.X_OK):
+            raise self._err(
+                "folder is not writable"
+                if not missing
+                else f"cannot create folder: {escape_text(anc)} is not writable"
+            )
+        try:
+            for d in reversed(missing):
+                d.mkdir()
+                self._created.append(d)
+        except OSError as exc:
+            self._remove_created()
+            raise self._err(f"cannot create folder: {exc.strerror}") from None
+        self._lock = FolderLock(p)
+        try:
+            self._lock.acquire()
+        except BaseException:
+            self._lock = None
+            self._remove_created()
+            raise
+        try:
+            self._read_manifest()
+            self._recover()
+            self._scan()
+        except BaseException:
+            self.rollback()
+            raise
+
+    # ---------------------------------------------------------------------------- manifest
+    # _read_manifest, _format1, _recover, _scan, save_manifest: quad_ctrl.outputs.manifest
+
+    # --------------------------------------------------------------------------- ownership
+    @property
+    def previous(self) -> set[str]:
+        """Names the manifest listed as quad-ctrl's (inside the folder)."""
+        return set(self.files)
+
+    def _key(self, name: str | Path) -> str:
+        parts = Path(name).parts
+        if (
+            not parts
+            or Path(name).is_absolute()
+            or ".." in parts
+            or parts[0]
+            in (
+                MANIFEST,
+                LOCK_NAME,
+            )
+        ):
+            raise self._err(f"bad output name {escape_text(name)!r}")
+        return "/".join(parts)
+
+    def _inside(self, target: Path) -> bool:
+        """Whether ``target``'s folder really is inside this folder (no symlinked sub-folder)."""
+        root = os.path.realpath(self.path)
+        return os.path.commonpath([root, os.path.realpath(target.parent)]) == root
+
+    def owns(self, name: str) -> bool:
+        """Whether ``name`` (relative to the folder) is listed as quad-ctrl's."""
+        return self._key(name) in self.files
+
+    def claim(self, names: Iterable[str]) -> None:
+        """Refuse (OutputError) if any name would overwrite a file quad-ctrl did not write."""
+        clash = []
+        for name in names:
+            key = self._key(name)
+            final = self.path / key
+            if final.is_dir() and not final.is_symlink():
+                clash.append(f"{key} (a folder)")
+            elif os.path.lexists(final) and key not in self.files:
+                clash.append(key)
+        if clash:
+            raise self._err(
+                f"would overwrite {', '.join(escape_text(c) for c in clash)}, which quad-ctrl "
+                "did not write (never overwritten, not even with --force)"
+            )
+
+    def declare(self, names: Iterable[str]) -> None:
+        """Claim ``names`` and list them as quad-ctrl's now (before they are written)."""
+        keys = [self._key(n) for n in names]
+        self.claim(keys)
+        for k in keys:
+            self.files.setdefault(k, {"command": self.command, "pending": True})
+            self._declared.add(k)
+        self.save_manifest()
+
+    def prepare_dir(self, name: str) -> Path:
+        """Make sure sub-folder ``name`` exists (created and listed as ours if missing)."""
+        key = self._key(name)
+        d = self.path
+        changed = False
+        parts = key.split("/")
+        for i, part in enumerate(parts):
+            d = d / part
+            sub = "/".join(parts[: i + 1])
+            if d.is_symlink() or (os.path.lexists(d) and not d.is_dir()):
+                raise self._err(f"{escape_text(sub)} exists and is not a folder")
+            if not d.exists():
+                if sub in self.files:
+                    pass
+                d.mkdir()
+                self.dirs.add(sub)
+                changed = True
+        if changed:
+            self.save_manifest()
+        return d
+
+    # ----------------------------------------------------------------------------- staging
+    # stage, is_staged, stage_text, stage_external, temp_for, stage_dir, adopt_dir:
+    # quad_ctrl.outputs.staging
+
+    # ------------------------------------------------------------------------------ commit
+    def commit_one(self, name: str, *, record: bool = True) -> None:
+        """Rename one staged output into place now (a sweep chunk, a single file)."""
+        key = self._key(name)
+        if record and key not in self.files:
+            self.files[key] = {"command": self.command, "pending": True}
+            self.save_manifest()  # listed before it has its final name
+        self._rename(key)
+        if record:
+            self.save_manifest()
+
+    def _rename(self, key: str) -> None:
+        tmp, final, external = self._staged.pop(key)
+        os.chmod(tmp, 0o666 & ~_UMASK)
+        size, digest = _hash_file(tmp)
+        os.replace(tmp, final)
+        entry = {"size": size, "sha256": digest, "command": self.command}
+        (self.external if external else self.files)[key] = entry
+        self._written.add(key)
+
+    def commit(self, keep: Iterable[str] = ()) -> list[str]:
+        """Rename every staged output into place (in staging order), then write the manifest.
+
+        This command's earlier outputs that were neither written again nor in ``keep`` are
+        removed (only files the manifest lists as this command's). Releases the lock.
+        Returns the keys written.
+        """
+        signals.raise_if_requested()  # the last point where an interrupt rolls everything back
+        new = [k for k, v in self._staged.items() if not v[2] and k not in self.files]
+        for k in new:
+            self.files[k] = {"command": self.command, "pending": True}
+        for k, (_, _final, ext) in self._staged.items():
+            if ext:
+                self.external.setdefault(k, {"command": self.command, "pending": True})
+        if new or any(v[2] for v in self._staged.values()):
+            self.save_manifest()
+        for key in list(self._staged):
+            self._rename(key)
+        kept = self._written | self._declared | {self._key(k) for k in keep}
+        for key, entry in list(self.files.items()):
+            target = self.path / key
+            if key in kept:
+                if entry.get("pending") and target.is_file() and not target.is_symlink():
+                    size, digest = _hash_file(target)
+                    self.files[key] = {"size": size, "sha256": digest, "command": self.command}
+                continue
+            if entry.get("command", "run") != self.command:
+                continue
+            if target.is_file() and not target.is_symlink() and self._inside(target):
+                target.unlink(missing_ok=True)
+            if not os.path.lexists(target):
+                del self.files[key]
+        self.save_manifest()
+        written = sorted(self._written)
+        self.committed = True
+        self._cleanup()
+        return written
+
+    def finish(self, written: Iterable[str]) -> None:
+        """Commit, also owning ``written`` files that legacy writers put straight in place."""
+        names = [self._key(w) for w in written]
+        for key in names:
+            if key in self._staged or key in self.files:
+                continue
+            if key.split("/", 1)[0] in self.foreign:
+                raise self._err(f"{escape_text(key)} was not written by quad-ctrl")
+            if (self.path / key).is_file():
+                self.files[key] = {"command": self.command, "pending": True}
+        self.commit(keep=[k for k in names if k in self.files])
+
+    def write_text(self, name: str, text: str) -> Path:
+        """Atomically write (stage and commit now) text file ``name``."""
+        self.stage_text(name, text)
+        self.commit_one(name)
+        return self.path / self._key(name)
+
+    # ---------------------------------------------------------------------------- rollback
+    def rollback(self) -> None:
+        """Remove every temporary, release the lock, remove created folders if empty.
+
+        Files already committed stay.
+        """
+        for tmp, _, _ in self._staged.values():
+            if tmp.is_file() and not tmp.is_symlink():
+                tmp.unlink(missing_ok=True)
+        self._staged.clear()
+        self._cleanup()
+
+    def _cleanup(self) -> None:
+        _OPEN.discard(self)
+        for d in self._stage_dirs:
+            shutil.rmtree(d, ignore_errors=True)
+        self._stage_dirs.clear()
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
+        self._remove_created()
+
+    def _remove_created(self) -> None:
+        for d in reversed(self._created):
+            try:
+                d.rmdir()  # only if empty: never removes anything but the folder itself
+            except OSError:
+                break
+        self._created.clear()
+
+    def close(self) -> None:
+        """Roll back unless committed (idempotent)."""
+        if not self.committed:
+            self.rollback()
+
+    def __enter__(self) -> OutputDir:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+_OPEN: weakref.WeakSet[OutputDir] = weakref.WeakSet()
+_COUNTER = itertools.count()
+
+
+def generation() -> int:
+    """A number below that of every OutputDir opened from now on (see :func:`close_all`)."""
+    return next(_COUNTER)
+
+
+def close_all(since: int = 0) -> None:
+    """Roll back every OutputDir opened after ``generation()`` returned ``since`` and still open."""
+    for od in list(_OPEN):
+        if od.generation > since:
+            od.close()

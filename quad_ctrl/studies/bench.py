@@ -1,0 +1,323 @@
+"""Speed of the one closed loop against bare MuJoCo stepping, measured side by side in one process.
+
+Every ratio is closed-loop steps per second over bare steps per second of the same model, the
+median over the repeats, each repeat timing the two interleaved:
+
+* ``ratio``: the built-in law (``composite``), single run, against a Python loop of
+  ``mujoco.mj_step`` on a plain MjData of the same model (the paper's 1 kHz control);
+* ``python_ratio`` / ``kernel_plugin_ratio``: the example plugin's numpy form / its compiled
+  form, single run, same stand and rate;
+* ``batch_ratio``, ``plugin_batch_ratio``, ``rotor_batch_ratio`` (and ``rotor_batch_ratio_pid``):
+  256 runs of the paper set-up (composite), of the example numpy plugin, and of
+  ``scenarios/gust.toml``'s set-up (rotors, lag, delay, noise, estimator; composite, then pid)
+  against bare stepping of a ``mujoco.batch.Batch`` of the same model, size and threads.
+"""
+
+from __future__ import annotations
+
+import copy
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+from mujoco import batch as mjbatch
+
+from quad_ctrl.paths import scenarios_dir
+from quad_ctrl.scenario import Scenario, load_scenario, scenario_from_data
+from quad_ctrl.sim import loop as L
+
+__all__ = ["bench"]
+
+EXAMPLE = "example_qpd"
+#: the example plugin with gains equivalent to the paper's hinf law near hover (kp = 4 b, kd = a)
+EXAMPLE_GAINS = {"kp": 8.0, "kd": 2.1708}
+
+
+def _with(sc: Scenario, **top: Any) -> Scenario:
+    raw = copy.deepcopy(sc.raw)
+    for key, value in top.items():
+        raw[key] = value
+    return scenario_from_data(raw, sc.source)
+
+
+def _example_plugin() -> str | None:
+    """Register the example plugin from the source tree if it is not installed; None if absent."""
+    from quad_ctrl.controllers import CONTROLLERS
+
+    if EXAMPLE in CONTROLLERS:
+        return None
+    src = Path(__file__).resolve().parents[2] / "examples" / "quad_ctrl_example_plugin"
+    if not src.is_dir():
+        return "the example plugin is not installed (pip install examples/quad_ctrl_example_plugin)"
+    sys.path.insert(0, str(src))
+    try:
+        import quad_ctrl_example_plugin as plug
+    finally:
+        sys.path.remove(str(src))
+    CONTROLLERS.add(EXAMPLE, plug.QuaternionPD, origin=f"bench: {src}")
+    return None
+
+
+def _group(runs: list[tuple[Scenario, str]], force_python: bool = False) -> L._Group:
+    members = [L.member(sc, lab, force_python) for sc, lab in runs]
+    return L._Group(members, False, 0, None)
+
+
+def _time_group(runs: list[tuple[Scenario, str]], force_python: bool = False) -> float:
+    """Vehicle-steps per second of one group's loop (set-up excluded)."""
+    g = _group(runs, force_python)
+    t0 = time.perf_counter()
+    out = g.run()
+    wall = time.perf_counter() - t0
+    bad = [o.message for o in out if o.termination != "completed"]
+    if bad:
+        raise RuntimeError(f"benchmark run did not complete: {bad[0]}")
+    return sum(int(s) for s in g.n_steps) / wall
+
+
+def _bare_single(sc: Scenario, label: str) -> float:
+    g = _group([(sc, label)])
+    m, d = g.model, mujoco.MjData(g.model)
+    mujoco.mj_resetDataKeyframe(m, d, m.key("hover").id)
+    d.ctrl[:] = g.ctrl[0]
+    n = sc.n_steps
+    step = mujoco.mj_step
+    t0 = time.perf_counter()
+    for _ in range(n):
+        step(m, d)
+    return n / (time.perf_counter() - t0)
+
+
+def _bare_batch(sc: Scenario, label: str, n_runs: int) -> float:
+    """Steps/s of a Batch of the loop's model, size and threads, holding the initial controls."""
+    g = _group([(sc, label)])
+    b = mjbatch.Batch(g.model, nsim=n_runs, nthread=0)
+    b.reset(keyframe=g.model.key("hover").id)
+    b.bind("ctrl")[:] = g.ctrl[0]
+    b.forward()
+    n = sc.n_steps
+    t0 = time.perf_counter()
+    for _ in range(n):
+        b.step()
+    return n * n_runs / (time.perf_counter() - t0)
+
+
+def _ratio(closed: Any, bare: Any, repeats: int) -> tuple[float, float, float]:
+    """Median closed/bare over interleaved repeats: (ratio, closed steps/s, bare steps/s)."""
+    rs, cs, bs = [], [], []
+    for _ in range(repeats):
+        b = bare()
+        c = closed()
+        rs.append(c / b)
+        cs.append(c)
+        bs.append(b)
+    return statistics.median(rs), statistics.median(cs), statistics.median(bs)
+
+
+def bench(
+    scenario_path: str,
+    *,
+    repeats: int = 5,
+    duration: float = 5.0,
+    controller: str = "composite",
+    extras: bool = True,
+    batch_runs: int = 256,
+    batch_duration: float = 1.0,
+) -> dict[str, Any]:
+    """Return the speed figures (see the module docstring) as a JSON-ready dict.
+
+    Args:
+        scenario_path: the single-run scenario (the paper's).
+        repeats: interleaved repetitions per ratio (the median is reported).
+        duration: simulated time of each single run [s].
+        controller: the built-in law of ``ratio``.
+        extras: also the plugin, batch, recording and render figures.
+        batch_runs: runs per batch.
+        batch_duration: simulated time of each batched run [s].
+    """
+    sc = _with(load_scenario(scenario_path), duration=duration)
+    L.run_loop([(sc, controller)])  # compile and warm caches
+    ratio, closed, bare = _ratio(
+        lambda: _time_group([(sc, controller)]), lambda: _bare_single(sc, controller), repeats
+    )
+    out: dict[str, Any] = {
+        "bare_steps_per_s": round(bare, 1),
+        "closed_loop_steps_per_s": round(closed, 1),
+        "ratio": round(ratio, 4),
+        "scenario": str(scenario_path),
+        "controller": controller,
+        "integrator": sc.file.physics.integrator,
+        "timestep": sc.file.physics.timestep,
+        "control_period": sc.file.control.period,
+        "steps": sc.n_steps,
+        "repeats": repeats,
+    }
+    if not extras:
+        return out
+    out.update(_plugin_figures(sc, repeats, batch_runs, batch_duration))
+    out.update(_batch_figures(sc, controller, repeats, batch_runs, batch_duration))
+    out.update(_rrd_overhead(scenario_path, repeats=max(2, repeats // 2)))
+    out.update(_render(scenario_path))
+    return out
+
+
+def _plugin_scenario(sc: Scenario) -> Scenario:
+    return _with(sc, controllers={"qpd": {"controller": EXAMPLE, **EXAMPLE_GAINS}})
+
+
+def _plugin_figures(sc: Scenario, repeats: int, n_runs: int, dur: float) -> dict[str, Any]:
+    reason = _example_plugin()
+    keys = ("python_ratio", "kernel_plugin_ratio", "plugin_batch_ratio")
+    if reason is not None:
+        return {**{k: None for k in keys}, **{f"{k}_reason": reason for k in keys}}
+    ps = _plugin_scenario(sc)
+    t0 = time.perf_counter()
+    L.run_loop([(ps, "qpd")])  # the plugin's kernel compiles here
+    compile_s = time.perf_counter() - t0
+    py, py_c, _ = _ratio(
+        lambda: _time_group([(ps, "qpd")], True), lambda: _bare_single(ps, "qpd"), repeats
+    )
+    kern, kern_c, _ = _ratio(
+        lambda: _time_group([(ps, "qpd")]), lambda: _bare_single(ps, "qpd"), repeats
+    )
+    pb = _with(ps, duration=dur)
+    runs = [(pb, "qpd")] * n_runs
+    pbr, pb_c, _ = _ratio(
+        lambda: _time_group(runs, True),
+        lambda: _bare_batch(pb, "qpd", n_runs),
+        max(1, repeats // 2),
+    )
+    return {
+        "python_ratio": round(py, 4),
+        "python_steps_per_s": round(py_c, 1),
+        "kernel_plugin_ratio": round(kern, 4),
+        "kernel_plugin_steps_per_s": round(kern_c, 1),
+        "kernel_plugin_first_run_s": round(compile_s, 2),
+        "plugin_batch_ratio": round(pbr, 4),
+        "plugin_batch_steps_per_s": round(pb_c, 1),
+    }
+
+
+def _batch_figures(
+    sc: Scenario, controller: str, repeats: int, n_runs: int, dur: float
+) -> dict[str, Any]:
+    reps = max(1, repeats // 2)
+    pb = _with(sc, duration=dur)
+    runs = [(pb, controller)] * n_runs
+    L.run_loop(runs[:2])
+    br, b_c, b_b = _ratio(
+        lambda: _time_group(runs), lambda: _bare_batch(pb, controller, n_runs), reps
+    )
+    out: dict[str, Any] = {
+        "batch_runs": n_runs,
+        "batch_threads": mjbatch.Batch(_group([(pb, controller)]).model, nsim=n_runs).nthread,
+        "batch_duration": dur,
+        "batch_steps_per_s": round(b_c, 1),
+        "bare_batch_steps_per_s": round(b_b, 1),
+        "batch_ratio": round(br, 4),
+    }
+    gust = load_scenario(scenarios_dir() / "gust.toml")
+    g = _with(gust, duration=dur, control={"period": gust.file.physics.timestep})
+    for lab, key in (("composite", "rotor_batch_ratio"), ("pid", "rotor_batch_ratio_pid")):
+        if lab not in [c.label for c in g.controllers]:
+            out[key], out[f"{key}_reason"] = None, f"gust.toml has no controller {lab!r}"
+            continue
+        gr = [(g, lab)] * n_runs
+        L.run_loop(gr[:2])
+        r, c, b = _ratio(lambda gr=gr: _time_group(gr), lambda lab=lab: _bare_batch(g, lab, n_runs),
+                         reps)  # fmt: skip
+        out[key] = round(r, 4)
+        out[f"{key.replace('_ratio', '')}_steps_per_s"] = round(c, 1)
+        out[f"bare_{key.replace('_ratio', '')}_steps_per_s"] = round(b, 1)
+    return out
+
+
+def _rrd_overhead(scenario_path: str, *, repeats: int) -> dict[str, Any]:
+    """Extra time of a run with --rrd as a fraction of the same run without it (imports done)."""
+    from quad_ctrl.outputs import OutputDir, write_csvs, write_summary
+    from quad_ctrl.outputs.recording import write_rrd
+    from quad_ctrl.runner import run_scenario
+
+    sc = load_scenario(scenario_path)
+    base_best, rrd_best = float("inf"), float("inf")
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeats):
+            for with_rrd in (False, True):
+                out = OutputDir(Path(tmp) / ("b" if not with_rrd else "r"), force=True)
+                t0 = time.perf_counter()
+                results = run_scenario(sc)
+                written = write_csvs(out, results)
+                if with_rrd:
+                    write_rrd(Path(tmp) / "x.rrd", sc, results)
+                write_summary(out, sc, results, written)
+                dt = time.perf_counter() - t0
+                if with_rrd:
+                    rrd_best = min(rrd_best, dt)
+                else:
+                    base_best = min(base_best, dt)
+    return {
+        "run_s": round(base_best, 4),
+        "run_with_rrd_s": round(rrd_best, 4),
+        "rrd_overhead": round((rrd_best - base_best) / base_best, 4),
+    }
+
+
+def _render(
+    scenario_path: str, *, frames: int = 40, width: int = 640, height: int = 480
+) -> dict[str, Any]:
+    """The video path's render stage against a bare mujoco.Renderer loop; encoding on its own.
+
+    The bare loop draws the same overlays (:func:`quad_ctrl.outputs.video.draw_overlays`), so
+    the ratio measures the video path's own overhead.
+    """
+    import mediapy
+
+    from quad_ctrl.model import QuadModel, build_model
+    from quad_ctrl.outputs.video import VideoSpec, configure_scene, draw_overlays, render_frames
+    from quad_ctrl.runner import run_scenario
+
+    sc = load_scenario(scenario_path)
+    results = run_scenario(sc)
+    n_tiles = len(results)
+    spec = VideoSpec(width=width, height=height, fps=frames / sc.file.duration)
+    model = build_model(sc.file.vehicle.mount)
+    configure_scene(model)
+    quad = QuadModel.from_model(model)
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, 0)
+    best_bare, best_ours = 0.0, 0.0
+    first = next(iter(results.values()))
+    for _ in range(2):
+        with mujoco.Renderer(model, height=height, width=width) as r:
+            r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
+            img = np.empty((height, width, 3), dtype=np.uint8)
+            t0 = time.perf_counter()
+            for j in range(frames * n_tiles):
+                k = (j * 37) % len(first.t)
+                data.qpos[quad.qpos_quat_adr : quad.qpos_quat_adr + 4] = first.quat_wxyz[k]
+                mujoco.mj_fwdPosition(model, data)
+                r.update_scene(data, camera="track")
+                draw_overlays(r.scene, quad, data, torque_world=first.dist_body[k],
+                              quat_ref_wxyz=first.quat_ref_wxyz[k])  # fmt: skip
+                r.render(out=img)
+            best_bare = max(best_bare, frames * n_tiles / (time.perf_counter() - t0))
+        t0 = time.perf_counter()
+        video = list(render_frames(sc, results, spec, progress=False))
+        best_ours = max(best_ours, len(video) * n_tiles / (time.perf_counter() - t0))
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        mediapy.write_video(Path(tmp) / "b.mp4", video, fps=30)
+        encode = len(video) / (time.perf_counter() - t0)
+    return {
+        "render_fps": round(best_ours, 2),
+        "bare_render_fps": round(best_bare, 2),
+        "render_ratio": round(best_ours / best_bare, 4),
+        "encode_fps": round(encode, 2),
+        "render_size": [width, height],
+        "render_tiles_per_frame": n_tiles,
+    }

@@ -1,0 +1,114 @@
+"""Every run's parameters, drawn up front from the sweep's seed, and the scenario they make."""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import re
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from quad_ctrl.errors import ConfigError
+from quad_ctrl.scenario import Scenario, scenario_from_data
+
+if TYPE_CHECKING:
+    from quad_ctrl.studies.sweep.schema import Sweep
+
+__all__ = ["draw", "scenario_for"]
+
+
+_PART = re.compile(r"([A-Za-z_]\w*)(?:\[(\d+)\])?")
+
+
+def _apply(raw: dict[str, Any], key: str, value: Any, *, src: str = "") -> None:
+    """Set ``key`` (dotted path with [i] items) in the raw scenario dict."""
+    parts = key.split(".")
+    node: Any = raw
+    for n, part in enumerate(parts):
+        m = _PART.fullmatch(part)
+        assert m is not None
+        name, idx = m.group(1), m.group(2)
+        last = n == len(parts) - 1
+        if name == "scale" and last and isinstance(node, dict):  # disturbances[i].scale
+            for field in ("amplitude", "value", "std", "impulse", "offset", "speed"):
+                if field in node:
+                    v = node[field]
+                    node[field] = [x * value for x in v] if isinstance(v, list) else v * value
+            return
+        if not isinstance(node, dict):
+            raise ConfigError(f"{src}: parameters: key {key!r}: {part!r} is not inside a table")
+        if last and idx is None:
+            node[name] = value
+            return
+        if name not in node:  # a missing optional table or vector: create it (validation judges)
+            node[name] = [0.0, 0.0, 0.0] if idx is not None else {}
+        if idx is not None:
+            seq = node[name]
+            if isinstance(seq, (int, float)) and last:  # scalar to expand, e.g. inertia_scale
+                seq = node[name] = [float(seq)] * 3
+            if not isinstance(seq, list) or int(idx) >= len(seq):
+                raise ConfigError(f"{src}: parameters: key {key!r}: no item {idx} in {name!r}")
+            if last:
+                seq[int(idx)] = value
+                return
+            node = seq[int(idx)]
+        else:
+            node = node[name]
+
+
+def draw(sweep: Sweep, limit: int | None = None) -> list[dict[str, float]]:
+    """Every run's parameter values (in run order), from the sweep's seed.
+
+    ``limit`` stops after that many runs (the first ones of the full draw).
+    """
+    sf = sweep.file
+    rng = np.random.default_rng(sf.seed)
+    grids = [p for p in sf.parameters if p.dist == "grid"]
+    points = itertools.product(*[p.values or () for p in grids]) if grids else iter([()])
+    out: list[dict[str, float]] = []
+    for point in points:
+        for _ in range(sf.runs):
+            if limit is not None and len(out) >= limit:
+                return out
+            row: dict[str, float] = {p.key: float(v) for p, v in zip(grids, point, strict=True)}
+            for p in sf.parameters:
+                if p.dist == "uniform":
+                    row[p.key] = float(rng.uniform(p.low, p.high))
+                elif p.dist == "loguniform":
+                    row[p.key] = float(np.exp(rng.uniform(np.log(p.low), np.log(p.high))))
+                elif p.dist == "normal":
+                    row[p.key] = float(rng.normal(p.mean, p.std))
+                elif p.dist == "choice":
+                    row[p.key] = float(rng.choice(np.asarray(p.values)))
+                elif p.dist == "so3_uniform":
+                    rot = Rotation.random(random_state=np.random.default_rng(rng.integers(2**63)))
+                    yaw, pitch, roll = rot.as_euler("ZYX")
+                    row["initial.yaw"], row["initial.pitch"] = float(yaw), float(pitch)
+                    row["initial.roll"] = float(roll)
+            out.append(row)
+    return out
+
+
+def scenario_for(sweep: Sweep, params: dict[str, float]) -> Scenario | str:
+    """The base scenario with ``params`` applied, or the validation message if they are invalid."""
+    raw = copy.deepcopy(sweep.base.raw)
+    if sweep.file.duration is not None:
+        raw["duration"] = sweep.file.duration
+    if any(k.startswith("initial.omega_body") for k in params):
+        raw.setdefault("initial", {}).pop("euler_rates_zyx", None)  # the sweep sets the body rate
+    for key, value in params.items():
+        if key.startswith("initial.") and key[8:] in ("yaw", "pitch", "roll"):
+            continue
+        _apply(raw, key, value, src=sweep.source)
+    if "initial.yaw" in params:
+        raw.setdefault("initial", {})["euler_zyx"] = [
+            params["initial.yaw"],
+            params["initial.pitch"],
+            params["initial.roll"],
+        ]
+    try:
+        return scenario_from_data(raw, f"{sweep.source}[run]")
+    except ConfigError as exc:
+        return str(exc).split(": ", 1)[-1]

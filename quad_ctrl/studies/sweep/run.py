@@ -1,0 +1,213 @@
+"""Running a sweep: chunk by chunk through the batched loop, in this process or on Dask."""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+from tqdm import tqdm
+
+from quad_ctrl import signals
+from quad_ctrl.batch import run_many
+from quad_ctrl.errors import ConfigError, escape_text
+from quad_ctrl.scenario import Scenario
+from quad_ctrl.studies.sweep.chunks import (
+    _chunk_key,
+    _chunk_ok,
+    _digest,
+    _schema,
+    _sweep_jobs,
+    sweep_identity,
+)
+from quad_ctrl.studies.sweep.draws import draw, scenario_for
+from quad_ctrl.studies.sweep.schema import METRICS, Sweep, total_runs
+
+__all__ = ["run_sweep"]
+
+
+def _success(rule: str, band: float, row: dict[str, Any]) -> bool:
+    ok = row["termination"] == "completed"
+    if rule == "settled":
+        fe = row.get("final_error")
+        ok = ok and fe is not None and math.isfinite(fe) and fe <= band
+    return bool(ok)
+
+
+def run_sweep(
+    sweep: Sweep, out: Any, *, resume: bool = False, progress: bool = True, nthread: int = 0,
+    scheduler: Any = None,
+) -> dict[str, Any]:  # fmt: skip
+    """Run (or finish) the sweep into the folder's ``.chunks``; returns timing information.
+
+    Args:
+        sweep: the sweep.
+        out: an :class:`quad_ctrl.outputs.OutputDir` (the caller commits it) or a folder path
+            (opened, locked and committed here).
+        resume: keep every finished chunk that verifies (readable, expected rows, schema and
+            parameters); a folder written by a different sweep is refused (ConfigError naming
+            what changed). Without it, the folder's earlier chunks are removed first.
+        progress: show a progress bar.
+        nthread: MuJoCo threads per batch (0: one).
+        scheduler: a Dask client, or None to run in this process.
+    """
+    from quad_ctrl.outputs import OutputDir
+
+    if isinstance(out, OutputDir):
+        return _run_sweep(sweep, out, resume, progress, nthread, scheduler)
+    with OutputDir(out, resume=resume, command="sweep") as od:
+        info = _run_sweep(sweep, od, resume, progress, nthread, scheduler)
+        n = total_runs(sweep.file)
+        od.commit(keep=[_chunk_key(lab, c0) for lab, c0 in _sweep_jobs(sweep, n)])
+    return info
+
+
+def _run_sweep(
+    sweep: Sweep, od: Any, resume: bool, progress: bool, nthread: int, scheduler: Any
+) -> dict[str, Any]:
+    sf = sweep.file
+    params = draw(sweep)
+    n = len(params)
+    band = sf.success.band or sweep.base.file.metrics.settling_band
+    parts = sweep_identity(sweep)
+    digest = _digest(parts)
+    prev = od.extra.get("sweep")
+    if resume and isinstance(prev, dict) and prev.get("hash") != digest:
+        changed = [
+            f"{k} {prev.get(k)!r} -> {v!r}" if k not in ("sweep_file", "base_scenario")
+            else f"{k} (content changed)"
+            for k, v in parts.items()
+            if prev.get(k) != v
+        ]  # fmt: skip
+        raise ConfigError(
+            f"{sweep.source}: --resume: {escape_text(od.path)} holds a different sweep "
+            f"({'; '.join(changed) or 'hash differs'}); run without --resume to start over, "
+            "or choose another --out"
+        )
+    if not resume or not isinstance(prev, dict):
+        for key in [k for k in od.files if k.startswith(".chunks/")]:
+            target = od.path / key
+            if target.is_file() and not target.is_symlink() and od._inside(target):
+                target.unlink()  # our own chunk of an earlier sweep (the manifest says so)
+            del od.files[key]
+    od.prepare_dir(".chunks")
+    od.extra["sweep"] = {"hash": digest, **parts}
+    jobs = _sweep_jobs(sweep, n)
+    od.declare([_chunk_key(lab, c0) for lab, c0 in jobs])
+    todo = []
+    for lab, c0 in jobs:
+        idxs = list(range(c0, min(n, c0 + sf.chunk)))
+        if not resume or _chunk_ok(od.path / _chunk_key(lab, c0), lab, idxs, params) is None:
+            todo.append((lab, c0))
+    t0 = time.perf_counter()
+    steps = 0
+    total = len({lab for lab, _ in jobs}) * n
+    done = sum(min(sf.chunk, n - c0) for lab, c0 in jobs if (lab, c0) not in todo)
+    bar = tqdm(total=total, initial=done, desc=f"sweep {sf.name}", unit="run",
+               disable=None if progress else True, smoothing=0.1)  # fmt: skip
+
+    def save(lab: str, c0: int, table: pa.Table) -> None:
+        key = _chunk_key(lab, c0)
+        pq.write_table(table, od.stage(key))
+        od.commit_one(key, record=False)  # listed (declared) before; renamed into place now
+        bar.update(table.num_rows)
+
+    try:
+        if scheduler is None:
+            for lab, c0 in todo:
+                signals.raise_if_requested()
+                idxs = list(range(c0, min(n, c0 + sf.chunk)))
+                save(lab, c0, _run_chunk(sweep, lab, idxs, params, band, nthread))
+                steps += sweep.base.n_steps * len(idxs)
+        else:
+            from distributed import as_completed
+
+            futures = {}
+            for lab, c0 in todo:
+                idxs = list(range(c0, min(n, c0 + sf.chunk)))
+                fut = scheduler.submit(_run_chunk, sweep, lab, idxs, params, band, 1, pure=False)
+                futures[fut] = (lab, c0, len(idxs))
+            for fut in as_completed(futures):
+                signals.raise_if_requested()
+                lab, c0, k = futures[fut]
+                save(lab, c0, fut.result())
+                steps += sweep.base.n_steps * k
+        signals.raise_if_requested()
+    finally:
+        bar.close()
+    wall = time.perf_counter() - t0
+    return {
+        "wall_s": wall,
+        "vehicle_steps": steps,
+        "chunks_run": len(todo),
+        "chunks_total": len(jobs),
+    }
+
+
+def _model_swept(sweep: Sweep) -> bool:
+    """Whether a swept key changes the compiled model (then each run's model is compiled)."""
+    model_tables = ("plant.", "physics.", "rotors.", "sensors.", "vehicle.")
+    return any(p.key.startswith(model_tables) for p in sweep.file.parameters)
+
+
+def _run_chunk(
+    sweep: Sweep,
+    label: str,
+    idxs: list[int],
+    params: list[dict[str, float]],
+    band: float,
+    nthread: int,
+) -> pa.Table:
+    scenarios: list[Scenario] = []
+    valid: list[int] = []
+    invalid: dict[int, str] = {}
+    compile_each = _model_swept(sweep)
+    for i in idxs:
+        sc = scenario_for(sweep, params[i])
+        if not isinstance(sc, str) and compile_each:
+            from quad_ctrl.resources import check_model
+
+            try:
+                check_model(sc)  # MuJoCo's compiler refuses it: an invalid run, not a crash
+            except ConfigError as exc:
+                sc = str(exc).split(": ", 1)[-1]
+        if isinstance(sc, str):
+            invalid[i] = sc
+        else:
+            scenarios.append(sc)
+            valid.append(i)
+    res = (
+        dict(
+            zip(
+                valid,
+                run_many(scenarios, label, nthread=nthread, poll=signals.raise_if_requested),
+                strict=True,
+            )
+        )
+        if scenarios
+        else {}
+    )
+    rows = []
+    keys = sorted({k for i in idxs for k in params[i]})
+    for i in idxs:
+        row: dict[str, Any] = {"run": i, "controller": label}
+        for k in keys:
+            row[f"param:{k}"] = params[i].get(k)
+        if i in res:
+            r = res[i]
+            for m in METRICS:
+                row[m] = r.get(m)
+            row["termination"] = r["termination"]
+            row["termination_time"] = r["termination_time"]
+            row["message"] = ""
+        else:
+            for m in METRICS:
+                row[m] = None
+            row["termination"] = "invalid_parameters"
+            row["termination_time"] = None
+            row["message"] = invalid[i]
+        row["success"] = _success(sweep.file.success.rule, band, row)
+        rows.append(row)
+    return pa.Table.from_pylist(rows, schema=_schema(keys))

@@ -1,0 +1,195 @@
+"""The sweep file: its schema (pydantic, strict), loading and validation, the run count."""
+
+from __future__ import annotations
+
+import copy
+import math
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from quad_ctrl.errors import ConfigError, ResourceLimitError, escape_text
+from quad_ctrl.scenario import (
+    Scenario,
+    _raise_validation,
+    _tuplify,
+    load_scenario,
+    scenario_from_data,
+)
+from quad_ctrl.studies.sweep.draws import draw, scenario_for
+
+__all__ = [
+    "MAX_RUNS",
+    "METRICS",
+    "Parameter",
+    "Success",
+    "Sweep",
+    "SweepFile",
+    "load_sweep",
+    "total_runs",
+]
+
+
+#: most runs per controller of one sweep (runs x grid points)
+MAX_RUNS = 1_000_000
+_MAX_SWEEP_BYTES = 1_000_000
+METRICS = ["iae", "ise", "itae", "peak_error", "settling_time", "peak_torque", "control_energy",
+           "observer_rms", "l2_ratio", "final_error"]  # fmt: skip
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(strict=True, extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class Parameter(_Strict):
+    """One ``[[parameters]]`` entry."""
+
+    key: str = Field(
+        min_length=1, max_length=200,
+        description="scenario key path (e.g. plant.inertia_scale[2], disturbances[0].scale, "
+        "initial.attitude, initial.omega_body[0], rotors.time_constant)",
+    )  # fmt: skip
+    dist: Literal["uniform", "normal", "loguniform", "choice", "grid", "so3_uniform"] = Field(
+        description="distribution"
+    )
+    low: float | None = Field(default=None, description="uniform/loguniform lower bound")
+    high: float | None = Field(default=None, description="uniform/loguniform upper bound")
+    mean: float | None = Field(default=None, description="normal mean")
+    std: Annotated[float, Field(gt=0)] | None = Field(default=None, description="normal std")
+    values: tuple[float, ...] | None = Field(default=None, description="choice/grid values")
+
+    @model_validator(mode="after")
+    def _check(self) -> Parameter:
+        d = self.dist
+        if d == "so3_uniform" and self.key != "initial.attitude":
+            raise ValueError("@key: so3_uniform applies to key 'initial.attitude'")
+        if self.key == "initial.attitude" and d != "so3_uniform":
+            raise ValueError("@dist: initial.attitude takes dist = 'so3_uniform'")
+        if d in ("uniform", "loguniform"):
+            if self.low is None or self.high is None or not self.low < self.high:
+                raise ValueError(f"@low: {d} needs low < high (got {self.low}, {self.high})")
+            if d == "loguniform" and self.low <= 0:
+                raise ValueError(f"@low: loguniform needs low > 0 (got {self.low})")
+        if d == "normal" and (self.mean is None or self.std is None):
+            raise ValueError("@mean: normal needs mean and std")
+        if d in ("choice", "grid") and not self.values:
+            raise ValueError(f"@values: {d} needs a non-empty values list")
+        if d == "so3_uniform" and self.key != "initial.attitude":
+            raise ValueError("@key: so3_uniform applies to key 'initial.attitude'")
+        if self.key == "initial.attitude" and d != "so3_uniform":
+            raise ValueError("@dist: initial.attitude takes dist = 'so3_uniform'")
+        if not re.fullmatch(r"[A-Za-z_][\w]*(\[\d+\])?(\.[A-Za-z_]\w*(\[\d+\])?)*", self.key):
+            raise ValueError(f"@key: not a key path: {self.key!r}")
+        return self
+
+
+class Success(_Strict):
+    """``[success]``: what counts as a successful run."""
+
+    rule: Literal["settled", "completed"] = Field(
+        default="settled", description="'settled': completed and final error inside the band"
+    )
+    band: Annotated[float, Field(gt=0)] | None = Field(
+        default=None, description="band [rad] (default: the base scenario's settling band)"
+    )
+
+
+class SweepFile(_Strict):
+    """A sweep file."""
+
+    name: str = Field(pattern=r"^[A-Za-z0-9_.-]{1,64}$", description="sweep name")
+    base: str = Field(min_length=1, description="base scenario: a shipped name or a path")
+    seed: int = Field(ge=0, le=2**63 - 1, description="seed of the parameter draws")
+    runs: Annotated[int, Field(ge=1, le=1_000_000)] = Field(
+        description="random draws (per grid point when grid parameters are given)"
+    )
+    controllers: tuple[str, ...] | None = Field(default=None, description="labels (default: all)")
+    chunk: Annotated[int, Field(ge=1, le=4096)] = Field(default=256, description="runs per batch")
+    duration: Annotated[float, Field(gt=0, le=1e5)] | None = Field(
+        default=None, description="override the base scenario's duration [s] (at most 1e5)"
+    )
+    success: Success = Success()
+    parameters: tuple[Parameter, ...] = Field(default=(), description="[[parameters]]")
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep: its file, base scenario and source path."""
+
+    file: SweepFile
+    base: Scenario
+    source: str
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and validate a sweep file (ConfigError on any problem)."""
+    from quad_ctrl.paths import shipped_scenarios
+    from quad_ctrl.resources import read_regular
+
+    p = Path(path)
+    src = escape_text(path)
+    blob = read_regular(p, "sweep file", _MAX_SWEEP_BYTES)  # regular files only (no FIFO)
+    try:
+        text = blob.decode("utf-8")
+        raw = tomllib.loads(text)
+    except UnicodeDecodeError:
+        raise ConfigError(f"{src}: not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{src}: TOML syntax error: {exc}") from None
+    except (RecursionError, ValueError) as exc:
+        raise ConfigError(f"{src}: TOML rejected: {exc}") from None
+    data = _tuplify(raw)
+    try:
+        sf = SweepFile.model_validate(data)
+    except ValidationError as exc:
+        _raise_validation(exc, src, text, data=data)
+        raise
+    base_path = (p.parent / sf.base) if (p.parent / sf.base).is_file() else None
+    if base_path is None:
+        shipped = shipped_scenarios()
+        if sf.base not in shipped:
+            raise ConfigError(
+                f"{src}: base: scenario {sf.base!r} not found (shipped: {', '.join(shipped)})"
+            )
+        base_path = shipped[sf.base]
+    base = load_scenario(base_path)
+    for lab in sf.controllers or ():
+        base.controller(lab)
+    total = total_runs(sf)  # counted from the grid sizes, before anything is materialised
+    if total > MAX_RUNS:
+        grids = [len(q.values or ()) for q in sf.parameters if q.dist == "grid"]
+        raise ResourceLimitError(
+            f"{src}: runs x grid points = {sf.runs} x {' x '.join(map(str, grids))} = "
+            f"{total:.3g} runs, over the cap of {MAX_RUNS:.0e} runs per controller"
+        )
+    sweep = Sweep(sf, base, src)
+    # a parameter key the scenario schema does not know is a sweep-file error, not a failed run
+    sample = draw(sweep, limit=16)
+    tried = [scenario_for(sweep, row) for row in sample]
+    first = tried[0]
+    if isinstance(first, str) and "unknown key" in first:
+        raise ConfigError(f"{src}: parameters: {first}")
+    if all(isinstance(t, str) for t in tried):
+        raise ConfigError(
+            f"{src}: every one of the first {len(tried)} runs has invalid parameters, e.g. "
+            f"{tried[0]}"
+        )
+    from quad_ctrl.resources import check_model
+
+    check_model(base if sf.duration is None else _with_duration(base, sf.duration, src))
+    return sweep
+
+
+def _with_duration(base: Scenario, duration: float, src: str) -> Scenario:
+    raw = copy.deepcopy(base.raw)
+    raw["duration"] = duration
+    return scenario_from_data(raw, f"{src}[duration]")
+
+
+def total_runs(sf: SweepFile) -> int:
+    """Runs per controller: ``runs`` times the product of the grid sizes (no materialising)."""
+    return sf.runs * math.prod(len(q.values or ()) for q in sf.parameters if q.dist == "grid")
