@@ -230,7 +230,7 @@ def render_frames(
 ) -> Iterator[NDArray[np.uint8]]:
     """Yield the tiled frames (H, W x n_controllers, 3) uint8, one per video frame."""
     sf = scenario.file
-    model = build_model(sf.vehicle.mount)
+    model = build_model(sf.vehicle.mount, vehicle=getattr(scenario, "vehicle_info", None))
     configure_scene(model)
     quad = QuadModel.from_model(model)
     data = mujoco.MjData(model)

@@ -140,29 +140,37 @@ def bench(
         batch_runs: runs per batch.
         batch_duration: simulated time of each batched run [s].
     """
+    from quad_ctrl.progress import progress
+
     sc = _with(load_scenario(scenario_path), duration=duration)
-    L.run_loop([(sc, controller)])  # compile and warm caches
-    ratio, closed, bare = _ratio(
-        lambda: _time_group([(sc, controller)]), lambda: _bare_single(sc, controller), repeats
-    )
-    out: dict[str, Any] = {
-        "bare_steps_per_s": round(bare, 1),
-        "closed_loop_steps_per_s": round(closed, 1),
-        "ratio": round(ratio, 4),
-        "scenario": str(scenario_path),
-        "controller": controller,
-        "integrator": sc.file.physics.integrator,
-        "timestep": sc.file.physics.timestep,
-        "control_period": sc.file.control.period,
-        "steps": sc.n_steps,
-        "repeats": repeats,
-    }
-    if not extras:
-        return out
-    out.update(_plugin_figures(sc, repeats, batch_runs, batch_duration))
-    out.update(_batch_figures(sc, controller, repeats, batch_runs, batch_duration))
-    out.update(_rrd_overhead(scenario_path, repeats=max(2, repeats // 2)))
-    out.update(_render(scenario_path))
+    with progress(5 if extras else 1, "bench", unit="part") as bar:
+        L.run_loop([(sc, controller)])  # compile and warm caches
+        ratio, closed, bare = _ratio(
+            lambda: _time_group([(sc, controller)]), lambda: _bare_single(sc, controller), repeats
+        )
+        bar.update(1)
+        out: dict[str, Any] = {
+            "bare_steps_per_s": round(bare, 1),
+            "closed_loop_steps_per_s": round(closed, 1),
+            "ratio": round(ratio, 4),
+            "scenario": str(scenario_path),
+            "controller": controller,
+            "integrator": sc.file.physics.integrator,
+            "timestep": sc.file.physics.timestep,
+            "control_period": sc.file.control.period,
+            "steps": sc.n_steps,
+            "repeats": repeats,
+        }
+        if not extras:
+            return out
+        for part in (
+            lambda: _plugin_figures(sc, repeats, batch_runs, batch_duration),
+            lambda: _batch_figures(sc, controller, repeats, batch_runs, batch_duration),
+            lambda: _rrd_overhead(scenario_path, repeats=max(2, repeats // 2)),
+            lambda: _render(scenario_path),
+        ):
+            out.update(part())
+            bar.update(1)
     return out
 
 
@@ -285,7 +293,7 @@ def _render(
     results = run_scenario(sc)
     n_tiles = len(results)
     spec = VideoSpec(width=width, height=height, fps=frames / sc.file.duration)
-    model = build_model(sc.file.vehicle.mount)
+    model = build_model(sc.file.vehicle.mount, vehicle=getattr(sc, "vehicle_info", None))
     configure_scene(model)
     quad = QuadModel.from_model(model)
     data = mujoco.MjData(model)
