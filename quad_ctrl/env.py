@@ -213,7 +213,7 @@ def load(
     sc = load_scenario(scenario)  # a path, or a shipped name (the CLI's rule)
     sf = sc.file
     # the loop's own model of the plant (it steps rotor lag, delays and noise itself)
-    model = copy.copy(plant_models([sc])[0][0])
+    model = copy.copy(plant_models([sc], batched=False)[0][0])
     if sf.vehicle.actuation == "torque" and sf.vehicle.torque_limit is not None:
         ids = list(QuadModel.from_model(model).torque_ids)  # the MJCF leaves them unlimited
         model.actuator_ctrllimited[ids] = 1

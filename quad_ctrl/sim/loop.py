@@ -160,13 +160,18 @@ class _Group:
         sc0 = members[0].scenario
         # each run's model made the same way alone or in a batch: bit-identical numbers
         if agent is not None:  # a Session: the caller's model and data, the caller's commands
+            q_a = QuadModel.from_model(agent[0])
             self.models, one_base = [agent[0]], True
+            self.principal = [np.array(agent[0].body_inertia[q_a.body_id])]
         else:
-            self.models, one_base = plant_models([mem.scenario for mem in members])
-        # the plant's body-frame diagonal (reported) and MuJoCo's principal moments (batched)
-        self.inertias = [QuadModel.from_model(mk).inertia.copy() for mk in self.models]
-        self.principal = [
-            np.array(mk.body_inertia[QuadModel.from_model(mk).body_id]) for mk in self.models
+            self.models, self.principal, one_base = plant_models(
+                [mem.scenario for mem in members], batched=n > 1
+            )
+        # the plant's body-frame diagonal (reported): the principal moments when the principal
+        # axes are the body axes (every shared base), else the compiled model's own
+        self.inertias = [
+            pk.copy() if (one_base and n > 1) else QuadModel.from_model(mk).inertia.copy()
+            for mk, pk in zip(self.models, self.principal, strict=True)
         ]
         self.model = self.models[0]
         self.quad = QuadModel.from_model(self.model)
@@ -208,7 +213,7 @@ class _Group:
         else:
             self.data = None
             b = mjbatch.Batch(m, nsim=n, nthread=nthread)
-            if len({id(mk) for mk in self.models}) > 1:
+            if one_base or len({id(mk) for mk in self.models}) > 1:
                 if one_base:
                     # one model, per-run inertia (mj_setConst per run, as a single run's model
                     # is made): the cheaper batch layout, the same numbers

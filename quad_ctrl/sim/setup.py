@@ -141,45 +141,59 @@ def base_model(sc: Scenario) -> mujoco.MjModel:
     return _BASE_MODELS[key]
 
 
-def plant_models(scenarios: list[Scenario]) -> tuple[list[mujoco.MjModel], bool]:
-    """One model per run with its plant inertia, all made the same way (single or batched).
+def plant_models(
+    scenarios: list[Scenario], *, batched: bool
+) -> tuple[list[mujoco.MjModel], list[F64], bool]:
+    """The model of each run with its plant inertia, made the same way single or batched.
 
-    For a body whose principal axes are the body axes (every shipped vehicle but x2_class) the
-    base model is copied, its diagonal inertia set (explicit, or the MJCF's scaled per axis) and
-    MuJoCo's derived constants recomputed (``mj_setConst``); otherwise the scenario's model is
-    compiled from the spec (the scale then acts on the full tensor). Equal plants share a model.
+    For a body whose principal axes are the body axes (every shipped vehicle but x2_class and
+    micro) the plant is the base model with its diagonal inertia set (explicit, or the MJCF's
+    scaled per axis) and MuJoCo's derived constants recomputed (``mj_setConst``): a single run
+    gets such a copy; a batch of them shares the base model and expands ``body_inertia`` (the
+    same constants per run, no model per run held in memory). Other bodies compile the
+    scenario's model from the spec (the scale then acts on the full tensor); equal plants share.
 
     Returns:
-        The models, and whether all of them are one base model with another diagonal inertia
-        (a batch can then expand ``body_inertia`` instead of holding a model per run).
+        The models (the shared base for a batch on one base), each run's principal moments of
+        inertia [kg m^2], and whether all runs share one base model.
     """
     out: list[mujoco.MjModel] = []
+    principal: list[F64] = []
     bases: set[int] = set()
     all_fast = True
     made: dict[str, mujoco.MjModel] = {}
     for sc in scenarios:
         base = base_model(sc)
-        q = QuadModel.from_model(base)
-        b = q.body_id
+        b = QuadModel.from_model(base).body_id
         plant = sc.file.plant
         fast = bool(np.all(np.abs(base.body_iquat[b] - [1.0, 0.0, 0.0, 0.0]) < 1e-15))
-        if plant.inertia is not None:
-            j = np.asarray(plant.inertia, dtype=float)
-        else:
-            j = np.asarray(base.body_inertia[b], dtype=float) * np.asarray(plant.scale3(), float)
         bases.add(id(base))
         all_fast = all_fast and fast
-        key = repr((id(base), fast, j.tolist(), sorted(model_kwargs(sc).items())))
-        if key not in made:
-            if fast:
-                m = copy.copy(base)
-                m.body_inertia[b] = j
-                mujoco.mj_setConst(m, mujoco.MjData(m))
+        if fast:
+            if plant.inertia is not None:
+                j = np.asarray(plant.inertia, dtype=float)
             else:
-                m = build_model(sc.file.vehicle.mount, **model_kwargs(sc))
-            made[key] = m
-        out.append(made[key])
-    return out, all_fast and len(bases) == 1
+                j = np.asarray(base.body_inertia[b], dtype=float) * np.asarray(
+                    plant.scale3(), float
+                )
+            out.append(base)
+            principal.append(j)
+        else:
+            key = repr(sorted(model_kwargs(sc).items()))
+            if key not in made:
+                made[key] = build_model(sc.file.vehicle.mount, **model_kwargs(sc))
+            out.append(made[key])
+            principal.append(np.array(made[key].body_inertia[b], dtype=float))
+    one_base = all_fast and len(bases) == 1
+    if not (batched and one_base):  # each run its own model: copy the fast ones
+        for k, (sc, m) in enumerate(zip(scenarios, out, strict=True)):
+            if m is base_model(sc):  # a fast plant: its own copy with its inertia
+                mk = copy.copy(m)
+                b = QuadModel.from_model(mk).body_id
+                mk.body_inertia[b] = principal[k]
+                mujoco.mj_setConst(mk, mujoco.MjData(mk))
+                out[k] = mk
+    return out, principal, one_base
 
 
 def inertia_of(sc: Scenario) -> F64:

@@ -8,11 +8,11 @@ from typing import Any
 
 import pyarrow as pa
 import pyarrow.parquet as pq
-from tqdm import tqdm
 
 from quad_ctrl import signals
 from quad_ctrl.batch import run_many
 from quad_ctrl.errors import ConfigError, escape_text
+from quad_ctrl.progress import progress as progress_bar
 from quad_ctrl.scenario import Scenario
 from quad_ctrl.studies.sweep.chunks import (
     _chunk_key,
@@ -105,8 +105,8 @@ def _run_sweep(
     steps = 0
     total = len({lab for lab, _ in jobs}) * n
     done = sum(min(sf.chunk, n - c0) for lab, c0 in jobs if (lab, c0) not in todo)
-    bar = tqdm(total=total, initial=done, desc=f"sweep {sf.name}", unit="run",
-               disable=None if progress else True, smoothing=0.1)  # fmt: skip
+    bar = progress_bar(total, f"sweep {sf.name}", unit="run", initial=done, enabled=progress)
+    bar.__enter__()
 
     def save(lab: str, c0: int, table: pa.Table) -> None:
         key = _chunk_key(lab, c0)
@@ -136,7 +136,7 @@ def _run_sweep(
                 steps += sweep.base.n_steps * k
         signals.raise_if_requested()
     finally:
-        bar.close()
+        bar.__exit__(None, None, None)
     wall = time.perf_counter() - t0
     return {
         "wall_s": wall,
