@@ -1,34 +1,9 @@
-"""Build the simulated vehicle from its MJCF and read it by name (see :mod:`quad_ctrl.vehicle`).
+"""Moved to :mod:`quad_ctrl.sim.vehicle`; this old path is the very same module object.
 
-Kept for the imports that predate :mod:`quad_ctrl.vehicle`, which holds the implementation.
+``from quad_ctrl.model import QuadModel, build_model, base_inertia`` (the names the 0.2 module
+re-exported, and every other name of the vehicle package) keeps working.
 """
 
-from __future__ import annotations
+from quad_ctrl._compat import alias
 
-from quad_ctrl.vehicle import (
-    ROTORS,
-    SHIPPED_VEHICLES,
-    TORQUES,
-    QuadModel,
-    VehicleInfo,
-    base_inertia,
-    build_model,
-    build_vehicle,
-    inspect_vehicle,
-    resolve_vehicle,
-    shipped_vehicles,
-)
-
-__all__ = [
-    "ROTORS",
-    "SHIPPED_VEHICLES",
-    "TORQUES",
-    "QuadModel",
-    "VehicleInfo",
-    "base_inertia",
-    "build_model",
-    "build_vehicle",
-    "inspect_vehicle",
-    "resolve_vehicle",
-    "shipped_vehicles",
-]
+alias(__name__, "quad_ctrl.sim.vehicle")

@@ -6,6 +6,7 @@ import io
 import json
 import re
 import shlex
+import shutil
 import subprocess
 import sys
 
@@ -285,3 +286,19 @@ def test_the_gymnasium_example_prints_what_the_readme_says(tmp_path):
     assert ret == pytest.approx(float(said.group(1)), rel=5e-3)
     assert dur == pytest.approx(float(said.group(2)))
     assert err == pytest.approx(float(said.group(3)), abs=1e-3)
+
+
+def test_code_in_the_docs_is_formatted_as_ci_wants():
+    # CI runs `ruff format --check .`, which formats the Python blocks of Markdown files too
+    ruff = shutil.which("ruff")
+    if ruff is None:
+        pytest.skip("ruff is not installed")
+    docs = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+    out = subprocess.run(
+        [ruff, "format", "--check", "--diff", *map(str, docs)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert out.returncode == 0, out.stdout + out.stderr

@@ -1,35 +1,14 @@
-"""Robustness analysis of any controller on any scenario (``quad-ctrl analyze``).
+"""Moved to :mod:`quad_ctrl.studies.analysis`; this old path is the very same package object.
 
-* :mod:`~quad_ctrl.analysis.l2gain`: worst-case empirical L2 gain from zero state (frequency,
-  direction and amplitude search);
-* :mod:`~quad_ctrl.analysis.roa`: region of attraction over initial attitudes uniform on SO(3);
-* :mod:`~quad_ctrl.analysis.hji`: the HJI inequality (8) of the ``hinf`` law, exact in omega;
-* :mod:`~quad_ctrl.analysis.linear`: closed-form gains of the linearised loop (known answers);
-* :mod:`~quad_ctrl.analysis.report`: everything per controller, and the figures.
+Each submodule is registered under its old name too, so ``import quad_ctrl.analysis.hji`` and
+``from quad_ctrl.analysis.variants import gain_scenario`` reach the one module object (never a
+second copy), and patching either name patches both.
 """
 
-from quad_ctrl.analysis.hji import hji_region, hji_sup_omega, hji_value, holds_up_to
-from quad_ctrl.analysis.l2gain import GainSearch, l2_gain_search
-from quad_ctrl.analysis.linear import discrete_axis_gain, hinf_norm, linear_axis_gain
-from quad_ctrl.analysis.report import analyze, figures, summary_line
-from quad_ctrl.analysis.roa import region_of_attraction
+import pkgutil
 
-#: the HJI check (exact in omega): the name of the first release
-hji_check = hji_region
+from quad_ctrl._compat import alias
 
-__all__ = [
-    "GainSearch",
-    "analyze",
-    "discrete_axis_gain",
-    "figures",
-    "hinf_norm",
-    "hji_check",
-    "hji_region",
-    "hji_sup_omega",
-    "hji_value",
-    "holds_up_to",
-    "l2_gain_search",
-    "linear_axis_gain",
-    "region_of_attraction",
-    "summary_line",
-]
+_new = alias(__name__, "quad_ctrl.studies.analysis")
+for _sub in pkgutil.iter_modules(_new.__path__):
+    alias(f"{__name__}.{_sub.name}", f"{_new.__name__}.{_sub.name}")

@@ -9,8 +9,9 @@
                                          (also ``quad_ctrl.acceptance``)
 :mod:`quad_ctrl.studies.authority`       torque authority of a vehicle against its disturbances
                                          (also ``quad_ctrl.authority``)
+:mod:`quad_ctrl.studies.analysis`        ``quad-ctrl analyze``: L2 gain, region of attraction, HJI
+                                         (also ``quad_ctrl.analysis``)
 =======================================  ========================================================
 
-The stability and gain analysis stays :mod:`quad_ctrl.analysis` for now. Nothing is imported
-here: each study pulls in only what it needs.
+Nothing is imported here: each study pulls in only what it needs.
 """

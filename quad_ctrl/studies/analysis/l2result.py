@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from quad_ctrl.analysis.directions import normalise
+from quad_ctrl.studies.analysis.directions import normalise
 
 __all__ = ["result"]
 

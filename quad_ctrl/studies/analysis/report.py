@@ -8,12 +8,12 @@ from typing import Any
 
 import numpy as np
 
-from quad_ctrl.analysis.hji import hji_not_applicable, hji_region
-from quad_ctrl.analysis.l2gain import GainSearch, l2_gain_search, planned_runs
-from quad_ctrl.analysis.linear import discrete_axis_gain, hinf_norm
-from quad_ctrl.analysis.roa import DEFAULT_ALTITUDE_LOSS_M, region_of_attraction
-from quad_ctrl.analysis.variants import sensor_age
 from quad_ctrl.scenario import Scenario
+from quad_ctrl.studies.analysis.hji import hji_not_applicable, hji_region
+from quad_ctrl.studies.analysis.l2gain import GainSearch, l2_gain_search, planned_runs
+from quad_ctrl.studies.analysis.linear import discrete_axis_gain, hinf_norm
+from quad_ctrl.studies.analysis.roa import DEFAULT_ALTITUDE_LOSS_M, region_of_attraction
+from quad_ctrl.studies.analysis.variants import sensor_age
 
 __all__ = ["analyze", "figures", "plant_inertia", "summary_line"]
 
@@ -23,7 +23,7 @@ def plant_inertia(sc: Scenario) -> np.ndarray:
     p = sc.file.plant
     if p.inertia is not None:
         return np.asarray(p.inertia, dtype=np.float64)
-    from quad_ctrl.model import base_inertia
+    from quad_ctrl.sim.vehicle import base_inertia
 
     return np.asarray(base_inertia()) * np.asarray(p.scale3())
 
@@ -166,7 +166,7 @@ def summary_line(label: str, e: dict[str, Any]) -> str:
 
 def figures(out_dir: Path | str, result: dict[str, Any]) -> list[str]:
     """l2_gain.png, roa.png and (if any law is certified) hji.png in ``out_dir``."""
-    from quad_ctrl import figstyle
+    import quad_ctrl.outputs.figstyle as figstyle
 
     plt = figstyle.plt
     out = Path(out_dir)

@@ -20,7 +20,7 @@ loop's L2 gain, so the search reports the largest ratio it measured, with its in
    rounds of local perturbation of v.
 
 Each sinusoid gets a random (seeded) common phase. Sensor noise and bias are switched off for
-these runs (:func:`quad_ctrl.analysis.variants.gain_scenario`).
+these runs (:func:`quad_ctrl.studies.analysis.variants.gain_scenario`).
 """
 
 from __future__ import annotations
@@ -34,11 +34,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from quad_ctrl.analysis.directions import m_directions, m_from_gains, normalise, top_direction
-from quad_ctrl.analysis.l2result import result
-from quad_ctrl.analysis.variants import Probe, gain_scenario, probe_timing
 from quad_ctrl.batch import run_many
 from quad_ctrl.scenario import Scenario
+from quad_ctrl.studies.analysis.directions import (
+    m_directions,
+    m_from_gains,
+    normalise,
+    top_direction,
+)
+from quad_ctrl.studies.analysis.l2result import result
+from quad_ctrl.studies.analysis.variants import Probe, gain_scenario, probe_timing
 
 __all__ = ["GainSearch", "default_amplitude_range", "l2_gain_search", "planned_runs"]
 
@@ -95,7 +100,7 @@ def default_amplitude_range(sc: Scenario) -> tuple[float, float, str]:
     the scenario's collective thrust (a larger sinusoid saturates the rotors by design).
     """
     if sc.file.vehicle.actuation == "rotors":
-        from quad_ctrl.authority import authority_report
+        from quad_ctrl.studies.authority import authority_report
 
         rep = authority_report(sc)
         auth = min(v["authority"] for v in rep["axes"].values()) if rep else 0.0

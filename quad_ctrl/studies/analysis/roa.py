@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from quad_ctrl.analysis.variants import initial_attitude_scenario
 from quad_ctrl.batch import run_many
 from quad_ctrl.scenario import Scenario
+from quad_ctrl.studies.analysis.variants import initial_attitude_scenario
 
 __all__ = ["DEFAULT_ALTITUDE_LOSS_M", "region_of_attraction"]
 

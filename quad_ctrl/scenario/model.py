@@ -1,0 +1,134 @@
+"""The validated scenario (:class:`Scenario`) and its controller and disturbance entries."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from quad_ctrl.controllers import ControllerParams
+from quad_ctrl.disturbances import DisturbanceParams
+from quad_ctrl.errors import UnknownPluginError
+from quad_ctrl.scenario.schema import ScenarioFile
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """One controller entry: its label, registered name, class and validated params."""
+
+    label: str
+    name: str
+    cls: type
+    params: ControllerParams
+    tuning: dict[str, Any] | None = None
+
+
+@dataclass(frozen=True)
+class DisturbanceSpec:
+    """One disturbance entry: registered name, class and validated params."""
+
+    name: str
+    cls: type
+    params: DisturbanceParams
+    relative: dict[str, Any] | None = None
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario.
+
+    Attributes:
+        file: the validated top-level tables.
+        controllers: controller entries in file order.
+        disturbances: disturbance entries in file order.
+        source: the file path ("<string>" when parsed from text).
+        text: the file's text.
+        vehicle_info: the vehicle as loaded (:class:`quad_ctrl.vehicle.VehicleInfo`): its
+            file, mass, inertia, authority; pass it to ``build_model(vehicle=...)``.
+    """
+
+    file: ScenarioFile
+    controllers: tuple[ControllerSpec, ...]
+    disturbances: tuple[DisturbanceSpec, ...]
+    source: str = "<string>"
+    text: str = ""
+    raw: dict[str, Any] = field(default_factory=dict)
+    vehicle_info: Any = None
+
+    def vehicle_summary(self) -> dict[str, Any] | None:
+        """``summary.json``'s ``vehicle``: {model, sha256, mass, inertia, added}."""
+        return None if self.vehicle_info is None else self.vehicle_info.summary()
+
+    @property
+    def name(self) -> str:
+        """Scenario name (the file's ``name`` or its stem)."""
+        if self.file.name:
+            return self.file.name
+        return Path(self.source).stem if self.source != "<string>" else "scenario"
+
+    @property
+    def n_sub(self) -> int:
+        """Physics steps per control period."""
+        return round(self.file.control.period / self.file.physics.timestep)
+
+    @property
+    def n_steps(self) -> int:
+        """Physics steps in the run (duration rounded down to whole control periods)."""
+        n_ctrl = math.floor(self.file.duration / self.file.control.period + 1e-9)
+        return n_ctrl * self.n_sub
+
+    def controller(self, label: str) -> ControllerSpec:
+        """The entry labelled ``label`` (ConfigError listing the labels otherwise)."""
+        for c in self.controllers:
+            if c.label == label:
+                return c
+        raise UnknownPluginError(
+            f"controller {label!r} is not in scenario {self.source}; "
+            f"valid: {', '.join(c.label for c in self.controllers)}"
+        )
+
+    def disturbance_tracks(self, t: Any, rng: Any) -> tuple[Any, Any]:
+        """The summed disturbances at times ``t`` [s]: (body (N, 3), world (N, 3)) [N m].
+
+        Each model is built fresh and draws its random parameters from ``rng`` in file order.
+        """
+        from quad_ctrl.disturbances import sum_by_frame
+
+        dists = [d.cls(d.params) for d in self.disturbances]
+        for d in dists:
+            d.reset(rng)
+        return sum_by_frame(dists, t)
+
+    def wrench_tracks(self, t: Any, rng: Any) -> Any:
+        """The summed disturbance wrench at times ``t`` [s] (a WrenchTracks).
+
+        Torques, forces, wind and drag coefficients: :func:`quad_ctrl.disturbances.wrench_tracks`.
+
+        Each model is built fresh and draws its random parameters from ``rng`` in file order,
+        as in :meth:`disturbance_tracks` (the same draws for the same generator state).
+        """
+        from quad_ctrl.disturbances import wrench_tracks
+
+        dists = [d.cls(d.params) for d in self.disturbances]
+        for d in dists:
+            d.reset(rng)
+        return wrench_tracks(dists, t)
+
+    def to_json(self) -> dict[str, Any]:
+        """The parsed scenario as JSON-ready data (for summary.json)."""
+        data = self.file.model_dump(mode="json")
+        data["controllers"] = {
+            c.label: {
+                "controller": c.name,
+                **c.params.model_dump(mode="json", by_alias=True),
+                **({"tuning": c.tuning} if c.tuning is not None else {}),
+            }
+            for c in self.controllers
+        }
+        data["disturbances"] = [
+            {**d.params.model_dump(mode="json"), **({"relative": d.relative} if d.relative else {})}
+            for d in self.disturbances
+        ]
+        data["name"] = self.name
+        return data

@@ -1,0 +1,203 @@
+"""The scenario file's top level (:class:`ScenarioFile`) and its checking tables.
+
+Here: ``[acceptance]``, ``[limits]``, ``[metrics]``; the other tables are in
+:mod:`~quad_ctrl.scenario.schema_vehicle` and :mod:`~quad_ctrl.scenario.schema_flight`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from pydantic import Field, model_validator
+
+from quad_ctrl.scenario.schema_common import NonNeg, Positive, _Strict
+from quad_ctrl.scenario.schema_flight import (
+    POSITION_REFERENCES,
+    Altitude,
+    Position,
+    RateLoop,
+    Reference,
+)
+from quad_ctrl.scenario.schema_vehicle import (
+    Control,
+    Fault,
+    Initial,
+    Physics,
+    Plant,
+    Rotors,
+    Sensors,
+    Vehicle,
+)
+
+
+class Acceptance(_Strict):
+    """``[acceptance]``: criteria every controller's run is checked against (exit 1 if failed)."""
+
+    max_att_err: Positive | None = Field(
+        default=None, description="peak attitude error limit [rad]"
+    )
+    max_att_err_after: NonNeg = Field(
+        default=0.0, description="evaluate max_att_err from this time on [s] (e.g. after a step)"
+    )
+    max_final_error: Positive | None = Field(
+        default=None, description="final attitude error limit [rad]"
+    )
+    max_settling_time: Positive | None = Field(default=None, description="settling-time limit [s]")
+    max_time_saturated: NonNeg | None = Field(
+        default=None, description="limit on time with a saturated rotor [s]"
+    )
+    max_altitude_error: Positive | None = Field(
+        default=None, description="peak |z - z_ref| limit in free flight [m]"
+    )
+    max_overshoot: NonNeg | None = Field(
+        default=None, description="overshoot limit of a step reference (a fraction, 0.1 = 10 %) [-]"
+    )
+    max_rise_time: Positive | None = Field(
+        default=None, description="10-90 % rise-time limit of a step reference [s]"
+    )
+    max_tracking_rms_att: Positive | None = Field(
+        default=None, description="RMS attitude error to the reference limit [rad]"
+    )
+    max_tracking_rms_pos: Positive | None = Field(
+        default=None, description="RMS position error to the reference limit [m]"
+    )
+    max_position_peak_error: Positive | None = Field(
+        default=None, description="peak |p - p_ref| limit [m]"
+    )
+
+
+class Limits(_Strict):
+    """``[limits]``: the health envelope."""
+
+    omega_max: Positive = Field(
+        default=100.0, description="body-rate magnitude that ends a run as out_of_envelope [rad/s]"
+    )
+
+
+class MetricsCfg(_Strict):
+    """``[metrics]``: metric settings."""
+
+    settling_band: Positive = Field(
+        default=0.02, le=math.pi, description="attitude-error band for settling_time [rad]"
+    )
+
+
+class ScenarioFile(_Strict):
+    """The top level of a scenario file (controller and disturbance tables validated apart)."""
+
+    name: str | None = Field(
+        default=None,
+        min_length=1,
+        max_length=64,
+        pattern=r"^[A-Za-z0-9_.-]+$",
+        description="scenario name (default: file stem); names the default output folder",
+    )
+    description: str = Field(default="", max_length=4000, description="free text")
+    seed: int = Field(ge=0, le=2**63 - 1, description="seed of the scenario's random generator")
+    duration: Positive = Field(le=1e5, description="simulated time [s]")
+    physics: Physics
+    control: Control
+    vehicle: Vehicle
+    plant: Plant = Plant()
+    initial: Initial = Initial()
+    limits: Limits = Limits()
+    metrics: MetricsCfg = MetricsCfg()
+    reference: Reference = Reference()
+    rotors: Rotors = Rotors()
+    faults: tuple[Fault, ...] = Field(default=(), description="[[faults]]: injected faults")
+    sensors: Sensors = Sensors()
+    altitude: Altitude | None = Field(
+        default=None,
+        description="[altitude]: altitude hold (required for mount = 'free' with rotors and an "
+        "attitude reference)",
+    )
+    position: Position = Field(
+        default=Position(), description="[position]: the position loop of position references"
+    )
+    acceptance: Acceptance = Acceptance()
+    rate_loop: RateLoop = RateLoop()
+    controllers: dict[str, dict[str, Any]] = Field(
+        min_length=1,
+        description="[controllers.<label>]: one table per controller to run; key 'controller' "
+        "names the registered controller (default: the label), the rest are its parameters",
+    )
+    disturbances: tuple[dict[str, Any], ...] = Field(
+        default=(), description="[[disturbances]]: summed; each has 'type', 'frame' and params"
+    )
+
+    @model_validator(mode="after")
+    def _timing(self) -> ScenarioFile:
+        ratio = self.control.period / self.physics.timestep
+        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+            raise ValueError(
+                f"@control.period: {self.control.period} s is not a whole multiple of "
+                f"physics.timestep = {self.physics.timestep} s"
+            )
+        if self.duration < self.control.period:
+            raise ValueError(
+                f"@duration: {self.duration} s is shorter than "
+                f"control.period = {self.control.period} s"
+            )
+        if self.faults and self.vehicle.actuation != "rotors":
+            raise ValueError("@faults: rotor faults need actuation = 'rotors'")
+        for f in self.faults:
+            if f.t >= self.duration:
+                raise ValueError(
+                    f"@faults: fault at t = {f.t} s is after duration = {self.duration} s"
+                )
+        if self.altitude is not None and (
+            self.vehicle.mount != "free" or self.vehicle.actuation != "rotors"
+        ):
+            raise ValueError(
+                "@altitude: the altitude hold needs mount = 'free' and actuation = 'rotors'"
+            )
+        flies_position = self.reference.type in POSITION_REFERENCES
+        if flies_position and (self.vehicle.mount != "free" or self.vehicle.actuation != "rotors"):
+            raise ValueError(
+                f"@reference.type: {self.reference.type!r} is a position reference; it needs "
+                "mount = 'free' and actuation = 'rotors'"
+            )
+        if flies_position and self.altitude is not None:
+            raise ValueError(
+                f"@altitude: reference type {self.reference.type!r} is flown by the position "
+                "loop ([position]); remove [altitude]"
+            )
+        acc = self.acceptance
+        ref = self.reference
+        has_step = ref.type == "position_step" or (
+            ref.type == "attitude_step" and any(v != 0.0 for v in ref.euler_zyx)
+        )
+        for key in ("max_overshoot", "max_rise_time"):
+            if getattr(acc, key) is not None and not has_step:
+                raise ValueError(
+                    f"@acceptance.{key}: needs a step reference (attitude_step with a nonzero "
+                    f"euler_zyx, or position_step); reference.type is {ref.type!r}"
+                )
+        for key in ("max_tracking_rms_pos", "max_position_peak_error"):
+            if getattr(acc, key) is not None and not flies_position:
+                raise ValueError(
+                    f"@acceptance.{key}: needs a position reference (reference.type in "
+                    f"{', '.join(sorted(POSITION_REFERENCES))}); got {ref.type!r}"
+                )
+        if "position" in self.model_fields_set and not flies_position:
+            raise ValueError(
+                "@position: the position loop applies to position references (reference.type "
+                f"in {', '.join(sorted(POSITION_REFERENCES))}), not {self.reference.type!r}"
+            )
+        if (
+            self.vehicle.mount == "free"
+            and self.vehicle.actuation == "rotors"
+            and self.altitude is None
+            and not flies_position
+        ):
+            raise ValueError(
+                "@altitude: free flight through rotors with an attitude reference needs an "
+                "[altitude] table (altitude hold)"
+            )
+        if self.vehicle.collective_thrust is not None and self.vehicle.actuation != "rotors":
+            raise ValueError(
+                "@vehicle.collective_thrust: applies only to actuation = 'rotors' "
+                f"(got {self.vehicle.collective_thrust})"
+            )
+        return self

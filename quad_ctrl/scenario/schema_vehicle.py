@@ -1,0 +1,230 @@
+"""Scenario tables of the vehicle and its hardware.
+
+``[physics]``, ``[control]``, ``[vehicle]``, ``[plant]``, ``[initial]``, ``[rotors]``,
+``[[faults]]``, ``[sensors]``.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from pydantic import Field, model_validator
+
+from quad_ctrl.scenario.schema_common import NonNeg, Positive, Vec3, _Strict
+
+
+class Physics(_Strict):
+    """``[physics]``: the MuJoCo integration."""
+
+    timestep: Positive = Field(le=0.1, description="physics step h [s]")
+    integrator: Literal["RK4", "Euler", "implicit", "implicitfast"] = Field(
+        default="RK4", description="MuJoCo integrator"
+    )
+
+
+class Control(_Strict):
+    """``[control]``: the controller's sampling."""
+
+    period: Positive = Field(
+        le=1.0, description="control period [s]; a whole multiple of physics.timestep (ZOH)"
+    )
+
+
+class VehicleNames(_Strict):
+    """``[vehicle.names]``: the vehicle file's element names where they are not the defaults."""
+
+    body: str | None = Field(
+        default=None, min_length=1, description="the free body (default 'quad', or the only one)"
+    )
+    rotors: tuple[str, str, str, str] | None = Field(
+        default=None, description="the four rotor actuators, in quad_ctrl's rotor order 1..4"
+    )
+    gyro: str | None = Field(default=None, min_length=1, description="gyro sensor (default 'gyro')")
+    accel: str | None = Field(
+        default=None, min_length=1, description="accelerometer sensor (default 'accel')"
+    )
+    quat: str | None = Field(
+        default=None, min_length=1, description="framequat attitude sensor (default 'quat')"
+    )
+    pos: str | None = Field(
+        default=None, min_length=1, description="framepos sensor (default 'pos'; added if absent)"
+    )
+    vel: str | None = Field(
+        default=None,
+        min_length=1,
+        description="framelinvel sensor (default 'vel'; added if absent)",
+    )
+
+
+class Vehicle(_Strict):
+    """``[vehicle]``: which vehicle, its mount and actuation."""
+
+    model: str | None = Field(
+        default=None,
+        min_length=1,
+        max_length=4096,
+        description="vehicle MJCF: a shipped name (quadrotor, x2_class, micro) or a path relative "
+        "to the scenario file; default quadrotor",
+    )
+    names: VehicleNames | None = Field(
+        default=None, description="[vehicle.names]: element names of a file with other names"
+    )
+    mount: Literal["stand", "free"] = Field(
+        description="'stand': ball joint at the CoM (pure attitude); 'free': free flight"
+    )
+    actuation: Literal["torque", "rotors"] = Field(
+        description="'torque': ideal body torque at the CoM; 'rotors': four thrust rotors + mixer"
+    )
+    collective_thrust: Positive | None = Field(
+        default=None, description="collective thrust for 'rotors' [N]; default: hover m g"
+    )
+    torque_limit: Annotated[float, Field(gt=0, le=1e4)] | None = Field(
+        default=None,
+        description="ideal-torque limit on each body axis for 'torque' (the applied torque "
+        "is clamped to +-limit; rotors are limited by their thrust range); none: unlimited [N m]",
+    )
+
+    @model_validator(mode="after")
+    def _torque_limit_needs_torque(self) -> Vehicle:
+        if self.torque_limit is not None and self.actuation != "torque":
+            raise ValueError(
+                "@vehicle.torque_limit: applies to actuation = 'torque' (rotors are limited "
+                "by their thrust range)"
+            )
+        return self
+
+
+class Plant(_Strict):
+    """``[plant]``: the simulated vehicle's inertia and payload (the controller keeps its J)."""
+
+    inertia_scale: Positive | tuple[Positive, Positive, Positive] = Field(
+        default=1.0, description="factor(s) on the MJCF inertia (x, y, z) [-]"
+    )
+    inertia: tuple[Positive, Positive, Positive] | None = Field(
+        default=None, description="explicit plant diagonal inertia [kg m^2]; overrides the MJCF"
+    )
+    payload_mass: Annotated[float, Field(ge=0, le=5)] = Field(
+        default=0.0, description="point payload rigidly attached to the body [kg] (MjSpec edit)"
+    )
+    payload_offset: Vec3 = Field(
+        default=(0.0, 0.0, 0.0),
+        description="payload position in the body frame from the CoM [m] (moves the CoM off "
+        "the pivot)",
+    )
+    payload_mass_fraction: Annotated[float, Field(ge=0, le=1)] | None = Field(
+        default=None,
+        description="payload as a fraction of the vehicle's mass [-]; exclusive with payload_mass",
+    )
+    payload_offset_unit: Literal["m", "arm"] = Field(
+        default="m",
+        description="unit of payload_offset: 'm', or 'arm' (the vehicle's arm: CoM to the "
+        "farthest rotor in the rotor plane)",
+    )
+
+    @model_validator(mode="after")
+    def _exclusive(self) -> Plant:
+        if self.inertia is not None and self.inertia_scale != 1.0:
+            raise ValueError("@inertia: give plant.inertia or plant.inertia_scale, not both")
+        if self.payload_mass_fraction is not None and self.payload_mass != 0.0:
+            raise ValueError(
+                "@payload_mass_fraction: give plant.payload_mass or plant.payload_mass_fraction, "
+                "not both"
+            )
+        return self
+
+    def scale3(self) -> Vec3:
+        """inertia_scale as three factors."""
+        s = self.inertia_scale
+        return (s, s, s) if isinstance(s, float | int) else s
+
+
+class Initial(_Strict):
+    """``[initial]``: initial attitude and rate."""
+
+    euler_zyx: Vec3 = Field(
+        default=(0.0, 0.0, 0.0), description="[yaw, pitch, roll] ZYX angles (paper's eta) [rad]"
+    )
+    euler_rates_zyx: Vec3 | None = Field(
+        default=None,
+        description="[yaw, pitch, roll] rates (paper's eta-dot) [rad/s], converted by W(eta)",
+    )
+    omega_body: Vec3 | None = Field(
+        default=None, description="body rate (x, y, z) [rad/s]; exclusive with euler_rates_zyx"
+    )
+
+    @model_validator(mode="after")
+    def _exclusive(self) -> Initial:
+        if self.euler_rates_zyx is not None and self.omega_body is not None:
+            raise ValueError(
+                "@omega_body: give initial.euler_rates_zyx or initial.omega_body, not both"
+            )
+        return self
+
+
+class Rotors(_Strict):
+    """``[rotors]``: rotor dynamics and allocation (actuation = 'rotors')."""
+
+    time_constant: NonNeg | None = Field(
+        default=None, le=1.0, description="first-order motor lag [s]; 0: none; default: the MJCF's"
+    )
+    delay: NonNeg = Field(
+        default=0.0, le=0.5, description="transport delay of the rotor command [s] (whole steps)"
+    )
+    mixer: Literal["clip", "prioritized"] = Field(
+        default="prioritized",
+        description="'prioritized': roll/pitch first, then yaw, then collective; 'clip': "
+        "pseudo-inverse + per-rotor clipping (loses the roll request when roll and yaw "
+        "saturate together)",
+    )
+
+
+class Fault(_Strict):
+    """``[[faults]]``: a rotor loss of effectiveness injected at a time."""
+
+    type: Literal["rotor_loss"] = Field(description="fault kind")
+    rotor: Annotated[int, Field(ge=1, le=4)] = Field(description="rotor number 1..4")
+    effectiveness: Annotated[float, Field(ge=0, le=1)] = Field(
+        description="remaining thrust fraction [-] (0: rotor off)"
+    )
+    t: NonNeg = Field(description="injection time [s]")
+
+
+class Sensors(_Strict):
+    """``[sensors]``: seeded sensor noise and the attitude estimator (MuJoCo applies none)."""
+
+    latency: Literal["one_step", "none"] = Field(
+        default="one_step",
+        description="'one_step': the readings of the state one physics step before the sample "
+        "(what MuJoCo's sensors give after mj_step); 'none': the state at the sampling instant "
+        "(the accelerometer then under the wrench held over the previous step); "
+        "sensors.delay adds on top",
+    )
+    gyro_noise_std: NonNeg = Field(
+        default=0.0, le=10, description="white gyro noise per axis [rad/s]"
+    )
+    gyro_bias: Vec3 = Field(default=(0.0, 0.0, 0.0), description="constant gyro bias [rad/s]")
+    delay: NonNeg = Field(
+        default=0.0, le=0.5, description="delay of gyro, accelerometer and attitude sensor [s]"
+    )
+    gyro_bias_std: NonNeg = Field(
+        default=0.0, le=1, description="random constant gyro bias drawn per run [rad/s]"
+    )
+    attitude_noise_std: NonNeg = Field(
+        default=0.0, le=1, description="attitude-sensor noise, rotation angle per axis [rad]"
+    )
+    accel_noise_std: NonNeg = Field(default=0.0, le=50, description="accelerometer noise [m/s^2]")
+    pos_noise_std: NonNeg = Field(
+        default=0.0, le=10, description="white position-sensor noise per axis [m]"
+    )
+    vel_noise_std: NonNeg = Field(
+        default=0.0, le=10, description="white velocity-sensor noise per axis [m/s]"
+    )
+    estimator: Literal["none", "complementary"] = Field(
+        default="none",
+        description="'none': the controller gets the (noisy) attitude sensor; 'complementary': a "
+        "complementary filter of the gyro with accelerometer and attitude-sensor aids",
+    )
+    k_acc: NonNeg = Field(
+        default=1.0, le=100, description="accelerometer tilt-aid gain [1/s] (0 in free flight)"
+    )
+    k_att: NonNeg = Field(default=0.5, le=100, description="attitude-sensor aid gain [1/s]")

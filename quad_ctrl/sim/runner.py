@@ -1,0 +1,209 @@
+"""One scenario, one controller, one typed result with a termination reason.
+
+A run is the B = 1 case of the one closed loop (:mod:`quad_ctrl.sim`): this module turns its
+:class:`~quad_ctrl.sim.loop.Outcome` and per-control-step log into a :class:`RunResult`.
+
+Timing (zero-order hold). The physics step is h = ``physics.timestep``; the controller runs
+every ``n_sub = control.period / h`` steps. Before physics step i (time t_i = i h) the loop
+
+1. checks the health of the state the previous step produced (MuJoCo warnings, time equal to
+   i h, finite state, |omega| below ``limits.omega_max``);
+2. on a control step, gives the controller the sensor readings of the state at
+   t_i - (latency + delay) (``sensors.latency``: ``"one_step"`` = one physics step old, what
+   MuJoCo's sensors give after ``mj_step``; ``"none"`` = the state at t_i), with noise, plus
+   the torque applied over the previous period; the command is held until the next control step;
+3. steps the rotors (delay, exact first-order lag, faults) and applies the disturbance
+   evaluated at t_i, held over the step: body-frame torques through the rotational dofs of
+   ``qfrc_applied`` (body frame for ball and free joints), world-frame torques and forces
+   through ``xfrc_applied``;
+4. calls ``mj_step``.
+
+The CSV row of a control step holds the true state at t_i (from qpos/qvel), the command, the
+torque applied over the following step and the true disturbance over the following hold.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from quad_ctrl import rotations
+from quad_ctrl.metrics import Metrics
+from quad_ctrl.scenario import ControllerSpec, Scenario
+from quad_ctrl.sim import layout as L
+from quad_ctrl.sim.loop import TERMINATIONS, Outcome, initial_state, run_loop
+
+__all__ = ["TERMINATIONS", "RunResult", "Simulation", "initial_state", "run", "run_scenario"]
+
+F64 = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """Everything one run produced (arrays have one row per executed control step).
+
+    Attributes:
+        label: controller label in the scenario; controller: registered name.
+        termination: ``completed`` or a snake_case failure name.
+        termination_time: sim time the failure was detected [s] (None when completed).
+        message: human-readable detail of the termination.
+        t: (N,) control-step times [s].
+        quat_wxyz: (N, 4) true attitude; omega_body: (N, 3) true body rate [rad/s].
+        pos_world: (N, 3) true CoM position [m] (fixed on the test stand).
+        torque_cmd_body, torque_body: (N, 3) requested and applied body torque [N m].
+        dist_body: (N, 3) true disturbance in the body frame [N m].
+        dhat_body: (N, 3) observer estimate [N m] or None.
+        rotor_thrust: (N, 4) rotor thrusts [N] or None (ideal torque actuation).
+        plant_inertia, controller_inertia: diagonals [kg m^2] (controller's may be None).
+        metrics: the run's metrics; wall_time_s: wall-clock time of the loop [s].
+        quat_ref_wxyz: (N, 4) attitude reference.
+        quat_meas_wxyz, quat_est_wxyz: (N, 4) attitude sensor (with noise) and estimator output
+            (equal to the sensor without an estimator).
+        gyro_meas_body: (N, 3) gyro reading the controller got (noise and bias included).
+        rotor_thrust_actual: (N, 4) thrust MuJoCo's rotors produced in the last physics step
+            (after lag, delay and faults) [N]; thrust_collective: (N,) requested collective [N].
+        saturated: (N,) the mixer could not meet the request; saturation_counts: (4,) control
+            steps each rotor sat on a limit.
+        vel_world: (N, 3) true velocity of the body origin [m/s] (zeros on the test stand).
+        pos_ref_world, vel_ref_world: (N, 3) position [m] and velocity [m/s] references.
+        peak_error_after: peak attitude error from ``acceptance.max_att_err_after`` on [rad].
+        altitude_peak_error: peak |z - z_ref| in free flight [m].
+    """
+
+    label: str
+    controller: str
+    termination: str
+    termination_time: float | None
+    message: str
+    t: F64
+    quat_wxyz: F64
+    omega_body: F64
+    pos_world: F64
+    torque_cmd_body: F64
+    torque_body: F64
+    dist_body: F64
+    dhat_body: F64 | None
+    rotor_thrust: F64 | None
+    plant_inertia: F64
+    controller_inertia: F64 | None
+    metrics: Metrics
+    wall_time_s: float = field(default=0.0, compare=False)
+    quat_ref_wxyz: F64 | None = None
+    quat_meas_wxyz: F64 | None = None
+    quat_est_wxyz: F64 | None = None
+    gyro_meas_body: F64 | None = None
+    rotor_thrust_actual: F64 | None = None
+    thrust_collective: F64 | None = None
+    saturated: NDArray[np.bool_] | None = None
+    saturation_counts: NDArray[np.int64] | None = None
+    vel_world: F64 | None = None
+    pos_ref_world: F64 | None = None
+    vel_ref_world: F64 | None = None
+    peak_error_after: float | None = None
+    altitude_peak_error: float | None = None
+
+    @property
+    def completed(self) -> bool:
+        """True for a normal end."""
+        return self.termination == "completed"
+
+    def lyapunov(self, c: float | None, a: float, b: float) -> F64:
+        """V(x) of eq. (9) per step: (c |Y|^2 - 2 b Y.J omega + a omega.J omega) / 2 [N m].
+
+        Uses the controller's nominal J (or the plant's if the controller has none).
+        """
+        j = self.controller_inertia if self.controller_inertia is not None else self.plant_inertia
+        y = rotations.vee_y(rotations.quat_to_matrix(self.quat_wxyz))
+        jw = self.omega_body * j
+        cc = 0.0 if c is None else c
+        return 0.5 * (
+            cc * np.sum(y * y, axis=1)
+            - 2 * b * np.sum(y * jw, axis=1)
+            + a * np.sum(self.omega_body * jw, axis=1)
+        )
+
+    @property
+    def att_err(self) -> F64:
+        """(N,) geodesic attitude error to the reference [rad]."""
+        return rotations.geodesic_angle(self.quat_wxyz, self.quat_ref_wxyz)
+
+
+def result_from_outcome(o: Outcome, scenario: Scenario) -> RunResult:
+    """The typed result of one recorded run."""
+    log = o.log if o.log is not None else np.zeros((0, L.LG_LEN))
+
+    def col(start: int, width: int) -> F64:
+        return log[:, start : start + width].copy()
+
+    pos = col(L.LG_POS, 3)
+    return RunResult(
+        label=o.label,
+        controller=o.controller,
+        termination=o.termination,
+        termination_time=o.termination_time,
+        message=o.message,
+        t=log[:, L.LG_T].copy(),
+        quat_wxyz=col(L.LG_QUAT, 4),
+        omega_body=col(L.LG_OMEGA, 3),
+        pos_world=pos,
+        torque_cmd_body=col(L.LG_TAU_CMD, 3),
+        torque_body=col(L.LG_TAU, 3),
+        dist_body=col(L.LG_D, 3),
+        dhat_body=col(L.LG_DHAT, 3) if o.has_observer else None,
+        rotor_thrust=col(L.LG_F_CMD, 4) if o.rotors else None,
+        plant_inertia=o.plant_inertia,
+        controller_inertia=o.controller_inertia,
+        metrics=o.metrics,
+        wall_time_s=o.wall_time_s,
+        quat_ref_wxyz=col(L.LG_QREF, 4),
+        quat_meas_wxyz=col(L.LG_QMEAS, 4),
+        quat_est_wxyz=col(L.LG_QEST, 4),
+        gyro_meas_body=col(L.LG_GYRO, 3),
+        rotor_thrust_actual=col(L.LG_F_ACT, 4) if o.rotors else None,
+        thrust_collective=log[:, L.LG_THRUST].copy() if o.rotors else None,
+        saturated=log[:, L.LG_SAT] > 0.5 if o.rotors else None,
+        saturation_counts=np.array(o.metrics.saturation_counts, dtype=np.int64)
+        if o.metrics.saturation_counts is not None
+        else None,
+        vel_world=col(L.LG_VEL, 3),
+        pos_ref_world=col(L.LG_POS_REF, 3),
+        vel_ref_world=col(L.LG_VEL_REF, 3),
+        peak_error_after=o.peak_error_after,
+        altitude_peak_error=o.altitude_peak_error,
+    )
+
+
+class Simulation:
+    """One scenario and controller entry, run once by :meth:`run` (the loop with B = 1).
+
+    Args:
+        scenario: the validated scenario.
+        spec: the controller entry to run.
+        force_python: run the law through its numpy ``compute`` even if it has a compiled form.
+    """
+
+    def __init__(
+        self, scenario: Scenario, spec: ControllerSpec, *, force_python: bool = False
+    ) -> None:
+        self.scenario, self.spec, self.force_python = scenario, spec, force_python
+        self.n_steps = scenario.n_steps
+
+    def run(self) -> RunResult:
+        """Simulate and return the typed result."""
+        o = run_loop(
+            [(self.scenario, self.spec.label)], record=True, force_python=self.force_python
+        )[0]
+        return result_from_outcome(o, self.scenario)
+
+
+def run(scenario: Scenario, label: str, *, force_python: bool = False) -> RunResult:
+    """Run the scenario's controller ``label`` and return its result."""
+    return Simulation(scenario, scenario.controller(label), force_python=force_python).run()
+
+
+def run_scenario(scenario: Scenario, labels: list[str] | None = None) -> dict[str, RunResult]:
+    """Run several (default: all) of the scenario's controllers, in file order."""
+    chosen = labels or [c.label for c in scenario.controllers]
+    return {lab: run(scenario, lab) for lab in chosen}

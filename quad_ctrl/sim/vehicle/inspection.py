@@ -1,0 +1,95 @@
+"""A vehicle as a scenario sees it at load time (:func:`inspect_vehicle`, cached)."""
+
+from __future__ import annotations
+
+import functools
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quad_ctrl.sim.vehicle.build import _build
+from quad_ctrl.sim.vehicle.checked import _check_file
+from quad_ctrl.sim.vehicle.constants import SHIPPED_VEHICLES, Mount
+from quad_ctrl.sim.vehicle.quadmodel import QuadModel, VehicleInfo
+from quad_ctrl.sim.vehicle.resolve import _Resolved, model_sha256, resolve_vehicle
+
+
+def inspect_vehicle(
+    model: str | Path | None,
+    names: Mapping[str, Any] | None = None,
+    *,
+    base_dir: str | Path | None = None,
+    mount: Mount = "free",
+) -> VehicleInfo:
+    """Check a vehicle file and read its numbers (ConfigError if refused).
+
+    Args:
+        model: shipped name or MJCF path (relative to ``base_dir``); None: ``quadrotor``.
+        names: ``[vehicle.names]``.
+        base_dir: folder of relative paths (the scenario file's).
+        mount: the mount ``added`` describes.
+    """
+    label, path = resolve_vehicle(model, base_dir)
+    given = {k: v for k, v in (names or {}).items() if v is not None}
+    return _inspect(
+        label,
+        str(path),
+        json.dumps({k: list(v) if k == "rotors" else v for k, v in given.items()}, sort_keys=True),
+        model_sha256(path),
+        mount,
+    )
+
+
+@functools.lru_cache(maxsize=32)
+def _inspect(label: str, path: str, names_json: str, sha: str, mount: str) -> VehicleInfo:
+    names = json.loads(names_json)
+    ck = _check_file(label, Path(path), sha, names_json)
+    q = QuadModel.from_model(
+        _build(
+            mount,
+            _Resolved(label, Path(path)),
+            names,
+            None,
+            None,
+            None,
+            None,
+            None,
+            0.0,
+            0.0,
+            0.0,
+            (0.0, 0.0, 0.0),
+        )
+    )
+    auth = q.authority()
+    assert q.com_body is not None
+    assert q.thrust_max is not None
+    assert q.rotor_pos_body is not None
+    arm = float(np.max(np.linalg.norm(q.rotor_pos_body[:, :2] - q.com_body[:2], axis=1)))
+    return VehicleInfo(
+        model=label,
+        path=path,
+        names_given=names,
+        sha256=sha,
+        mass=q.mass,
+        inertia=(float(q.inertia[0]), float(q.inertia[1]), float(q.inertia[2])),
+        com_body=(float(q.com_body[0]), float(q.com_body[1]), float(q.com_body[2])),
+        hover_thrust=q.hover_thrust(),
+        authority_hover=(float(auth[0]), float(auth[1]), float(auth[2])),
+        thrust_max=tuple(float(v) for v in q.thrust_max),
+        arm=arm,
+        rotor_time_constant_mjcf=q.rotor_time_constant_mjcf,
+        k_flap=q.k_flap,
+        drag_coefficient=None
+        if q.drag_coefficient is None
+        else (
+            float(q.drag_coefficient[0]),
+            float(q.drag_coefficient[1]),
+            float(q.drag_coefficient[2]),
+        ),
+        added=q.added,
+        warnings=ck.warnings,
+        shipped=label in SHIPPED_VEHICLES,
+    )

@@ -1,0 +1,86 @@
+"""Loading an MJCF into an MjSpec and compiling it; missing mesh and texture assets dropped."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from quad_ctrl.errors import ConfigError
+
+
+def _geom_mass_matters(spec: mujoco.MjSpec, geom: Any) -> bool:
+    """Whether a geom's own volume enters its body's mass and inertia."""
+    ifg = spec.compiler.inertiafromgeom
+    body = geom.parent
+    if ifg == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE:
+        return False
+    if ifg == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_AUTO and body.explicitinertial:
+        return False
+    mass = float(geom.mass)
+    if not np.isnan(mass):
+        return mass > 0
+    return float(geom.density) > 0
+
+
+def _drop_missing_assets(spec: mujoco.MjSpec, path: Path) -> list[str]:
+    """Remove mesh and texture assets whose files are missing; refuse if mass depended on one.
+
+    Returns:
+        Warning messages (what was dropped).
+    """
+    base = Path(spec.modelfiledir or str(path.parent))
+    warnings: list[str] = []
+    missing_meshes = []
+    for mesh in list(spec.meshes):
+        if not mesh.file:
+            continue
+        f = base / (spec.meshdir or "") / mesh.file
+        if not f.is_file():
+            missing_meshes.append((mesh, f))
+    for mesh, f in missing_meshes:
+        users = [g for g in spec.geoms if g.meshname == mesh.name]
+        for g in users:
+            if _geom_mass_matters(spec, g):
+                raise ConfigError(
+                    f"{path}: mesh file {f} is missing and geom {g.name or '(unnamed)'!r} of "
+                    f"body {g.parent.name!r} takes its mass and inertia from it: the inertia is "
+                    "not computable (give the body an <inertial>, or a mass-less mesh geom)"
+                )
+        for g in users:
+            spec.delete(g)
+        spec.delete(mesh)
+        warnings.append(
+            f"mesh asset {f} is missing: dropped mesh {mesh.name!r} and its {len(users)} "
+            "geom(s), which carry no mass (the inertias come from the other elements)"
+        )
+    for tex in list(spec.textures):
+        if not tex.file:
+            continue
+        f = base / (spec.texturedir or "") / tex.file
+        if not f.is_file():
+            for mat in spec.materials:
+                mat.textures = ["" if t == tex.name else t for t in mat.textures]
+            spec.delete(tex)
+            warnings.append(f"texture asset {f} is missing: dropped (visual only)")
+    return warnings
+
+
+def _load_spec(path: Path) -> mujoco.MjSpec:
+    try:
+        return mujoco.MjSpec.from_file(str(path))
+    except Exception as exc:  # MuJoCo raises ValueError with the parser's message
+        raise ConfigError(f"{path}: not a valid MJCF file: {_oneline(exc)}") from None
+
+
+def _oneline(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
+
+
+def _compile(spec: mujoco.MjSpec, path: Path) -> mujoco.MjModel:
+    try:
+        return spec.compile()
+    except Exception as exc:
+        raise ConfigError(f"{path}: MuJoCo cannot compile the model: {_oneline(exc)}") from None
