@@ -129,10 +129,6 @@ class Controller(ABC):
         """The controller's model of the diagonal inertia [kg m^2] (x, y, z), if it has one."""
         return None
 
-    def compiled_kernel_params(self) -> F64 | None:  # transitional: removed with the old loop
-        """Parameters of the old compiled loop (None)."""
-        return None
-
     def compiled(self) -> CompiledLaw | None:
         """The law as a numba kernel (:mod:`quad_ctrl.controllers.kernel_api`), or None.
 

@@ -113,10 +113,6 @@ class _HinfFamily(Controller):
         """The nominal J the gains were checked against [kg m^2]."""
         return np.array(self.params.inertia_nominal)
 
-    def compiled_kernel_params(self) -> np.ndarray:  # transitional: removed with the old loop
-        """Parameter vector of the old compiled loop."""
-        return self._kparams.copy()
-
     def compiled(self) -> CompiledLaw:
         """The same law as :meth:`compute`, as the loop's compiled kernel."""
         return CompiledLaw(hinf_law, self._kparams.copy(), HINF_STATE)
