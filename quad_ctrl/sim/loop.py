@@ -247,8 +247,7 @@ class _Group:
         rows = (i_end - 1) // self.nsub - row0 + 1
         t_rows = (row0 + np.arange(rows)) * self.period
         n = len(t)
-        self.track[:] = 0.0
-        self.ref[:] = 0.0
+        refs: dict[str, Any] = {}  # runs with the same reference and start share its tracks
         for k, mem in enumerate(self.members):
             sc = mem.scenario
             # the same draws as at set-up: a fresh generator from the seed, in file order
@@ -259,10 +258,18 @@ class _Group:
             tk[:n, L.TR_FORCE_BODY : L.TR_FORCE_BODY + 3] = w.force_body
             tk[:n, L.TR_FORCE_WORLD : L.TR_FORCE_WORLD + 3] = w.force_world
             tk[:n, L.TR_WIND : L.TR_WIND + 3] = w.wind_world
-            tr = reference_tracks(sc, t_rows, pos0_world=self.pos0[k], g=float(self.vf[k, L.VF_G]))
-            rk = self.ref[k]
-            for col, key, width in _REF_COLUMNS:
-                rk[:rows, col : col + width] = np.asarray(tr[key]).reshape(rows, width)
+            key = repr(
+                (sc.file.reference, sc.file.altitude, self.pos0[k].tolist(), self.vf[k, L.VF_G])
+            )
+            if key not in refs:
+                tr = reference_tracks(
+                    sc, t_rows, pos0_world=self.pos0[k], g=float(self.vf[k, L.VF_G])
+                )
+                block = np.empty((rows, L.RF_LEN))
+                for col, name, width in _REF_COLUMNS:
+                    block[:, col : col + width] = np.asarray(tr[name]).reshape(rows, width)
+                refs[key] = block
+            self.ref[k, :rows] = refs[key]
 
     def _args(self, i0: int) -> tuple[Any, ...]:
         return (
