@@ -154,8 +154,8 @@ def _parser() -> argparse.ArgumentParser:
         help="cycles per sinusoid test, 1-1000 (default 20; each test lasts 2-20 s)",
     )
     an.add_argument(
-        "--roa-samples", type=_bounded("--roa-samples", 1, 100000, integer=True), default=128,
-        help="initial attitudes on SO(3), 1-100000 (default 128)",
+        "--roa-samples", type=_bounded("--roa-samples", 1, 100000, integer=True), default=100,
+        help="initial attitudes on SO(3), 1-100000 (default 100)",
     )  # fmt: skip
     an.add_argument(
         "--hji-axes", type=_bounded("--hji-axes", 1, 100000, integer=True), metavar="N",

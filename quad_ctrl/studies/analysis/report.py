@@ -67,7 +67,7 @@ def analyze(
     labels: list[str],
     *,
     search: GainSearch | None = None,
-    roa_samples: int = 128,
+    roa_samples: int = 100,
     seed: int = 0,
     hji_axes: int = 400,
     altitude_loss_limit: float = DEFAULT_ALTITUDE_LOSS_M,
