@@ -6,7 +6,6 @@ by summation with every other entry of ``[[disturbances]]``.
 
 from __future__ import annotations
 
-import math
 from typing import Annotated
 
 import numba
@@ -14,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
+from quad_ctrl.controllers._kernels import quat_to_mat
 from quad_ctrl.disturbances.base import Disturbance, DisturbanceParams, Vec3, check_force_point
 from quad_ctrl.disturbances.registry import DISTURBANCES
 
@@ -241,18 +241,8 @@ def gust_drag_force(
         coeffs: (3,) D, drag per body axis [N s/m].
         out_force_world: (3,) the force (written).
     """
-    n = math.sqrt(quat_wxyz[0] ** 2 + quat_wxyz[1] ** 2 + quat_wxyz[2] ** 2 + quat_wxyz[3] ** 2)
-    w, x, y, z = quat_wxyz[0] / n, quat_wxyz[1] / n, quat_wxyz[2] / n, quat_wxyz[3] / n
     r = np.empty((3, 3))
-    r[0, 0] = 1 - 2 * (y * y + z * z)
-    r[0, 1] = 2 * (x * y - w * z)
-    r[0, 2] = 2 * (x * z + w * y)
-    r[1, 0] = 2 * (x * y + w * z)
-    r[1, 1] = 1 - 2 * (x * x + z * z)
-    r[1, 2] = 2 * (y * z - w * x)
-    r[2, 0] = 2 * (x * z - w * y)
-    r[2, 1] = 2 * (y * z + w * x)
-    r[2, 2] = 1 - 2 * (x * x + y * y)
+    quat_to_mat(quat_wxyz, r)  # the one rotation kernel (normalises q)
     a0 = wind_world[0] - vel_world[0]
     a1 = wind_world[1] - vel_world[1]
     a2 = wind_world[2] - vel_world[2]

@@ -23,20 +23,12 @@ from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.disturbances.library import gust_drag_force
 from quad_ctrl.position import altitude_control, position_control
 from quad_ctrl.sim import layout as L
-from quad_ctrl.sim.actuation import command, rotors
+from quad_ctrl.sim.actuation import _fail, command, rotors
 from quad_ctrl.sim.record import record
 from quad_ctrl.sim.sensors import measure, sample_sensors
 
 # --------------------------------------------------------------------------------------------
 # health
-
-
-@numba.njit(cache=True)
-def _fail(status: np.ndarray, k: int, code: int, i: int, detail: int) -> int:
-    status[k, L.ST_CODE] = code
-    status[k, L.ST_STEP] = i
-    status[k, L.ST_DETAIL] = detail
-    return code
 
 
 @numba.njit(cache=True)
