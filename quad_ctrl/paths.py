@@ -37,10 +37,11 @@ def shipped_scenarios() -> dict[str, Path]:
 def resolve_scenario(name: str | os.PathLike[str]) -> Path:
     """The scenario file meant by ``name``: a path, or the name of a shipped scenario.
 
-    The one rule used by the CLI and the Python API alike: an existing path, or anything that
+    The one rule used by the CLI and the Python API alike: an existing file, or anything that
     looks like a path (ends in ``.toml`` or holds a folder separator), is taken as a path;
-    otherwise a shipped name (``paper``) is its shipped file. Anything else is returned as a
-    path, which then is reported as not found.
+    otherwise a shipped name (``paper``) is its shipped file, even beside a folder of that name
+    (``quad-ctrl run paper --out paper`` makes one). Anything else is returned as a path, which
+    then is reported as not found (or as a folder).
 
     Args:
         name: scenario file path or shipped scenario name.
@@ -50,6 +51,6 @@ def resolve_scenario(name: str | os.PathLike[str]) -> Path:
     """
     p = Path(name)
     text = os.fspath(name)
-    if p.exists() or p.suffix == ".toml" or "/" in text or os.sep in text:
+    if (p.exists() and not p.is_dir()) or p.suffix == ".toml" or "/" in text or os.sep in text:
         return p
     return shipped_scenarios().get(text, p)

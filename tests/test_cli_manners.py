@@ -137,3 +137,11 @@ def test_cli_resolver_is_the_shared_one():
 
     assert not hasattr(cli, "_resolve")  # one rule, in quad_ctrl.paths
     assert sys.modules["quad_ctrl.scenario"].resolve_scenario is resolve_scenario
+
+
+def test_a_folder_named_like_a_shipped_scenario_does_not_hide_it(tmp_path, monkeypatch):
+    from quad_ctrl import load_scenario
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "paper").mkdir()  # e.g. left by `quad-ctrl run paper --out paper`
+    assert load_scenario("paper").name == "paper"

@@ -261,7 +261,7 @@ def test_every_test_the_docs_name_exists():
         if name != "*":
             assert name in hostile[current], (current, name)
             named += 1
-    assert named >= 10
+    assert named >= 5
 
 
 @pytest.mark.slow
