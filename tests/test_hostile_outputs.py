@@ -312,13 +312,9 @@ def _init_is_light() -> bool:
     return r.stdout.strip() == "False"
 
 
-@pytest.mark.xfail(
-    condition=not _init_is_light(),
-    strict=True,
-    reason="quad_ctrl/__init__.py imports mujoco eagerly: a SIGINT during that import comes "
-    "before main() can install its handlers (the lead's lazy __init__ fixes it)",
-)
 def test_sigint_during_start_up_gives_130_without_traceback(tmp_path):
+    # the package imports nothing heavy before main() installs its handlers
+    assert _init_is_light()
     # from 0.5 s on: before that the interpreter itself is still starting (its own imports,
     # before the first line of quad_ctrl runs), a window no Python code can cover
     for delay in (0.5, 0.9, 1.5, 2.5):
