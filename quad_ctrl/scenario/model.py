@@ -89,16 +89,13 @@ class Scenario:
         )
 
     def disturbance_tracks(self, t: Any, rng: Any) -> tuple[Any, Any]:
-        """The summed disturbances at times ``t`` [s]: (body (N, 3), world (N, 3)) [N m].
+        """The summed disturbance torques at times ``t`` [s]: (body (N, 3), world (N, 3)) [N m].
 
-        Each model is built fresh and draws its random parameters from ``rng`` in file order.
+        The torque part of :meth:`wrench_tracks` (so the moment r x f of a body-frame force
+        applied off the centre of mass is included, as the loop applies it).
         """
-        from quad_ctrl.disturbances import sum_by_frame
-
-        dists = [d.cls(d.params) for d in self.disturbances]
-        for d in dists:
-            d.reset(rng)
-        return sum_by_frame(dists, t)
+        w = self.wrench_tracks(t, rng)
+        return w.torque_body, w.torque_world
 
     def wrench_tracks(self, t: Any, rng: Any) -> Any:
         """The summed disturbance wrench at times ``t`` [s] (a WrenchTracks).
@@ -106,7 +103,7 @@ class Scenario:
         Torques, forces, wind and drag coefficients: :func:`quad_ctrl.disturbances.wrench_tracks`.
 
         Each model is built fresh and draws its random parameters from ``rng`` in file order,
-        as in :meth:`disturbance_tracks` (the same draws for the same generator state).
+        (the same draws for the same generator state).
         """
         from quad_ctrl.disturbances import wrench_tracks
 

@@ -218,9 +218,8 @@ def post_step(
     ctrl_step = i % nsub == 0
     if ctrl_step:
         code = command(
-            k, i, qpos, qvel, ctrl, adr, vi, vf, vs, meas, track, i0, ref, row0, out,
-            alloc, alloc_inv, acc, log, status, observer,
-        )  # fmt: skip
+            k, i, ctrl, adr, vi, vf, vs, meas, out, alloc, alloc_inv, acc, status, observer
+        )
         if code != L.OK:
             return code
     if vi[k, L.VI_ROTORS] != 0:

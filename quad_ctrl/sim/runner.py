@@ -130,7 +130,7 @@ class RunResult:
         return rotations.geodesic_angle(self.quat_wxyz, self.quat_ref_wxyz)
 
 
-def result_from_outcome(o: Outcome, scenario: Scenario) -> RunResult:
+def result_from_outcome(o: Outcome) -> RunResult:
     """The typed result of one recorded run."""
     log = o.log if o.log is not None else np.zeros((0, L.LG_LEN))
 
@@ -195,7 +195,7 @@ class Simulation:
         o = run_loop(
             [(self.scenario, self.spec.label)], record=True, force_python=self.force_python
         )[0]
-        return result_from_outcome(o, self.scenario)
+        return result_from_outcome(o)
 
 
 def run(scenario: Scenario, label: str, *, force_python: bool = False) -> RunResult:

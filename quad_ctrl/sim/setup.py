@@ -19,7 +19,6 @@ from quad_ctrl.scenario import Scenario
 __all__ = [
     "Member",
     "base_model",
-    "inertia_of",
     "initial_state",
     "member",
     "model_kwargs",
@@ -56,10 +55,6 @@ class Member:
     controller: Controller | None  # a B = 1 instance (a Session's agent has none)
     law: KA.CompiledLaw | None
     error: str | None = None  # the plugin failed before its run (the run is controller_error)
-
-
-def plant_inertia(sc: Scenario) -> tuple[float, float, float] | None:
-    return sc.file.plant.inertia
 
 
 def model_kwargs(sc: Scenario) -> dict[str, Any]:
@@ -194,9 +189,3 @@ def plant_models(
                 mujoco.mj_setConst(mk, mujoco.MjData(mk))
                 out[k] = mk
     return out, principal, one_base
-
-
-def inertia_of(sc: Scenario) -> F64:
-    """The plant's diagonal inertia [kg m^2] of the scenario's compiled model."""
-    m = build_model(sc.file.vehicle.mount, **model_kwargs(sc))
-    return QuadModel.from_model(m).inertia.copy()
