@@ -36,8 +36,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numba
 import numpy as np
+
+from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2
 
 __all__ = [
     "G_LEN",
@@ -122,7 +123,7 @@ def altitude_gains(cfg: Any, mass: float) -> np.ndarray:
 # --- small vector helpers ---------------------------------------------------------------------
 
 
-@numba.njit(cache=True)
+@kernel
 def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """Out = a x b (out must not alias a or b)."""
     out[0] = a[1] * b[2] - a[2] * b[1]
@@ -130,12 +131,12 @@ def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     out[2] = a[0] * b[1] - a[1] * b[0]
 
 
-@numba.njit(cache=True)
+@kernel
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@numba.njit(cache=True)
+@kernel
 def _unit_d2(
     v: np.ndarray, vd: np.ndarray, vdd: np.ndarray, u: np.ndarray, ud: np.ndarray, udd: np.ndarray
 ) -> None:
@@ -155,7 +156,7 @@ def _unit_d2(
         udd[k] = (vdd[k] - 2.0 * ud[k] * nd - u[k] * ndd) / n
 
 
-@numba.njit(cache=True)
+@kernel
 def rotmat_to_quat(r: np.ndarray, out: np.ndarray) -> None:
     """Unit quaternion (w, x, y, z), w >= 0, of rotation matrix ``r`` (Shepperd's method)."""
     tr = r[0, 0] + r[1, 1] + r[2, 2]
@@ -196,7 +197,7 @@ def rotmat_to_quat(r: np.ndarray, out: np.ndarray) -> None:
     out[0], out[1], out[2], out[3] = w * n, x * n, y * n, z * n
 
 
-@numba.njit(cache=True)
+@kernel
 def flat_attitude(
     f_world: np.ndarray,
     fdot_world: np.ndarray,
@@ -225,24 +226,24 @@ def flat_attitude(
         out_omega_body: (3,) reference body rate [rad/s] (written).
         out_alpha_body: (3,) reference body angular acceleration [rad/s^2] (written).
     """
-    b3 = np.empty(3)
-    b3d = np.empty(3)
-    b3dd = np.empty(3)
+    b3 = stack_empty(3)
+    b3d = stack_empty(3)
+    b3dd = stack_empty(3)
     _unit_d2(f_world, fdot_world, fddot_world, b3, b3d, b3dd)
     c, s = math.cos(yaw), math.sin(yaw)
-    c1 = np.empty(3)
-    c1d = np.empty(3)
-    c1dd = np.empty(3)
+    c1 = stack_empty(3)
+    c1d = stack_empty(3)
+    c1dd = stack_empty(3)
     c1[0], c1[1], c1[2] = c, s, 0.0
     c1d[0], c1d[1], c1d[2] = -s * yaw_rate, c * yaw_rate, 0.0
     c1dd[0] = -s * yaw_acc - c * yaw_rate * yaw_rate
     c1dd[1] = c * yaw_acc - s * yaw_rate * yaw_rate
     c1dd[2] = 0.0
     # v2 = b3 x b1c and its derivatives
-    v2 = np.empty(3)
-    v2d = np.empty(3)
-    v2dd = np.empty(3)
-    tmp = np.empty(3)
+    v2 = stack_empty(3)
+    v2d = stack_empty(3)
+    v2dd = stack_empty(3)
+    tmp = stack_empty(3)
     _cross(b3, c1, v2)
     _cross(b3d, c1, v2d)
     _cross(b3, c1d, tmp)
@@ -255,14 +256,14 @@ def flat_attitude(
     _cross(b3, c1dd, tmp)
     for k in range(3):
         v2dd[k] += tmp[k]
-    b2 = np.empty(3)
-    b2d = np.empty(3)
-    b2dd = np.empty(3)
+    b2 = stack_empty(3)
+    b2d = stack_empty(3)
+    b2dd = stack_empty(3)
     _unit_d2(v2, v2d, v2dd, b2, b2d, b2dd)
     # b1 = b2 x b3 and its derivatives
-    b1 = np.empty(3)
-    b1d = np.empty(3)
-    b1dd = np.empty(3)
+    b1 = stack_empty(3)
+    b1d = stack_empty(3)
+    b1dd = stack_empty(3)
     _cross(b2, b3, b1)
     _cross(b2d, b3, b1d)
     _cross(b2, b3d, tmp)
@@ -275,7 +276,7 @@ def flat_attitude(
     _cross(b2, b3dd, tmp)
     for k in range(3):
         b1dd[k] += tmp[k]
-    r = np.empty((3, 3))
+    r = stack_empty2(3, 3)
     for k in range(3):
         r[k, 0] = b1[k]
         r[k, 1] = b2[k]
@@ -289,7 +290,7 @@ def flat_attitude(
     out_alpha_body[2] = _dot(b2d, b1d) + _dot(b2, b1dd)
 
 
-@numba.njit(cache=True)
+@kernel
 def _integrate(
     int_state: np.ndarray, k: int, err: float, ki: float, ilim: float, dt: float
 ) -> None:
@@ -301,7 +302,7 @@ def _integrate(
     int_state[k] = v
 
 
-@numba.njit(cache=True)
+@kernel
 def position_control(
     pos_world: np.ndarray,
     vel_world: np.ndarray,
@@ -346,7 +347,7 @@ def position_control(
     Returns:
         True if the tilt limit or the vertical-force floor cut the desired force.
     """
-    f = np.empty(3)
+    f = stack_empty(3)
     for k in range(3):
         xy = k < 2
         kp = gains[G_KP_XY] if xy else gains[G_KP_Z]
@@ -368,8 +369,8 @@ def position_control(
         f[0] *= sc
         f[1] *= sc
         limited = True
-    fd = np.empty(3)
-    fdd = np.empty(3)
+    fd = stack_empty(3)
+    fdd = stack_empty(3)
     for k in range(3):
         fd[k] = mass * jerk_ref[k]
         fdd[k] = mass * snap_ref[k]
@@ -394,7 +395,7 @@ def position_control(
     return limited
 
 
-@numba.njit(cache=True)
+@kernel
 def altitude_control(
     z_world: float,
     vz_world: float,
@@ -440,7 +441,7 @@ def altitude_control(
     return max(fz, 0.0) / max(r33, 0.5)
 
 
-@numba.njit(cache=True)
+@kernel
 def flat_attitude_track(
     acc_world: np.ndarray,
     jerk_world: np.ndarray,
@@ -469,7 +470,7 @@ def flat_attitude_track(
         out_omega_body: (N, 3) body rate [rad/s] (written).
         out_alpha_body: (N, 3) body angular acceleration [rad/s^2] (written).
     """
-    f = np.empty(3)
+    f = stack_empty(3)
     for i in range(acc_world.shape[0]):
         f[0] = acc_world[i, 0]
         f[1] = acc_world[i, 1]

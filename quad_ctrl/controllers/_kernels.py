@@ -9,18 +9,22 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
+
+from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2
 
 # --- controller params (cparams) for the H-infinity family ---------------------------------------
 P_A, P_B, P_LAM, P_J0, P_OBS, P_DT, P_LEN = 0, 1, 2, 3, 6, 7, 8
 # --- controller state (cstate) -------------------------------------------------------------------
 S_Z0, S_WPREV0, S_INIT, S_DHAT0, S_TAUPREV0, S_LEN = 0, 3, 6, 7, 10, 13
 
+#: the largest rotor count of the compiled mixers (their stack scratch)
+MAX_ROTORS = 8
+
 _BIG = 1e12  # requests beyond this are saturated anyway; clamping first avoids inf - inf
 
 
-@numba.njit(cache=True, fastmath=False)
+@kernel
 def quat_to_mat(q: np.ndarray, r: np.ndarray) -> None:
     """R_world_body (3x3, written into ``r``) of quaternion q = (w, x, y, z), normalised."""
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
@@ -36,7 +40,7 @@ def quat_to_mat(q: np.ndarray, r: np.ndarray) -> None:
     r[2, 2] = 1 - 2 * (x * x + y * y)
 
 
-@numba.njit(cache=True)
+@kernel
 def error_quat(q: np.ndarray, qref: np.ndarray, out: np.ndarray) -> None:
     """Out = conj(qref) * q: the body attitude relative to the reference (w, x, y, z)."""
     w1, x1, y1, z1 = qref[0], -qref[1], -qref[2], -qref[3]
@@ -47,7 +51,7 @@ def error_quat(q: np.ndarray, qref: np.ndarray, out: np.ndarray) -> None:
     out[3] = w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2
 
 
-@numba.njit(cache=True)
+@kernel
 def quat_mul_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """Set out = a * b (Hamilton, w first); ``out`` must not alias ``a`` or ``b``."""
     out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
@@ -56,7 +60,7 @@ def quat_mul_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     out[3] = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
 
 
-@numba.njit(cache=True)
+@kernel
 def rotvec_to_quat(v0: float, v1: float, v2: float, out: np.ndarray) -> None:
     """Unit quaternion of the rotation vector (v0, v1, v2) [rad]."""
     ang = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
@@ -70,7 +74,7 @@ def rotvec_to_quat(v0: float, v1: float, v2: float, out: np.ndarray) -> None:
         out[j] /= n
 
 
-@numba.njit(cache=True)
+@kernel
 def hinf_family_update(
     gyro: np.ndarray,
     quat: np.ndarray,
@@ -98,9 +102,9 @@ def hinf_family_update(
         out_tau: (3,) commanded body torque [N m] (written).
     """
     a, b, lam = params[P_A], params[P_B], params[P_LAM]
-    qe = np.empty(4)
+    qe = stack_empty(4)
     error_quat(quat, qref, qe)
-    r = np.empty((3, 3))
+    r = stack_empty2(3, 3)
     quat_to_mat(qe, r)
     y0 = r[1, 2] - r[2, 1]
     y1 = r[2, 0] - r[0, 2]
@@ -142,7 +146,7 @@ def hinf_family_update(
     out_tau[2] = b * y2 - a * gyro[2] - dh2
 
 
-@numba.njit(cache=True)
+@kernel
 def hinf_family_batch(
     gyro: np.ndarray,
     quat: np.ndarray,
@@ -157,7 +161,7 @@ def hinf_family_batch(
         hinf_family_update(gyro[k], quat[k], qref[k], tau_prev[k], params, state[k], out_tau[k])
 
 
-@numba.njit(cache=True)
+@kernel
 def mix(
     thrust: float,
     tau: np.ndarray,
@@ -171,7 +175,7 @@ def mix(
     f = clip(A^+ [T, tau], lo, hi). Requests are clamped to +-1e12 first so the product never
     overflows (inf - inf = NaN); the caller rejects non-finite requests before calling.
     """
-    req = np.empty(4)
+    req = stack_empty(4)
     req[0] = min(max(thrust, -_BIG), _BIG)
     for j in range(3):
         req[j + 1] = min(max(tau[j], -_BIG), _BIG)
@@ -190,7 +194,7 @@ def mix(
     return sat
 
 
-@numba.njit(cache=True)
+@kernel
 def _fit_scale(base: np.ndarray, extra: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> float:
     """Largest s in [0, 1] with lo <= base + s extra <= hi (base already within limits)."""
     s = 1.0
@@ -206,7 +210,7 @@ def _fit_scale(base: np.ndarray, extra: np.ndarray, lo: np.ndarray, hi: np.ndarr
     return s
 
 
-@numba.njit(cache=True)
+@kernel
 def mix_prioritized(
     thrust: float,
     tau: np.ndarray,
@@ -229,9 +233,11 @@ def mix_prioritized(
     tx = min(max(tau[0], -_BIG), _BIG)
     ty = min(max(tau[1], -_BIG), _BIG)
     tz = min(max(tau[2], -_BIG), _BIG)
-    f_rp = np.empty(n)
-    f_t = np.empty(n)
-    f_y = np.empty(n)
+    if n > MAX_ROTORS:
+        raise ValueError("mix_prioritized: more than MAX_ROTORS rotors")
+    f_rp = stack_empty(8)  # MAX_ROTORS
+    f_t = stack_empty(8)
+    f_y = stack_empty(8)
     for i in range(n):
         f_rp[i] = alloc_inv[i, 1] * tx + alloc_inv[i, 2] * ty
         f_t[i] = alloc_inv[i, 0] * t
@@ -277,7 +283,7 @@ def mix_prioritized(
     return sat
 
 
-@numba.njit(cache=True)
+@kernel
 def cf_update(
     q_est: np.ndarray,
     gyro: np.ndarray,
@@ -296,7 +302,7 @@ def cf_update(
     Gains [1/s]; 0 disables an aid. In free flight a multirotor's accelerometer measures thrust,
     not gravity, so its tilt aid misleads: use k_acc = 0 there.
     """
-    r = np.empty((3, 3))
+    r = stack_empty2(3, 3)
     quat_to_mat(q_est, r)
     wc0, wc1, wc2 = 0.0, 0.0, 0.0
     an = math.sqrt(accel[0] ** 2 + accel[1] ** 2 + accel[2] ** 2)
@@ -309,15 +315,15 @@ def cf_update(
     if k_head > 0.0:
         # attitude-sensor aid (motion capture / vision): rotate towards q_meas,
         # omega_c += 2 k sgn(w) vec(q_est^-1 q_meas)
-        qe = np.empty(4)
+        qe = stack_empty(4)
         error_quat(q_meas, q_est, qe)
         sg = 1.0 if qe[0] >= 0.0 else -1.0
         wc0 += 2.0 * k_head * sg * qe[1]
         wc1 += 2.0 * k_head * sg * qe[2]
         wc2 += 2.0 * k_head * sg * qe[3]
-    dq = np.empty(4)
+    dq = stack_empty(4)
     rotvec_to_quat((gyro[0] + wc0) * dt, (gyro[1] + wc1) * dt, (gyro[2] + wc2) * dt, dq)
-    out = np.empty(4)
+    out = stack_empty(4)
     quat_mul_into(q_est, dq, out)
     n = math.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2 + out[3] ** 2)
     for j in range(4):

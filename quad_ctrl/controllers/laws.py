@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from quad_ctrl.controllers import _kernels as K
+from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2
 from quad_ctrl.controllers.kernel_api import (
     OBS_ALPHA_REF,
     OBS_DT,
@@ -31,10 +31,10 @@ __all__ = ["error_rotvec_into", "geometric_law", "hinf_law", "lqr_law", "pid_law
 HINF_STATE = 10
 
 
-@numba.njit(cache=True)
+@kernel
 def hinf_law(obs: np.ndarray, params: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:
     """``hinf`` (eq. 10) or ``composite`` (eq. 14); params as :data:`_kernels.P_*`."""
-    tau = np.empty(3)
+    tau = stack_empty(3)
     # the kernel keeps z, omega_prev, init and dhat in the same offsets as HINF_STATE
     K.hinf_family_update(
         obs[OBS_GYRO : OBS_GYRO + 3],
@@ -50,10 +50,10 @@ def hinf_law(obs: np.ndarray, params: np.ndarray, state: np.ndarray, out: np.nda
         out[OUT_DHAT + j] = state[K.S_DHAT0 + j]
 
 
-@numba.njit(cache=True)
+@kernel
 def error_rotvec_into(q: np.ndarray, qref: np.ndarray, e: np.ndarray) -> None:
     """Rotation vector [rad] of q_ref^-1 q the shortest way (|e| <= pi), into ``e`` (3)."""
-    qe = np.empty(4)
+    qe = stack_empty(4)
     K.error_quat(q, qref, qe)
     if qe[0] < 0.0:
         for j in range(4):
@@ -65,12 +65,12 @@ def error_rotvec_into(q: np.ndarray, qref: np.ndarray, e: np.ndarray) -> None:
         e[j] = qe[1 + j] * scale
 
 
-@numba.njit(cache=True)
+@kernel
 def ref_rate_body_into(obs: np.ndarray, out: np.ndarray) -> None:
     """R_e^T omega_ref: the reference's body rate in the body frame (3), R_e = R_ref^T R."""
-    qe = np.empty(4)
+    qe = stack_empty(4)
     K.error_quat(obs[OBS_QUAT : OBS_QUAT + 4], obs[OBS_QUAT_REF : OBS_QUAT_REF + 4], qe)
-    re = np.empty((3, 3))
+    re = stack_empty2(3, 3)
     K.quat_to_mat(qe, re)
     for i in range(3):
         out[i] = (
@@ -81,12 +81,12 @@ def ref_rate_body_into(obs: np.ndarray, out: np.ndarray) -> None:
 
 
 #: pid params: kp (3), ki (3), kd (3), i_limit; state: integral (3)
-@numba.njit(cache=True)
+@kernel
 def pid_law(obs: np.ndarray, params: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:
     """Tau = -(kp e + ki int(e) + kd omega), integral clamped to |ki int e| <= i_limit."""
-    e = np.empty(3)
+    e = stack_empty(3)
     error_rotvec_into(obs[OBS_QUAT : OBS_QUAT + 4], obs[OBS_QUAT_REF : OBS_QUAT_REF + 4], e)
-    wr = np.empty(3)
+    wr = stack_empty(3)
     ref_rate_body_into(obs, wr)
     dt = obs[OBS_DT]
     for j in range(3):
@@ -98,19 +98,19 @@ def pid_law(obs: np.ndarray, params: np.ndarray, state: np.ndarray, out: np.ndar
 
 
 #: geometric params: k_R, k_Omega, J (3); stateless
-@numba.njit(cache=True)
+@kernel
 def geometric_law(obs: np.ndarray, params: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:
     """Lee et al. 2010 eq. (16) with e_R = 2 w v of q_e and the reference's feed-forward.
 
     M = -k_R e_R - k_Omega (Omega - R_e^T Omega_d) + Omega x J Omega
         - J (Omega x R_e^T Omega_d - R_e^T Omega_d').
     """
-    qe = np.empty(4)
+    qe = stack_empty(4)
     K.error_quat(obs[OBS_QUAT : OBS_QUAT + 4], obs[OBS_QUAT_REF : OBS_QUAT_REF + 4], qe)
-    re = np.empty((3, 3))
+    re = stack_empty2(3, 3)
     K.quat_to_mat(qe, re)
-    wd = np.empty(3)
-    ad = np.empty(3)
+    wd = stack_empty(3)
+    ad = stack_empty(3)
     for i in range(3):
         wd[i] = (
             re[0, i] * obs[OBS_OMEGA_REF]
@@ -135,12 +135,12 @@ def geometric_law(obs: np.ndarray, params: np.ndarray, state: np.ndarray, out: n
 
 
 #: lqr params: K (3 x 6, row-major); stateless
-@numba.njit(cache=True)
+@kernel
 def lqr_law(obs: np.ndarray, params: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:
     """U = -K [theta; omega], theta the rotation-vector attitude error."""
-    x = np.empty(6)
+    x = stack_empty(6)
     error_rotvec_into(obs[OBS_QUAT : OBS_QUAT + 4], obs[OBS_QUAT_REF : OBS_QUAT_REF + 4], x[:3])
-    wr = np.empty(3)
+    wr = stack_empty(3)
     ref_rate_body_into(obs, wr)
     for j in range(3):
         x[3 + j] = obs[OBS_GYRO + j] - wr[j]

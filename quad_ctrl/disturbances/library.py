@@ -8,12 +8,12 @@ from __future__ import annotations
 
 from typing import Annotated
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
 from quad_ctrl.controllers._kernels import quat_to_mat
+from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2
 from quad_ctrl.disturbances.base import Disturbance, DisturbanceParams, Vec3, check_force_point
 from quad_ctrl.disturbances.registry import DISTURBANCES
 
@@ -224,7 +224,7 @@ class Gust(Disturbance):
         return np.asarray(d if d is not None else QUADROTOR_DRAG_COEFF, dtype=np.float64)
 
 
-@numba.njit(cache=True)
+@kernel
 def gust_drag_force(
     vel_world: np.ndarray,
     wind_world: np.ndarray,
@@ -241,12 +241,12 @@ def gust_drag_force(
         coeffs: (3,) D, drag per body axis [N s/m].
         out_force_world: (3,) the force (written).
     """
-    r = np.empty((3, 3))
+    r = stack_empty2(3, 3)
     quat_to_mat(quat_wxyz, r)  # the one rotation kernel (normalises q)
     a0 = wind_world[0] - vel_world[0]
     a1 = wind_world[1] - vel_world[1]
     a2 = wind_world[2] - vel_world[2]
-    fb = np.empty(3)
+    fb = stack_empty(3)
     for j in range(3):  # body components: D R^T (w - v)
         fb[j] = coeffs[j] * (r[0, j] * a0 + r[1, j] * a1 + r[2, j] * a2)
     for i in range(3):

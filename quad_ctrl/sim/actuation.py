@@ -8,17 +8,17 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers import kernel_api as KA
+from quad_ctrl.controllers.jit import kernel, stack_empty, stack_zeros
 from quad_ctrl.sim import layout as L
 
 __all__ = ["command", "rotors"]
 
 
-@numba.njit(cache=True)
+@kernel
 def _fail(status: np.ndarray, k: int, code: int, i: int, detail: int) -> int:
     status[k, L.ST_CODE] = code
     status[k, L.ST_STEP] = i
@@ -26,7 +26,7 @@ def _fail(status: np.ndarray, k: int, code: int, i: int, detail: int) -> int:
     return code
 
 
-@numba.njit(cache=True)
+@kernel
 def command(
     k: int,
     i: int,
@@ -45,7 +45,7 @@ def command(
 ) -> int:
     """The law's command to actuators (control steps): checks, rate loop, collective, mixer."""
     o = out[k]
-    tau = np.empty(3)
+    tau = stack_empty(3)
     g = meas[k, L.MS_GYRO : L.MS_GYRO + 3]
     if o[KA.OUT_KIND] == KA.KIND_RATE:
         # inner rate loop: tau = J k (rate_cmd - gyro) + gyro x J gyro
@@ -64,12 +64,12 @@ def command(
     has_thrust = o[KA.OUT_HAS_THRUST] != 0.0
     if has_thrust and not math.isfinite(o[KA.OUT_THRUST]):
         return _fail(status, k, L.CONTROLLER_NONFINITE, i, 3)
-    dhat = np.zeros(3)
+    dhat = stack_zeros(3)
     for j in range(3):
         if math.isfinite(o[KA.OUT_DHAT + j]):
             dhat[j] = o[KA.OUT_DHAT + j]
     thrust = o[KA.OUT_THRUST] if has_thrust else vs[k, L.VS_OUTER_THRUST]
-    tau_ctrl = np.empty(3)
+    tau_ctrl = stack_empty(3)
     sat = False
     if vi[k, L.VI_ROTORS] == 0:
         lim = vf[k, L.VF_TORQUE_LIM]
@@ -78,7 +78,7 @@ def command(
             ctrl[k, adr[L.AD_TORQUE + j]] = u
             tau_ctrl[j] = u
     else:
-        f = np.empty(4)
+        f = stack_empty(4)
         lo = vf[k, L.VF_ROTOR_LO : L.VF_ROTOR_LO + 4]
         hi = vf[k, L.VF_ROTOR_HI : L.VF_ROTOR_HI + 4]
         if vi[k, L.VI_MIXER] == 1:
@@ -109,7 +109,7 @@ def command(
     return L.OK
 
 
-@numba.njit(cache=True)
+@kernel
 def rotors(
     k: int,
     i: int,

@@ -23,9 +23,9 @@ from pathlib import Path
 from typing import Any
 
 import mujoco
-import numba
 import numpy as np
 
+from quad_ctrl.controllers.jit import kernel
 from quad_ctrl.sim.kernel import post_step, pre_step
 from quad_ctrl.sim.layout import NEED_COMMAND, OK, ST_CODE, VI_EXTERNAL, VI_NSUB
 
@@ -53,12 +53,12 @@ _mj_step, _mj_get_state = _load_mujoco_c()
 _STATE_TIME = int(mujoco.mjtState.mjSTATE_TIME)
 
 
-@numba.njit(cache=True)
+@kernel(cache=False)
 def no_law(obs: np.ndarray, params: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:
     """Placeholder law of Python controllers (the driver returns before calling it)."""
 
 
-@numba.njit
+@kernel(cache=False)
 def advance(law: Any, k: int, i: int, resume: bool, t_now: float, a: Any) -> int:
     """Vehicle k's control work for physics step i (before ``mj_step``): the one loop body.
 
@@ -85,7 +85,7 @@ def advance(law: Any, k: int, i: int, resume: bool, t_now: float, a: Any) -> int
     )  # fmt: skip
 
 
-@numba.njit
+@kernel(cache=False)
 def drive_single(
     law: Any,
     m_ptr: int,
@@ -113,7 +113,7 @@ def drive_single(
     return OK, i
 
 
-@numba.njit
+@kernel(cache=False)
 def drive_batch(law: Any, i: int, resume: bool, t: np.ndarray, a: Any) -> tuple[int, int]:
     """Step i's control work for every live vehicle; returns (vehicles alive, NEED_COMMAND|OK).
 

@@ -15,11 +15,11 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers import kernel_api as KA
+from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2, stack_zeros
 from quad_ctrl.disturbances.library import gust_drag_force
 from quad_ctrl.position import altitude_control, position_control
 from quad_ctrl.sim import layout as L
@@ -31,7 +31,7 @@ from quad_ctrl.sim.sensors import measure, sample_sensors
 # health
 
 
-@numba.njit(cache=True)
+@kernel
 def check_health(
     k: int,
     i: int,
@@ -72,7 +72,7 @@ def check_health(
 # before the law
 
 
-@numba.njit(cache=True)
+@kernel
 def _outer(
     k: int,
     vi: np.ndarray,
@@ -93,7 +93,7 @@ def _outer(
     integ = vs[k, L.VS_OUTER_INT : L.VS_OUTER_INT + 3]
     q_seen = meas[k, L.MS_QUAT : L.MS_QUAT + 4]
     if vi[k, L.VI_POSREF] != 0:
-        res = np.empty(11)
+        res = stack_empty(11)
         position_control(
             meas[k, L.MS_POS : L.MS_POS + 3], meas[k, L.MS_VEL : L.MS_VEL + 3], q_seen,
             rf[L.RF_POS : L.RF_POS + 3], rf[L.RF_VEL : L.RF_VEL + 3], rf[L.RF_ACC : L.RF_ACC + 3],
@@ -115,7 +115,7 @@ def _outer(
         vs[k, L.VS_OUTER_THRUST] = vf[k, L.VF_THRUST]
 
 
-@numba.njit(cache=True)
+@kernel
 def pre_step(
     k: int,
     i: int,
@@ -184,7 +184,7 @@ def pre_step(
 # after the law
 
 
-@numba.njit(cache=True)
+@kernel
 def post_step(
     k: int,
     i: int,
@@ -231,9 +231,9 @@ def post_step(
     qa = adr[L.AD_QPOS_QUAT]
     va = adr[L.AD_QVEL_ROT]
     b = adr[L.AD_BODY]
-    r = np.empty((3, 3))
+    r = stack_empty2(3, 3)
     K.quat_to_mat(qpos[k, qa : qa + 4], r)
-    drag = np.zeros(3)
+    drag = stack_zeros(3)
     if vi[k, L.VI_DRAG] != 0 and adr[L.AD_FREE] != 0:
         # state-dependent: the gust's linear rotor drag from the air-relative velocity
         gust_drag_force(

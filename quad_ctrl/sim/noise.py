@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
+
+from quad_ctrl.controllers.jit import kernel
 
 __all__ = ["normal", "uniform01"]
 
 
-@numba.njit(cache=True)
+@kernel
 def _next_u64(rng: np.ndarray, k: int) -> np.uint64:
     z = rng[k] + np.uint64(0x9E3779B97F4A7C15)
     rng[k] = z
@@ -23,13 +24,13 @@ def _next_u64(rng: np.ndarray, k: int) -> np.uint64:
     return z ^ (z >> np.uint64(31))
 
 
-@numba.njit(cache=True)
+@kernel
 def uniform01(rng: np.ndarray, k: int) -> float:
     """A uniform draw in (0, 1) from vehicle k's stream (53-bit resolution)."""
     return (float(_next_u64(rng, k) >> np.uint64(11)) + 0.5) * (1.0 / 9007199254740992.0)
 
 
-@numba.njit(cache=True)
+@kernel
 def normal(rng: np.ndarray, k: int) -> float:
     """A standard normal draw from vehicle k's stream (Box-Muller)."""
     u1 = uniform01(rng, k)

@@ -8,17 +8,17 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers import kernel_api as KA
+from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2
 from quad_ctrl.sim import layout as L
 
 __all__ = ["record"]
 
 
-@numba.njit(cache=True)
+@kernel
 def _crossing(level: float, p: float, p_prev: float, t: float, t_prev: float) -> float:
     """Time the progress first reaches ``level`` at this row (linear between rows)."""
     if math.isnan(p_prev) or p_prev >= level:
@@ -26,7 +26,7 @@ def _crossing(level: float, p: float, p_prev: float, t: float, t_prev: float) ->
     return t_prev + (level - p_prev) / (p - p_prev) * (t - t_prev)
 
 
-@numba.njit(cache=True)
+@kernel
 def _step_progress(
     k: int,
     t: float,
@@ -42,7 +42,7 @@ def _step_progress(
     over the step angle. Position: (p - p0) . d / |d|^2.
     """
     if vi[k, L.VI_STEP] == 1:
-        qe = np.empty(4)
+        qe = stack_empty(4)
         K.error_quat(q, vf[k, L.VF_STEP_Q_BEFORE : L.VF_STEP_Q_BEFORE + 4], qe)
         if qe[0] < 0.0:
             for j in range(4):
@@ -70,7 +70,7 @@ def _step_progress(
     acc[k, L.AC_T_PREV] = t
 
 
-@numba.njit(cache=True)
+@kernel
 def record(
     k: int,
     i: int,
@@ -101,10 +101,10 @@ def record(
     q = qpos[k, qa : qa + 4]
     qref = obs[k, KA.OBS_QUAT_REF : KA.OBS_QUAT_REF + 4]  # what the law was given
     rf = ref[k, row - row0]
-    qe = np.empty(4)
+    qe = stack_empty(4)
     K.error_quat(q, qref, qe)
     e = 2.0 * math.atan2(math.sqrt(qe[1] ** 2 + qe[2] ** 2 + qe[3] ** 2), abs(qe[0]))
-    tau_app = np.empty(3)
+    tau_app = stack_empty(3)
     if vi[k, L.VI_ROTORS] != 0:
         for j in range(3):
             s = 0.0
@@ -115,7 +115,7 @@ def record(
         for j in range(3):
             tau_app[j] = vs[k, L.VS_TAU_PREV + j]
     u2 = tau_app[0] ** 2 + tau_app[1] ** 2 + tau_app[2] ** 2
-    d = np.empty(3)
+    d = stack_empty(3)
     for j in range(3):
         d[j] = (
             tr[L.TR_TORQUE_BODY + j]
@@ -124,7 +124,7 @@ def record(
             + r[2, j] * tr[L.TR_TORQUE_WORLD + 2]
         )
     # the imu site (the point the outer loop and the references describe) and the centre of mass
-    origin = np.empty(3)  # of the body frame; on the stand, pivot - R c
+    origin = stack_empty(3)  # of the body frame; on the stand, pivot - R c
     for j in range(3):
         if adr[L.AD_FREE] != 0:
             origin[j] = qpos[k, j]
@@ -132,8 +132,8 @@ def record(
             origin[j] = vf[k, L.VF_STAND_POS + j]
             for m in range(3):
                 origin[j] -= r[j, m] * vf[k, L.VF_COM_BODY + m]
-    p_site = np.empty(3)
-    p_com = np.empty(3)
+    p_site = stack_empty(3)
+    p_com = stack_empty(3)
     for j in range(3):
         p_site[j] = origin[j]
         p_com[j] = origin[j]
@@ -151,7 +151,7 @@ def record(
         acc[k, L.AC_PEAK_AFTER] = max(acc[k, L.AC_PEAK_AFTER], e)
     acc[k, L.AC_PEAK_U2] = max(acc[k, L.AC_PEAK_U2], u2)
     acc[k, L.AC_ENERGY] += u2 * dt
-    re = np.empty((3, 3))
+    re = stack_empty2(3, 3)
     K.quat_to_mat(qe, re)
     y0, y1, y2 = re[1, 2] - re[2, 1], re[2, 0] - re[0, 2], re[0, 1] - re[1, 0]
     w2 = qvel[k, va] ** 2 + qvel[k, va + 1] ** 2 + qvel[k, va + 2] ** 2

@@ -7,17 +7,17 @@ qpos/qvel, which gives both timings exactly (``sensors.latency``).
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from quad_ctrl.controllers import _kernels as K
+from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2, stack_zeros
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.noise import normal
 
 __all__ = ["measure", "sample_sensors"]
 
 
-@numba.njit(cache=True)
+@kernel
 def sample_sensors(
     k: int,
     qpos: np.ndarray,
@@ -39,16 +39,16 @@ def sample_sensors(
     """
     qa = adr[L.AD_QPOS_QUAT]
     va = adr[L.AD_QVEL_ROT]
-    r = np.empty((3, 3))
+    r = stack_empty2(3, 3)
     quat_b = qpos[k, qa : qa + 4]
     K.quat_to_mat(quat_b, r)
     sq = vf[k, L.VF_SITE_QUAT : L.VF_SITE_QUAT + 4]
-    rs = np.empty((3, 3))
+    rs = stack_empty2(3, 3)
     K.quat_to_mat(sq, rs)
     w = qvel[k, va : va + 3]
     for j in range(3):
         out[L.SR_GYRO + j] = rs[0, j] * w[0] + rs[1, j] * w[1] + rs[2, j] * w[2]
-    qs = np.empty(4)
+    qs = stack_empty(4)
     K.quat_mul_into(quat_b, sq, qs)
     for j in range(4):
         out[L.SR_QUAT + j] = qs[j]
@@ -60,7 +60,7 @@ def sample_sensors(
         for j in range(3):
             out[L.SR_POS + j] = qpos[k, j] + r[j, 0] * sp[0] + r[j, 1] * sp[1] + r[j, 2] * sp[2]
             out[L.SR_VEL + j] = qvel[k, j] + r[j, 0] * c0 + r[j, 1] * c1 + r[j, 2] * c2
-        fb = np.zeros(3)
+        fb = stack_zeros(3)
         for j in range(3):
             for m in range(4):
                 fb[j] += falloc[k, j, m] * vs[k, L.VS_F_ACT + m] * vs[k, L.VS_EFF + m]
@@ -82,7 +82,7 @@ def sample_sensors(
         out[L.SR_ACCEL + j] = rs[0, j] * a0 + rs[1, j] * a1 + rs[2, j] * a2
 
 
-@numba.njit(cache=True)
+@kernel
 def measure(
     k: int,
     i: int,
@@ -112,9 +112,9 @@ def measure(
     v0, v1, v2 = 0.0, 0.0, 0.0
     if noisy and sq > 0.0:
         v0, v1, v2 = normal(rng, k) * sq, normal(rng, k) * sq, normal(rng, k) * sq
-    dq = np.empty(4)
+    dq = stack_empty(4)
     K.rotvec_to_quat(v0, v1, v2, dq)
-    qm = np.empty(4)
+    qm = stack_empty(4)
     K.quat_mul_into(src[L.SR_QUAT : L.SR_QUAT + 4], dq, qm)
     for j in range(4):
         meas[k, L.MS_QMEAS + j] = qm[j]

@@ -1,0 +1,102 @@
+"""Allocation-free, refcount-free numba kernels: the :func:`kernel` decorator and stack scratch.
+
+The closed loop's per-step code runs for every vehicle and physics step, so its cost is in the
+small things. Measured here (``perf`` on the paper run, numba 0.68): with numba's default
+runtime (NRT), every array argument and every array view taken by a slice costs an atomic
+reference-count increment and decrement, and every ``np.empty`` a heap allocation; together
+they were about 15 % of a closed-loop step, most of the loop's own work.
+
+:func:`kernel` compiles with the runtime off (``_nrt=False``): arrays are then borrowed (no
+reference counting at all) and cannot be allocated. Temporaries come from the stack instead:
+``stack_empty(n)``, ``stack_zeros(n)`` and ``stack_empty2(n, m)`` (literal sizes) return
+float64 arrays that live until the function that called them returns. A compiled law
+(:mod:`quad_ctrl.controllers.kernel_api`) may use both; a plain ``@numba.njit`` law works too,
+at that cost.
+
+Rules inside a :func:`kernel`: no ``np.empty``/``np.zeros``/array expressions that allocate,
+no returning an array made inside, sizes of stack arrays written as integer literals, and a
+stack array never returned or stored beyond its function.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numba
+from numba import types
+from numba.core import cgutils, errors
+from numba.extending import intrinsic
+from numba.np.arrayobj import make_array, populate_array
+
+__all__ = ["kernel", "stack_empty", "stack_empty2", "stack_zeros"]
+
+
+def kernel(fn: Callable[..., Any] | None = None, **options: Any) -> Any:
+    """``numba.njit(cache=True, _nrt=False, **options)``: the decorator of the loop's kernels."""
+    opts = {"cache": True, "_nrt": False, **options}
+    if fn is None:
+        return numba.njit(**opts)
+    return numba.njit(**opts)(fn)
+
+
+def _literal(x: Any) -> int:
+    if not isinstance(x, types.IntegerLiteral):
+        raise errors.RequireLiteralValue(x)
+    n = int(x.literal_value)
+    if n <= 0:
+        raise errors.TypingError(f"stack array sizes must be positive literals, got {n}")
+    return n
+
+
+def _stack_array(shape: tuple[int, ...], zero: bool) -> tuple[types.Array, Any]:
+    """Array type and codegen of a C-contiguous float64 array on the caller's stack."""
+    count = 1
+    for s in shape:
+        count *= s
+    aryty = types.Array(types.float64, len(shape), "C")
+
+    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+        ety = context.get_value_type(types.float64)
+        ptr = cgutils.alloca_once(builder, ety, size=count)  # in the entry block
+        itemsize = context.get_abi_sizeof(ety)
+        if zero:
+            cgutils.memset(builder, ptr, cgutils.intp_t(count * itemsize), 0)
+        intp = context.get_value_type(types.intp)
+        strides, step = [], itemsize
+        for s in reversed(shape):
+            strides.insert(0, step)
+            step *= s
+        ary = make_array(aryty)(context, builder)
+        populate_array(
+            ary,
+            data=ptr,
+            shape=[intp(s) for s in shape],
+            strides=[intp(s) for s in strides],
+            itemsize=intp(itemsize),
+            meminfo=None,
+        )
+        return ary._getvalue()
+
+    return aryty, codegen
+
+
+@intrinsic
+def stack_empty(typingctx: Any, n: Any) -> Any:
+    """(n,) float64 on the caller's stack, uninitialised; ``n`` an integer literal."""
+    aryty, codegen = _stack_array((_literal(n),), False)
+    return aryty(n), codegen
+
+
+@intrinsic
+def stack_zeros(typingctx: Any, n: Any) -> Any:
+    """(n,) float64 zeros on the caller's stack; ``n`` an integer literal."""
+    aryty, codegen = _stack_array((_literal(n),), True)
+    return aryty(n), codegen
+
+
+@intrinsic
+def stack_empty2(typingctx: Any, n: Any, m: Any) -> Any:
+    """(n, m) float64 on the caller's stack, uninitialised; literal sizes."""
+    aryty, codegen = _stack_array((_literal(n), _literal(m)), False)
+    return aryty(n, m), codegen
