@@ -328,6 +328,19 @@ def tracks_from_reference(
     return out
 
 
+def constant_from(ref: Any) -> float | None:
+    """Time [s] from which a ``[reference]``'s tracks no longer change (None: they may change).
+
+    An attitude step and a position step are constant from their step on, a hover always; the
+    loop then evaluates a window of it once and keeps it for the windows that follow.
+    """
+    if ref.type == "hover":
+        return 0.0
+    if ref.type in ("attitude_step", "position_step"):
+        return float(ref.t_step)
+    return None
+
+
 def reference_tracks(
     scenario: Any, t: ArrayLike, pos0_world: ArrayLike = START_POS_WORLD, g: float = G_DEFAULT
 ) -> dict[str, F64]:

@@ -326,3 +326,34 @@ torque = [0.0, 0.0, 0.0]
     expected = r.pos_world[0] + 0.5 * a * r.t[:, None] ** 2
     np.testing.assert_allclose(r.pos_world, expected, rtol=0, atol=1e-9)
     np.testing.assert_allclose(r.vel_world, a * r.t[:, None], rtol=0, atol=1e-9)
+
+
+def _paper_attitude_step(seed: int, t_step: float = 3.0, duration: float = 4.5):
+    sc = load_scenario(PAPER)
+    raw = copy.deepcopy(sc.raw)
+    raw["duration"], raw["seed"] = duration, seed
+    raw["reference"] = {"type": "attitude_step", "euler_zyx": [0.0, 0.1, 0.0], "t_step": t_step}
+    return scenario_from_data(raw, sc.source)
+
+
+def test_windows_share_equal_tracks_and_keep_a_reference_once_it_stops_changing():
+    # 4.5 s at 1 ms: a batch steps three windows of 2048 steps (the step at 3 s falls in the
+    # second; the third is constant and kept as one row), a single run one window
+    from quad_ctrl.rotations import euler_zyx_to_quat
+    from quad_ctrl.sim import layout as LY
+    from quad_ctrl.sim.loop import _Group, member, run_loop
+
+    runs = [(_paper_attitude_step(s), "composite") for s in (0, 0, 1)]
+    g = _Group([member(sc, lab, False) for sc, lab in runs], False, 0, None)
+    assert g.window == LY.WINDOW_STEPS
+    assert len(g.track_owner) == 2  # seeds 0, 0, 1: two disturbance tracks
+    assert len(g.ref_owner) == 1  # one reference for all
+    batched = run_loop(runs, record=True)
+    single = run_loop(runs, record=True, batch=False)
+    q1 = euler_zyx_to_quat([0.0, 0.1, 0.0])
+    for b, s in zip(batched, single, strict=True):
+        assert b.termination == s.termination == "completed"
+        np.testing.assert_array_equal(b.log, s.log)  # windows of 2048 and of 16384 steps
+        t = b.log[:, LY.LG_T]
+        expected = np.where((t >= 3.0 - 1e-12)[:, None], q1, [1.0, 0.0, 0.0, 0.0])
+        np.testing.assert_array_equal(b.log[:, LY.LG_QREF : LY.LG_QREF + 4], expected)

@@ -19,7 +19,14 @@ from quad_ctrl.scenario import Scenario
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.setup import Member, initial_state
 
-__all__ = ["allocate", "configure_outer", "configure_vehicle", "sensor_age", "site_position"]
+__all__ = [
+    "allocate",
+    "assign_slots",
+    "configure_outer",
+    "configure_vehicle",
+    "sensor_age",
+    "site_position",
+]
 
 F64 = NDArray[np.float64]
 
@@ -48,9 +55,8 @@ def allocate(g: Any, record: bool) -> None:
     g.alloc_inv = np.zeros((n, 4, 4))
     nf = max([len(m.scenario.file.faults) for m in mem] + [1])
     g.faults = np.zeros((n, nf, 3))
-    g.window = max(1, L.WINDOW_STEPS // g.nsub) * g.nsub
-    g.track = np.zeros((n, g.window, L.TR_LEN))
-    g.ref = np.zeros((n, g.window // g.nsub + 1, L.RF_LEN))
+    steps = L.WINDOW_STEPS_SINGLE if n == 1 else L.WINDOW_STEPS
+    g.window = max(1, steps // g.nsub) * g.nsub
     g.obs = np.zeros((n, KA.OBS_LEN))
     g.out = np.zeros((n, KA.OUT_LEN))
     law = g.law
@@ -65,6 +71,44 @@ def allocate(g: Any, record: bool) -> None:
     g.log = np.zeros((n, rows, L.LG_LEN))
     g.status = np.zeros((n, L.ST_LEN), dtype=np.int64)
     g.pos0 = np.zeros((n, 3))
+
+
+def track_key(sc: Scenario) -> str:
+    """What a run's disturbance wrench depends on: the models, their parameters and the seed."""
+    models = [(d.cls.__module__, d.cls.__qualname__, d.params) for d in sc.disturbances]
+    return repr((models, sc.file.seed))
+
+
+def reference_key(g: Any, k: int) -> str:
+    """What vehicle k's reference track depends on (after :func:`configure_vehicle`)."""
+    sf = g.members[k].scenario.file
+    return repr((sf.reference, sf.altitude, g.pos0[k].tolist(), float(g.vf[k, L.VF_G])))
+
+
+def assign_slots(g: Any) -> None:
+    """Share the disturbance and reference windows of runs that have the same ones.
+
+    Sets ``vi[:, VI_TRACK]``/``vi[:, VI_REF]`` and allocates ``g.track`` (slots x window x
+    TR_LEN) and ``g.ref`` (slots x rows x RF_LEN); ``g.track_owner``/``g.ref_owner`` name the
+    vehicle whose scenario fills each slot. A sweep varying only inertia or seeds of other
+    things evaluates (and keeps in memory) one copy instead of one per run.
+    """
+    slots: dict[tuple[str, str], int] = {}
+    g.track_owner, g.ref_owner = [], []
+    for k, mem in enumerate(g.members):
+        key_t = ("t", track_key(mem.scenario))
+        if key_t not in slots:
+            slots[key_t] = len(g.track_owner)
+            g.track_owner.append(k)
+        g.vi[k, L.VI_TRACK] = slots[key_t]
+        key_r = ("r", reference_key(g, k))
+        if key_r not in slots:
+            slots[key_r] = len(g.ref_owner)
+            g.ref_owner.append(k)
+        g.vi[k, L.VI_REF] = slots[key_r]
+        g.vi[k, L.VI_REF_STEP] = 1
+    g.track = np.zeros((len(g.track_owner), g.window, L.TR_LEN))
+    g.ref = np.zeros((len(g.ref_owner), g.window // g.nsub + 1, L.RF_LEN))
 
 
 def sensor_age(sc: Scenario) -> int:

@@ -160,9 +160,9 @@ def pre_step(
     if i % nsub != 0:
         return L.OK
     measure(k, i, vi, vf, meas, sring, rng)
-    row = i // nsub - row0
+    row = (i // nsub - row0) * vi[k, L.VI_REF_STEP]
     o = obs[k]
-    rf = ref[k, row]
+    rf = ref[vi[k, L.VI_REF], row]  # row 0 of a constant window
     for j in range(3):
         o[KA.OBS_GYRO + j] = meas[k, L.MS_GYRO + j]
         o[KA.OBS_ACCEL + j] = meas[k, L.MS_ACCEL + j]
@@ -224,7 +224,7 @@ def post_step(
             return code
     if vi[k, L.VI_ROTORS] != 0:
         rotors(k, i, ctrl, adr, vi, vf, vs, rring, faults)
-    tr = track[k, i - i0]
+    tr = track[vi[k, L.VI_TRACK], i - i0]
     for j in range(L.TR_FORCE_WORLD + 3):
         if not math.isfinite(tr[j]):
             return _fail(status, k, L.DISTURBANCE_NONFINITE, i, j % 3)

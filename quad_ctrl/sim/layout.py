@@ -53,7 +53,10 @@ VI_NOISE = 10  # 1: sensor noise on
 VI_POSREF = 11  # 1: a position reference flown by the position loop ([position])
 VI_DRAG = 12  # 1: the gust's drag force is evaluated from the state every physics step
 VI_STEP = 13  # streamed step metrics: 0 none, 1 attitude step, 2 position step
-VI_LEN = 14
+VI_TRACK = 14  # the vehicle's slot of ``track`` (runs with the same disturbances share one)
+VI_REF = 15  # the vehicle's slot of ``ref`` (runs with the same reference share one)
+VI_REF_STEP = 16  # rows of ``ref`` per control step: 1, or 0 when the window is one constant row
+VI_LEN = 17
 
 # --- vf: per-vehicle float configuration -------------------------------------------------------
 VF_H = 0  # physics step [s]
@@ -207,5 +210,8 @@ ST_STEP = 1
 ST_DETAIL = 2
 ST_LEN = 3
 
-#: physics steps per window (disturbance and reference tracks are evaluated per window)
+#: physics steps per window of a batch (disturbance and reference tracks are evaluated per
+#: window: memory per track slot, and the time between two polls for a signal)
 WINDOW_STEPS = 2048
+#: physics steps per window of a single run (a window's fill has a fixed cost of ~1 ms)
+WINDOW_STEPS_SINGLE = 16384

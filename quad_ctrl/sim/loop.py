@@ -13,6 +13,8 @@ memory does not grow with the duration except for the optional per-control-step 
 
 from __future__ import annotations
 
+import copy
+import gc
 import math
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -28,7 +30,7 @@ from quad_ctrl.model import QuadModel
 from quad_ctrl.scenario import Scenario
 from quad_ctrl.sim import drivers
 from quad_ctrl.sim import layout as L
-from quad_ctrl.sim.configure import allocate, configure_vehicle
+from quad_ctrl.sim.configure import allocate, assign_slots, configure_vehicle
 from quad_ctrl.sim.outcome import (
     TERMINATIONS,
     Outcome,
@@ -62,6 +64,16 @@ _REF_COLUMNS = (
     (L.RF_YAW, "yaw_ref", 1),
     (L.RF_YAW_RATE, "yaw_rate_ref", 1),
     (L.RF_YAW_ACC, "yaw_acc_ref", 1),
+)
+
+
+#: disturbance track columns: (offset in ``track``, field of quad_ctrl.disturbances.WrenchTracks)
+_WRENCH_COLUMNS = (
+    (L.TR_TORQUE_BODY, "torque_body"),
+    (L.TR_TORQUE_WORLD, "torque_world"),
+    (L.TR_FORCE_BODY, "force_body"),
+    (L.TR_FORCE_WORLD, "force_world"),
+    (L.TR_WIND, "wind_world"),
 )
 
 
@@ -212,8 +224,18 @@ class _Group:
             self.time = np.zeros(1)
         else:
             self.data = None
+            same = one_base and all(np.array_equal(p, self.principal[0]) for p in self.principal)
+            if same:
+                # one plant for all: the batch runs one model, made as a single run's is
+                # (expanded fields are applied before every step and cost more)
+                m = copy.copy(m)
+                m.body_inertia[self.quad.body_id] = self.principal[0]
+                mujoco.mj_setConst(m, mujoco.MjData(m))
+                self.model, self.models = m, [m] * n
             b = mjbatch.Batch(m, nsim=n, nthread=nthread)
-            if one_base or len({id(mk) for mk in self.models}) > 1:
+            if same:
+                pass
+            elif one_base or len({id(mk) for mk in self.models}) > 1:
                 if one_base:
                     # one model, per-run inertia (mj_setConst per run, as a single run's model
                     # is made): the cheaper batch layout, the same numbers
@@ -232,6 +254,9 @@ class _Group:
         allocate(self, record)
         for k, mem in enumerate(members):
             configure_vehicle(self, k, mem)
+        assign_slots(self)
+        self._nonzero: set[tuple[int, int]] = set()  # (track slot, column) holding values
+        self._ref_constant: set[int] = set()  # reference slots that no longer change
         if self.batch is not None:
             self.batch.forward()
         else:
@@ -240,36 +265,40 @@ class _Group:
     # -- tracks -----------------------------------------------------------------------------------
     def _fill_window(self, i0: int, i_end: int) -> None:
         """Disturbance wrench of steps i0 .. i_end - 1 and reference of their control rows."""
-        from quad_ctrl.references import reference_tracks
+        from quad_ctrl.references import constant_from, reference_tracks
 
         t = np.arange(i0, i_end) * self.h
         row0 = i0 // self.nsub
         rows = (i_end - 1) // self.nsub - row0 + 1
         t_rows = (row0 + np.arange(rows)) * self.period
         n = len(t)
-        refs: dict[str, Any] = {}  # runs with the same reference and start share its tracks
-        for k, mem in enumerate(self.members):
-            sc = mem.scenario
+        for slot, k in enumerate(self.track_owner):  # runs with the same disturbances share one
+            sc = self.members[k].scenario
             # the same draws as at set-up: a fresh generator from the seed, in file order
             w = sc.wrench_tracks(t, np.random.default_rng(sc.file.seed))
-            tk = self.track[k]
-            tk[:n, L.TR_TORQUE_BODY : L.TR_TORQUE_BODY + 3] = w.torque_body
-            tk[:n, L.TR_TORQUE_WORLD : L.TR_TORQUE_WORLD + 3] = w.torque_world
-            tk[:n, L.TR_FORCE_BODY : L.TR_FORCE_BODY + 3] = w.force_body
-            tk[:n, L.TR_FORCE_WORLD : L.TR_FORCE_WORLD + 3] = w.force_world
-            tk[:n, L.TR_WIND : L.TR_WIND + 3] = w.wind_world
-            key = repr(
-                (sc.file.reference, sc.file.altitude, self.pos0[k].tolist(), self.vf[k, L.VF_G])
-            )
-            if key not in refs:
-                tr = reference_tracks(
-                    sc, t_rows, pos0_world=self.pos0[k], g=float(self.vf[k, L.VF_G])
-                )
-                block = np.empty((rows, L.RF_LEN))
-                for col, name, width in _REF_COLUMNS:
-                    block[:, col : col + width] = np.asarray(tr[name]).reshape(rows, width)
-                refs[key] = block
-            self.ref[k, :rows] = refs[key]
+            tk = self.track[slot]
+            for col, name in _WRENCH_COLUMNS:
+                v = getattr(w, name)
+                if v.any():
+                    tk[:n, col : col + 3] = v
+                    self._nonzero.add((slot, col))
+                elif (slot, col) in self._nonzero:  # the buffer starts zero: write zeros once
+                    tk[:n, col : col + 3] = 0.0
+                    self._nonzero.discard((slot, col))
+        for slot, k in enumerate(self.ref_owner):  # and the same reference and start
+            sc = self.members[k].scenario
+            since = constant_from(sc.file.reference)
+            if since is not None and slot in self._ref_constant:
+                continue  # a window wholly after the reference stopped changing is kept
+            constant = since is not None and t_rows[0] >= since - 1e-12
+            t_eval = t_rows[:1] if constant else t_rows  # a constant window: its one row
+            tr = reference_tracks(sc, t_eval, pos0_world=self.pos0[k], g=float(self.vf[k, L.VF_G]))
+            block = self.ref[slot]
+            for col, name, width in _REF_COLUMNS:
+                block[: len(t_eval), col : col + width] = np.asarray(tr[name]).reshape(-1, width)
+            if constant:
+                self._ref_constant.add(slot)
+                self.vi[self.vi[:, L.VI_REF] == slot, L.VI_REF_STEP] = 0
 
     def _args(self, i0: int) -> tuple[Any, ...]:
         return (
@@ -307,7 +336,21 @@ class _Group:
 
     # -- the loop -------------------------------------------------------------------------------
     def run(self) -> list[Outcome]:
-        """Simulate to the end (or every vehicle's failure) and return the outcomes."""
+        """Simulate to the end (or every vehicle's failure) and return the outcomes.
+
+        Python's cyclic garbage collector is paused meanwhile: the window fills allocate, and a
+        collection of the large heap (numba, numpy, pydantic) while the loop ran measured ~7 %
+        of a run (``perf``); reference counting still frees everything the loop drops.
+        """
+        enabled = gc.isenabled()
+        gc.disable()
+        try:
+            return self._run()
+        finally:
+            if enabled:
+                gc.enable()
+
+    def _run(self) -> list[Outcome]:
         import time
 
         t0 = time.perf_counter()

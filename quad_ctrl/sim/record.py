@@ -100,7 +100,7 @@ def record(
     va = adr[L.AD_QVEL_ROT]
     q = qpos[k, qa : qa + 4]
     qref = obs[k, KA.OBS_QUAT_REF : KA.OBS_QUAT_REF + 4]  # what the law was given
-    rf = ref[k, row - row0]
+    rf = ref[vi[k, L.VI_REF], (row - row0) * vi[k, L.VI_REF_STEP]]
     qe = stack_empty(4)
     K.error_quat(q, qref, qe)
     e = 2.0 * math.atan2(math.sqrt(qe[1] ** 2 + qe[2] ** 2 + qe[3] ** 2), abs(qe[0]))
