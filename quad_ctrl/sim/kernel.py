@@ -242,8 +242,8 @@ def post_step(
         )  # fmt: skip
     for j in range(3):
         qfrc[k, va + j] = tr[L.TR_TORQUE_BODY + j]
-        xfrc[k, b, 3 + j] = tr[L.TR_TORQUE_WORLD + j]
-        xfrc[k, b, j] = (
+        xfrc[k, 6 * b + 3 + j] = tr[L.TR_TORQUE_WORLD + j]
+        xfrc[k, 6 * b + j] = (
             tr[L.TR_FORCE_WORLD + j]
             + r[j, 0] * tr[L.TR_FORCE_BODY]
             + r[j, 1] * tr[L.TR_FORCE_BODY + 1]

@@ -21,7 +21,6 @@ from typing import Any
 
 import mujoco
 import numpy as np
-from mujoco import batch as mjbatch
 from numpy.typing import NDArray
 
 from quad_ctrl.controllers import Command, Controller, Observation
@@ -30,6 +29,7 @@ from quad_ctrl.model import QuadModel
 from quad_ctrl.scenario import Scenario
 from quad_ctrl.sim import drivers
 from quad_ctrl.sim import layout as L
+from quad_ctrl.sim.cbatch import CBatch
 from quad_ctrl.sim.configure import allocate, assign_slots, configure_vehicle
 from quad_ctrl.sim.outcome import (
     TERMINATIONS,
@@ -219,7 +219,7 @@ class _Group:
             self.qpos, self.qvel = d.qpos.reshape(1, -1), d.qvel.reshape(1, -1)
             self.ctrl = d.ctrl.reshape(1, -1)
             self.qfrc = d.qfrc_applied.reshape(1, -1)
-            self.xfrc = d.xfrc_applied.reshape(1, m.nbody, 6)
+            self.xfrc = d.xfrc_applied.reshape(1, -1)  # (1, 6 nbody): force, torque per body
             self.warn = d.warning.number.reshape(1, -1)
             self.time = np.zeros(1)
         else:
@@ -232,25 +232,30 @@ class _Group:
                 m.body_inertia[self.quad.body_id] = self.principal[0]
                 mujoco.mj_setConst(m, mujoco.MjData(m))
                 self.model, self.models = m, [m] * n
-            b = mjbatch.Batch(m, nsim=n, nthread=nthread)
+            b = CBatch(m, n, nthread)
             if same:
                 pass
             elif one_base or len({id(mk) for mk in self.models}) > 1:
                 if one_base:
                     # one model, per-run inertia (mj_setConst per run, as a single run's model
                     # is made): the cheaper batch layout, the same numbers
-                    inert = b.expand("body_inertia")
+                    inert = b.expand("body_inertia").reshape(n, m.nbody, 3)
                     for k, jk in enumerate(self.principal):
                         inert[k, self.quad.body_id] = jk
                     b.set_const()
                 else:
                     b.set_models(self.models)
-            b.reset(keyframe=m.key("hover").id)
+            b.reset(m.key("hover").id)
             self.batch = b
-            self.qpos, self.qvel, self.ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
-            self.qfrc, self.xfrc = b.bind("qfrc_applied"), b.bind("xfrc_applied")
-            self.time = b.bind("time")
-            self.warn = b.warning[:, :, 1]
+            S = mujoco.mjtState
+            self.qpos, self.qvel = b.component(S.mjSTATE_QPOS), b.component(S.mjSTATE_QVEL)
+            self.ctrl = b.component(S.mjSTATE_CTRL)
+            self.qfrc = b.component(S.mjSTATE_QFRC_APPLIED)
+            self.xfrc = b.component(S.mjSTATE_XFRC_APPLIED)  # (B, 6 nbody)
+            self.time = b.component(S.mjSTATE_TIME)[:, 0]
+            self.warn = b.warning_number()
+            self.ctl = np.zeros(2, dtype=np.int64)  # the batch driver's step and resume flag
+            self.codes = np.zeros(n, dtype=np.int64)  # each vehicle's code of the step
         allocate(self, record)
         for k, mem in enumerate(members):
             configure_vehicle(self, k, mem)
@@ -308,6 +313,34 @@ class _Group:
             i0 // self.nsub, self.obs, self.out, self.cparams, self.cstate, self.acc, self.log,
             self.status, self.has_observer,
         )  # fmt: skip
+
+    def _descriptor(self, i0: int) -> NDArray[np.int64]:
+        """The batch driver's descriptor of the loop's arrays for the window from step i0."""
+        D = drivers
+        b, m = self.batch, self.model
+        assert b is not None
+        S = mujoco.mjtState
+        w = np.zeros(D.D_LEN, dtype=np.int64)
+        w[D.D_STATE], w[D.D_NSIM], w[D.D_NSTATE] = b.state().ctypes.data, self.B, b.nstate
+        w[D.D_TIME] = b.offset(S.mjSTATE_TIME)[0]
+        w[D.D_QPOS], w[D.D_NQ] = b.offset(S.mjSTATE_QPOS)
+        w[D.D_QVEL], w[D.D_NV] = b.offset(S.mjSTATE_QVEL)
+        w[D.D_CTRL], w[D.D_NU] = b.offset(S.mjSTATE_CTRL)
+        w[D.D_QFRC] = b.offset(S.mjSTATE_QFRC_APPLIED)[0]
+        w[D.D_XFRC], w[D.D_NX] = b.offset(S.mjSTATE_XFRC_APPLIED)
+        if (w[D.D_NX], w[D.D_NQ], w[D.D_NV]) != (6 * m.nbody, m.nq, m.nv):
+            raise AssertionError("the batch's state rows do not match the model")
+        w[D.D_WARN], w[D.D_NWARN] = b.warning_address(), int(mujoco.mjtWarning.mjNWARNING)
+        w[D.D_I0], w[D.D_ROW0] = i0, i0 // self.nsub
+        w[D.D_OBSERVER] = 1 if self.has_observer else 0
+        for j, name in enumerate(D.ARRAYS):
+            arr = getattr(self, name)
+            if not arr.flags.c_contiguous or arr.ndim > 3:
+                raise AssertionError(f"loop array {name} must be C-contiguous, at most 3-D")
+            base = D.D_ARRAYS + 4 * j
+            w[base] = arr.ctypes.data
+            w[base + 1 : base + 1 + arr.ndim] = arr.shape
+        return w
 
     # -- Python laws ----------------------------------------------------------------------------
     def _python_command(self, i: int) -> None:
@@ -383,19 +416,20 @@ class _Group:
                 done = code != L.OK
             else:
                 b = self.batch
-                for i in range(i0, i_end):
-                    alive, need = drivers.drive_batch(law, i, False, self.time, a)
-                    if need == L.NEED_COMMAND:
-                        if self.B == 1:
-                            raise AssertionError("unreachable")
-                        self._python_command(i)  # raises _PythonLawError: rerun one by one
-                        alive, _ = drivers.drive_batch(law, i, True, self.time, a)
-                    if alive == 0:
-                        done = True
+                desc = self._descriptor(i0)
+                apply = drivers.apply_function(law)
+                resume = False
+                while True:
+                    code, i, failed = drivers.drive_batch(
+                        b.address, apply, desc, self.ctl, self.codes, i, i_end, resume
+                    )
+                    if failed:
+                        b.check(failed, "mjb_step")  # MuJoCo raised an error: named, raised
+                    if code != L.NEED_COMMAND:
                         break
-                    b.step()
-                else:
-                    i = i_end
+                    self._python_command(i)  # raises _PythonLawError: rerun one by one
+                    resume = True
+                done = code == L.COMPLETED
             if self.poll is not None:
                 self.poll()
         wall = time.perf_counter() - t0

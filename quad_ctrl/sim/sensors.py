@@ -65,7 +65,7 @@ def sample_sensors(
             for m in range(4):
                 fb[j] += falloc[k, j, m] * vs[k, L.VS_F_ACT + m] * vs[k, L.VS_EFF + m]
             for m in range(3):  # the disturbance force held over the previous step
-                fb[j] += r[m, j] * xfrc[k, adr[L.AD_BODY], m]
+                fb[j] += r[m, j] * xfrc[k, 6 * adr[L.AD_BODY] + m]
         mass = vf[k, L.VF_MASS_PLANT]
         for j in range(3):
             out[L.SR_ACCEL + j] = fb[j] / mass

@@ -4,13 +4,15 @@ Every ratio is closed-loop steps per second over bare steps per second of the sa
 median over the repeats, each repeat timing the two interleaved:
 
 * ``ratio``: the built-in law (``composite``), single run, against a Python loop of
-  ``mujoco.mj_step`` on a plain MjData of the same model (the paper's 1 kHz control);
+  ``mujoco.mj_step`` on a plain MjData of the same model from the run's initial state, holding
+  its initial controls (the paper's 1 kHz control);
 * ``python_ratio`` / ``kernel_plugin_ratio``: the example plugin's numpy form / its compiled
   form, single run, same stand and rate;
 * ``batch_ratio``, ``plugin_batch_ratio``, ``rotor_batch_ratio`` (and ``rotor_batch_ratio_pid``):
   256 runs of the paper set-up (composite), of the example numpy plugin, and of
   ``scenarios/gust.toml``'s set-up (rotors, lag, delay, noise, estimator; composite, then pid)
-  against bare stepping of a ``mujoco.batch.Batch`` of the same model, size and threads.
+  against bare stepping (a compiled loop of ``mjb_step``, as the loop's driver calls it) of an
+  mjBatch of the same model, size and threads, every simulation from the run's initial state.
 """
 
 from __future__ import annotations
@@ -25,11 +27,12 @@ from typing import Any
 
 import mujoco
 import numpy as np
-from mujoco import batch as mjbatch
 
 from quad_ctrl.paths import scenarios_dir
 from quad_ctrl.scenario import Scenario, load_scenario, scenario_from_data
+from quad_ctrl.sim import drivers
 from quad_ctrl.sim import loop as L
+from quad_ctrl.sim.cbatch import CBatch
 
 __all__ = ["bench"]
 
@@ -81,10 +84,9 @@ def _time_group(runs: list[tuple[Scenario, str]], force_python: bool = False) ->
 
 
 def _bare_single(sc: Scenario, label: str) -> float:
+    """Steps/s of ``mj_step`` on the loop's MjData, from the run's initial state and controls."""
     g = _group([(sc, label)])
-    m, d = g.model, mujoco.MjData(g.model)
-    mujoco.mj_resetDataKeyframe(m, d, m.key("hover").id)
-    d.ctrl[:] = g.ctrl[0]
+    m, d = g.model, g.data  # configured: the initial attitude, rates and controls of the run
     n = sc.n_steps
     step = mujoco.mj_step
     t0 = time.perf_counter()
@@ -94,17 +96,27 @@ def _bare_single(sc: Scenario, label: str) -> float:
 
 
 def _bare_batch(sc: Scenario, label: str, n_runs: int) -> float:
-    """Steps/s of a Batch of the loop's model, size and threads, holding the initial controls."""
+    """Steps/s of a batch of the loop's model, size and threads, from the run's initial state.
+
+    The same mjBatch and the same compiled call of ``mjb_step`` per step as the loop's driver
+    (:func:`quad_ctrl.sim.drivers.bare_batch`), without the per-vehicle work; every simulation
+    starts from the run's initial attitude and rates and holds its initial controls.
+    """
     g = _group([(sc, label)])
-    b = mjbatch.Batch(g.model, nsim=n_runs, nthread=0)
-    b.reset(keyframe=g.model.key("hover").id)
-    b.bind("ctrl")[:] = g.ctrl[0]
+    b = CBatch(g.model, n_runs, 0)
+    b.reset(g.model.key("hover").id)
+    S = mujoco.mjtState
+    b.component(S.mjSTATE_QPOS)[:] = g.qpos[0]
+    b.component(S.mjSTATE_QVEL)[:] = g.qvel[0]
+    b.component(S.mjSTATE_CTRL)[:] = g.ctrl[0]
     b.forward()
     n = sc.n_steps
+    drivers.bare_batch(b.address, 1)  # compiled before the clock starts
     t0 = time.perf_counter()
-    for _ in range(n):
-        b.step()
-    return n * n_runs / (time.perf_counter() - t0)
+    drivers.bare_batch(b.address, n)
+    rate = n * n_runs / (time.perf_counter() - t0)
+    b.close()
+    return rate
 
 
 def _ratio(closed: Any, bare: Any, repeats: int) -> tuple[float, float, float]:
@@ -223,7 +235,7 @@ def _batch_figures(
     )
     out: dict[str, Any] = {
         "batch_runs": n_runs,
-        "batch_threads": mjbatch.Batch(_group([(pb, controller)]).model, nsim=n_runs).nthread,
+        "batch_threads": CBatch(_group([(pb, controller)]).model, n_runs).nthread,
         "batch_duration": dur,
         "batch_steps_per_s": round(b_c, 1),
         "bare_batch_steps_per_s": round(b_b, 1),
