@@ -357,3 +357,37 @@ def test_windows_share_equal_tracks_and_keep_a_reference_once_it_stops_changing(
         t = b.log[:, LY.LG_T]
         expected = np.where((t >= 3.0 - 1e-12)[:, None], q1, [1.0, 0.0, 0.0, 0.0])
         np.testing.assert_array_equal(b.log[:, LY.LG_QREF : LY.LG_QREF + 4], expected)
+
+
+def test_a_batch_split_in_shards_equals_single_runs_for_compiled_and_numpy_laws(monkeypatch):
+    # 128 vehicles on 2 threads: two shards of 64, each its own mjBatch and thread; a numpy law
+    # then has one controller per shard, called once per control step with the shard's 64
+    from quad_ctrl.controllers import CONTROLLERS
+    from quad_ctrl.sim.shards import SHARD_MIN, shard_count
+
+    assert shard_count(128, 2) == 2 and 128 // 2 == SHARD_MIN
+    cls = CONTROLLERS.get("pid")
+    calls = []
+    real = cls.compute
+
+    def counting(self, obs):
+        calls.append(obs.gyro_body.shape[0])
+        return real(self, obs)
+
+    monkeypatch.setattr(cls, "compute", counting)
+    runs = [
+        _rotor_noise_estimator(duration=0.06, seed=s, inertia_scale=1.0 + 0.002 * s)
+        for s in range(128)
+    ]
+    for force_python in (False, True):
+        calls.clear()
+        batched = run_many(runs, "pid", nthread=2, force_python=force_python)
+        if force_python:  # 0.06 s at 2 ms: 30 control steps, two shards
+            assert len(calls) == 60 and set(calls) == {64}
+        single = run_many(runs[::9], "pid", batch=False, force_python=force_python)
+        for b, s in zip(batched[::9], single, strict=True):
+            assert b["termination"] == s["termination"] == "completed"
+            assert b["quat_final_wxyz"] == s["quat_final_wxyz"]
+            for key in METRIC_KEYS:
+                assert b[key] == s[key], key
+    assert len({tuple(r["quat_final_wxyz"]) for r in batched}) > 100  # the runs differ

@@ -233,7 +233,7 @@ def apply_function(law: Any) -> Any:
     return cf.address
 
 
-@kernel(cache=False)
+@kernel(cache=False, nogil=True)
 def drive_batch(
     b_ptr: int,
     func: int,
@@ -277,7 +277,7 @@ def drive_batch(
     return OK, i, 0
 
 
-@kernel(cache=False)
+@kernel(cache=False, nogil=True)
 def bare_batch(b_ptr: int, n: int) -> None:
     """``n`` bare ``mjb_step`` calls (the benchmark's baseline of :func:`drive_batch`)."""
     for _ in range(n):

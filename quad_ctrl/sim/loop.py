@@ -17,6 +17,7 @@ import copy
 import gc
 import math
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import mujoco
@@ -29,7 +30,6 @@ from quad_ctrl.model import QuadModel
 from quad_ctrl.scenario import Scenario
 from quad_ctrl.sim import drivers
 from quad_ctrl.sim import layout as L
-from quad_ctrl.sim.cbatch import CBatch
 from quad_ctrl.sim.configure import allocate, assign_slots, configure_vehicle
 from quad_ctrl.sim.outcome import (
     TERMINATIONS,
@@ -45,6 +45,7 @@ from quad_ctrl.sim.setup import (
     plant_models,
     structure,
 )
+from quad_ctrl.sim.shards import Shard, commit_state, make_shards, run_window, stage_state
 
 __all__ = ["TERMINATIONS", "Outcome", "initial_state", "run_loop"]
 
@@ -204,11 +205,13 @@ class _Group:
             self.has_observer = bool(spec0.cls.has_observer)
         if agent is not None:
             pass
-        elif self.external:  # one numpy controller for the whole batch
+        elif self.external and n == 1:  # a numpy controller (a batch: one per shard)
             self.pyctrl: Controller | None = spec0.cls(spec0.params, dt=self.period, batch_size=n)
             self.pyctrl.reset()
         else:
             self.pyctrl = None
+        self.law_update = drivers.no_law if law is None else law.update
+        self.shards: list[Shard] | None = None
         m = self.model
         if n == 1:
             self.batch = None
@@ -232,38 +235,20 @@ class _Group:
                 m.body_inertia[self.quad.body_id] = self.principal[0]
                 mujoco.mj_setConst(m, mujoco.MjData(m))
                 self.model, self.models = m, [m] * n
-            b = CBatch(m, n, nthread)
-            if same:
-                pass
-            elif one_base or len({id(mk) for mk in self.models}) > 1:
-                if one_base:
-                    # one model, per-run inertia (mj_setConst per run, as a single run's model
-                    # is made): the cheaper batch layout, the same numbers
-                    inert = b.expand("body_inertia").reshape(n, m.nbody, 3)
-                    for k, jk in enumerate(self.principal):
-                        inert[k, self.quad.body_id] = jk
-                    b.set_const()
-                else:
-                    b.set_models(self.models)
-            b.reset(m.key("hover").id)
-            self.batch = b
-            S = mujoco.mjtState
-            self.qpos, self.qvel = b.component(S.mjSTATE_QPOS), b.component(S.mjSTATE_QVEL)
-            self.ctrl = b.component(S.mjSTATE_CTRL)
-            self.qfrc = b.component(S.mjSTATE_QFRC_APPLIED)
-            self.xfrc = b.component(S.mjSTATE_XFRC_APPLIED)  # (B, 6 nbody)
-            self.time = b.component(S.mjSTATE_TIME)[:, 0]
-            self.warn = b.warning_number()
-            self.ctl = np.zeros(2, dtype=np.int64)  # the batch driver's step and resume flag
-            self.codes = np.zeros(n, dtype=np.int64)  # each vehicle's code of the step
+            self.shards = make_shards(self, nthread, same, one_base and not same)
+            stage_state(self, self.shards)
+            if self.external:
+                for sh in self.shards:
+                    sh.pyctrl = spec0.cls(spec0.params, dt=self.period, batch_size=sh.k1 - sh.k0)
+                    sh.pyctrl.reset()
         allocate(self, record)
         for k, mem in enumerate(members):
             configure_vehicle(self, k, mem)
         assign_slots(self)
         self._nonzero: set[tuple[int, int]] = set()  # (track slot, column) holding values
         self._ref_constant: set[int] = set()  # reference slots that no longer change
-        if self.batch is not None:
-            self.batch.forward()
+        if self.shards is not None:
+            commit_state(self, self.shards)
         else:
             mujoco.mj_forward(m, self.data)
 
@@ -314,56 +299,35 @@ class _Group:
             self.status, self.has_observer,
         )  # fmt: skip
 
-    def _descriptor(self, i0: int) -> NDArray[np.int64]:
-        """The batch driver's descriptor of the loop's arrays for the window from step i0."""
-        D = drivers
-        b, m = self.batch, self.model
-        assert b is not None
-        S = mujoco.mjtState
-        w = np.zeros(D.D_LEN, dtype=np.int64)
-        w[D.D_STATE], w[D.D_NSIM], w[D.D_NSTATE] = b.state().ctypes.data, self.B, b.nstate
-        w[D.D_TIME] = b.offset(S.mjSTATE_TIME)[0]
-        w[D.D_QPOS], w[D.D_NQ] = b.offset(S.mjSTATE_QPOS)
-        w[D.D_QVEL], w[D.D_NV] = b.offset(S.mjSTATE_QVEL)
-        w[D.D_CTRL], w[D.D_NU] = b.offset(S.mjSTATE_CTRL)
-        w[D.D_QFRC] = b.offset(S.mjSTATE_QFRC_APPLIED)[0]
-        w[D.D_XFRC], w[D.D_NX] = b.offset(S.mjSTATE_XFRC_APPLIED)
-        if (w[D.D_NX], w[D.D_NQ], w[D.D_NV]) != (6 * m.nbody, m.nq, m.nv):
-            raise AssertionError("the batch's state rows do not match the model")
-        w[D.D_WARN], w[D.D_NWARN] = b.warning_address(), int(mujoco.mjtWarning.mjNWARNING)
-        w[D.D_I0], w[D.D_ROW0] = i0, i0 // self.nsub
-        w[D.D_OBSERVER] = 1 if self.has_observer else 0
-        for j, name in enumerate(D.ARRAYS):
-            arr = getattr(self, name)
-            if not arr.flags.c_contiguous or arr.ndim > 3:
-                raise AssertionError(f"loop array {name} must be C-contiguous, at most 3-D")
-            base = D.D_ARRAYS + 4 * j
-            w[base] = arr.ctypes.data
-            w[base + 1 : base + 1 + arr.ndim] = arr.shape
-        return w
-
     # -- Python laws ----------------------------------------------------------------------------
-    def _python_command(self, i: int) -> None:
-        """One ``compute`` for the whole batch into ``out``; raises _PythonLawError on failure."""
-        assert self.pyctrl is not None
-        o = self.obs
-        n = self.B
+    def _python_command(
+        self, i: int, k0: int = 0, k1: int | None = None, ctrl: Controller | None = None
+    ) -> None:
+        """One ``compute`` for vehicles k0 .. k1 - 1 (a shard, or the run) into ``out``.
+
+        Raises _PythonLawError if the controller fails.
+        """
+        k1 = self.B if k1 is None else k1
+        ctrl = self.pyctrl if ctrl is None else ctrl
+        assert ctrl is not None
+        o = self.obs[k0:k1].copy()  # the controller's own copy: views of it below
+        n = k1 - k0
         obs = Observation(
-            gyro_body=o[:, KA.OBS_GYRO : KA.OBS_GYRO + 3].copy(),
-            quat_wxyz=o[:, KA.OBS_QUAT : KA.OBS_QUAT + 4].copy(),
-            accel_body=o[:, KA.OBS_ACCEL : KA.OBS_ACCEL + 3].copy(),
-            torque_applied_body=o[:, KA.OBS_TAU_PREV : KA.OBS_TAU_PREV + 3].copy(),
-            quat_ref_wxyz=o[:, KA.OBS_QUAT_REF : KA.OBS_QUAT_REF + 4].copy(),
+            gyro_body=o[:, KA.OBS_GYRO : KA.OBS_GYRO + 3],
+            quat_wxyz=o[:, KA.OBS_QUAT : KA.OBS_QUAT + 4],
+            accel_body=o[:, KA.OBS_ACCEL : KA.OBS_ACCEL + 3],
+            torque_applied_body=o[:, KA.OBS_TAU_PREV : KA.OBS_TAU_PREV + 3],
+            quat_ref_wxyz=o[:, KA.OBS_QUAT_REF : KA.OBS_QUAT_REF + 4],
             dt=self.period,
             t=i * self.h,
-            omega_ref_body=o[:, KA.OBS_OMEGA_REF : KA.OBS_OMEGA_REF + 3].copy(),
-            alpha_ref_body=o[:, KA.OBS_ALPHA_REF : KA.OBS_ALPHA_REF + 3].copy(),
+            omega_ref_body=o[:, KA.OBS_OMEGA_REF : KA.OBS_OMEGA_REF + 3],
+            alpha_ref_body=o[:, KA.OBS_ALPHA_REF : KA.OBS_ALPHA_REF + 3],
         )
         try:
-            cmd = self.pyctrl.compute(obs)
+            cmd = ctrl.compute(obs)
             if not isinstance(cmd, Command):
                 raise TypeError(f"compute returned {type(cmd).__name__}, not a Command")
-            command_into(cmd, self.out, n)
+            command_into(cmd, self.out[k0:k1], n)
         except (Exception, SystemExit) as exc:  # a plugin's bug ends its run, named
             raise _PythonLawError(f"{type(exc).__name__}: {exc}") from exc
 
@@ -387,53 +351,53 @@ class _Group:
         import time
 
         t0 = time.perf_counter()
-        law = drivers.no_law if self.law is None else self.law.update
+        law = self.law_update
         error = ""
         i = 0
         done = False
-        while not done and i <= self.n_max:
-            i0 = i
-            i_end = min(i0 + self.window, self.n_max + 1)
-            self._fill_window(i0, i_end)
-            a = self._args(i0)
-            if self.batch is None:
-                d = self.data
-                resume = False
-                while True:
-                    code, i = drivers.drive_single(
-                        law, self.model._address, d._address, i, i_end, resume, self.time, a
-                    )
-                    if code != L.NEED_COMMAND:
-                        break
-                    try:
-                        self._python_command(i)
-                    except _PythonLawError as exc:
-                        error = str(exc)
-                        self.status[0] = (L.CONTROLLER_ERROR, i, 0)
-                        code = L.CONTROLLER_ERROR
-                        break
-                    resume = True
-                done = code != L.OK
-            else:
-                b = self.batch
-                desc = self._descriptor(i0)
-                apply = drivers.apply_function(law)
-                resume = False
-                while True:
-                    code, i, failed = drivers.drive_batch(
-                        b.address, apply, desc, self.ctl, self.codes, i, i_end, resume
-                    )
-                    if failed:
-                        b.check(failed, "mjb_step")  # MuJoCo raised an error: named, raised
-                    if code != L.NEED_COMMAND:
-                        break
-                    self._python_command(i)  # raises _PythonLawError: rerun one by one
-                    resume = True
-                done = code == L.COMPLETED
-            if self.poll is not None:
-                self.poll()
+        pool = None
+        if self.shards is not None and len(self.shards) > 1:
+            pool = ThreadPoolExecutor(max_workers=len(self.shards), thread_name_prefix="shard")
+        try:
+            while not done and i <= self.n_max:
+                i, done, error = self._window(law, i, pool)
+        finally:
+            if pool is not None:
+                pool.shutdown(wait=True)
         wall = time.perf_counter() - t0
         return [self._outcome(k, wall, error) for k in range(self.B)]
+
+    def _window(self, law: Any, i: int, pool: ThreadPoolExecutor | None) -> tuple[int, bool, str]:
+        """One window of steps from i: (next step, every vehicle ended, controller error)."""
+        error = ""
+        i0 = i
+        i_end = min(i0 + self.window, self.n_max + 1)
+        self._fill_window(i0, i_end)
+        if self.shards is None:
+            a = self._args(i0)
+            d = self.data
+            resume = False
+            while True:
+                code, i = drivers.drive_single(
+                    law, self.model._address, d._address, i, i_end, resume, self.time, a
+                )
+                if code != L.NEED_COMMAND:
+                    break
+                try:
+                    self._python_command(i)
+                except _PythonLawError as exc:
+                    error = str(exc)
+                    self.status[0] = (L.CONTROLLER_ERROR, i, 0)
+                    code = L.CONTROLLER_ERROR
+                    break
+                resume = True
+            done = code != L.OK
+        else:
+            done = run_window(self, self.shards, pool, i0, i_end)
+            i = i_end
+        if self.poll is not None:
+            self.poll()
+        return i, done, error
 
     def _outcome(self, k: int, wall: float, error: str) -> Outcome:
         mem = self.members[k]

@@ -18,6 +18,7 @@ median over the repeats, each repeat timing the two interleaved:
 from __future__ import annotations
 
 import copy
+import os
 import statistics
 import sys
 import tempfile
@@ -30,9 +31,8 @@ import numpy as np
 
 from quad_ctrl.paths import scenarios_dir
 from quad_ctrl.scenario import Scenario, load_scenario, scenario_from_data
-from quad_ctrl.sim import drivers
 from quad_ctrl.sim import loop as L
-from quad_ctrl.sim.cbatch import CBatch
+from quad_ctrl.sim import shards
 
 __all__ = ["bench"]
 
@@ -96,27 +96,14 @@ def _bare_single(sc: Scenario, label: str) -> float:
 
 
 def _bare_batch(sc: Scenario, label: str, n_runs: int) -> float:
-    """Steps/s of a batch of the loop's model, size and threads, from the run's initial state.
+    """Steps/s of bare batched stepping in the loop's configuration, from the run's initial state.
 
-    The same mjBatch and the same compiled call of ``mjb_step`` per step as the loop's driver
-    (:func:`quad_ctrl.sim.drivers.bare_batch`), without the per-vehicle work; every simulation
-    starts from the run's initial attitude and rates and holds its initial controls.
+    The loop's shards (:mod:`quad_ctrl.sim.shards`: the same mjBatch sizes and threads) and
+    the same compiled ``mjb_step`` call per step as its driver, without the per-vehicle work;
+    every simulation starts from the run's initial attitude and rates and holds its initial
+    controls.
     """
-    g = _group([(sc, label)])
-    b = CBatch(g.model, n_runs, 0)
-    b.reset(g.model.key("hover").id)
-    S = mujoco.mjtState
-    b.component(S.mjSTATE_QPOS)[:] = g.qpos[0]
-    b.component(S.mjSTATE_QVEL)[:] = g.qvel[0]
-    b.component(S.mjSTATE_CTRL)[:] = g.ctrl[0]
-    b.forward()
-    n = sc.n_steps
-    drivers.bare_batch(b.address, 1)  # compiled before the clock starts
-    t0 = time.perf_counter()
-    drivers.bare_batch(b.address, n)
-    rate = n * n_runs / (time.perf_counter() - t0)
-    b.close()
-    return rate
+    return shards.bare_rate(_group([(sc, label)]), n_runs, sc.n_steps)
 
 
 def _ratio(closed: Any, bare: Any, repeats: int) -> tuple[float, float, float]:
@@ -207,10 +194,9 @@ def _plugin_figures(sc: Scenario, repeats: int, n_runs: int, dur: float) -> dict
     )
     pb = _with(ps, duration=dur)
     runs = [(pb, "qpd")] * n_runs
+    L.run_loop(runs[:2], force_python=True)  # the batch driver of Python laws compiles here
     pbr, pb_c, _ = _ratio(
-        lambda: _time_group(runs, True),
-        lambda: _bare_batch(pb, "qpd", n_runs),
-        max(1, repeats // 2),
+        lambda: _time_group(runs, True), lambda: _bare_batch(pb, "qpd", n_runs), repeats
     )
     return {
         "python_ratio": round(py, 4),
@@ -226,16 +212,16 @@ def _plugin_figures(sc: Scenario, repeats: int, n_runs: int, dur: float) -> dict
 def _batch_figures(
     sc: Scenario, controller: str, repeats: int, n_runs: int, dur: float
 ) -> dict[str, Any]:
-    reps = max(1, repeats // 2)
     pb = _with(sc, duration=dur)
     runs = [(pb, controller)] * n_runs
     L.run_loop(runs[:2])
     br, b_c, b_b = _ratio(
-        lambda: _time_group(runs), lambda: _bare_batch(pb, controller, n_runs), reps
+        lambda: _time_group(runs), lambda: _bare_batch(pb, controller, n_runs), repeats
     )
     out: dict[str, Any] = {
         "batch_runs": n_runs,
-        "batch_threads": CBatch(_group([(pb, controller)]).model, n_runs).nthread,
+        "batch_shards": shards.shard_count(n_runs, 0),
+        "batch_threads": os.cpu_count() or 1,
         "batch_duration": dur,
         "batch_steps_per_s": round(b_c, 1),
         "bare_batch_steps_per_s": round(b_b, 1),
@@ -250,7 +236,7 @@ def _batch_figures(
         gr = [(g, lab)] * n_runs
         L.run_loop(gr[:2])
         r, c, b = _ratio(lambda gr=gr: _time_group(gr), lambda lab=lab: _bare_batch(g, lab, n_runs),
-                         reps)  # fmt: skip
+                         repeats)  # fmt: skip
         out[key] = round(r, 4)
         out[f"{key.replace('_ratio', '')}_steps_per_s"] = round(c, 1)
         out[f"bare_{key.replace('_ratio', '')}_steps_per_s"] = round(b, 1)

@@ -64,13 +64,17 @@ class QuaternionPD(Controller):
 
     def compute(self, obs: Observation) -> Command:
         """Evaluate for every vehicle of the batch."""
-        q = obs.quat_wxyz
-        r = obs.quat_ref_wxyz
-        # q_err = conj(r) * q (w, x, y, z), batched
-        w = r[:, 0] * q[:, 0] + np.sum(r[:, 1:] * q[:, 1:], axis=1)
-        v = r[:, :1] * q[:, 1:] - q[:, :1] * r[:, 1:] - np.cross(r[:, 1:], q[:, 1:])
-        sign = np.where(w < 0, -1.0, 1.0)[:, None]
-        tau = -self.params.kp * sign * v - self.params.kd * obs.gyro_body
+        q0, q1, q2, q3 = obs.quat_wxyz.T
+        r0, r1, r2, r3 = obs.quat_ref_wxyz.T
+        # q_err = conj(r) * q (w, x, y, z), batched, component by component (a few numpy
+        # calls on (B,) columns: their fixed cost is what a batch of vehicles amortises)
+        w = r0 * q0 + r1 * q1 + r2 * q2 + r3 * q3
+        kps = np.where(w < 0, self.params.kp, -self.params.kp)  # -kp sgn(w)
+        tau = np.empty((q0.shape[0], 3))
+        tau[:, 0] = kps * (r0 * q1 - q0 * r1 - (r2 * q3 - r3 * q2))
+        tau[:, 1] = kps * (r0 * q2 - q0 * r2 - (r3 * q1 - r1 * q3))
+        tau[:, 2] = kps * (r0 * q3 - q0 * r3 - (r1 * q2 - r2 * q1))
+        tau -= self.params.kd * obs.gyro_body
         return Command(torque_body=tau)
 
     def compiled(self) -> CompiledLaw:
