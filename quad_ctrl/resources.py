@@ -189,37 +189,30 @@ def check_steps(n_steps: int, where: str) -> None:
         )
 
 
-def model_kwargs(scenario: Any) -> dict[str, Any]:
-    """The :func:`quad_ctrl.model.build_model` arguments of ``scenario``'s plant and physics."""
-    sf = scenario.file
-    inertia = sf.plant.inertia
-    return {
-        "inertia": inertia,
-        "inertia_scale": None if inertia is not None else sf.plant.scale3(),
-        "timestep": sf.physics.timestep,
-        "integrator": sf.physics.integrator,
-        "rotor_time_constant": sf.rotors.time_constant,
-        "rotor_delay": sf.rotors.delay,
-        "sensor_delay": sf.sensors.delay,
-        "payload_mass": sf.plant.payload_mass,
-        "payload_offset": sf.plant.payload_offset,
-    }
-
-
 def check_model(scenario: Any) -> None:
-    """Compile ``scenario``'s model from its MjSpec without stepping; refuse what MuJoCo refuses.
+    """Compile what the loop compiles for ``scenario``; refuse what MuJoCo refuses.
 
-    Also refuses more than :data:`MAX_PHYSICS_STEPS` physics steps.
+    Also refuses more than :data:`MAX_PHYSICS_STEPS` physics steps. A plant the loop sets on
+    the base model (:func:`quad_ctrl.sim.setup.fast_inertia`) compiles that base (once per
+    structure, cached) and has its diagonal inertia checked by the compiler's own rules
+    (:func:`~quad_ctrl.sim.setup.check_diagonal_inertia`), so a sweep of inertia compiles
+    nothing per run; any other plant compiles its own model, as the loop does. Motor lag and
+    the delays are the loop's own (not MuJoCo's actuator dynamics): the schema bounds them.
 
     Raises:
         ConfigError: naming the scenario and MuJoCo's compiler message (e.g. "mass and
             inertia of moving bodies must be larger than mjMINVAL", mjMINVAL = 1e-15).
     """
     from quad_ctrl.model import build_model
+    from quad_ctrl.sim.setup import check_diagonal_inertia, fast_inertia, model_kwargs
 
     check_steps(scenario.n_steps, escape_text(scenario.source))
     try:
-        build_model(scenario.file.vehicle.mount, **model_kwargs(scenario))
+        j = fast_inertia(scenario)
+        if j is None:
+            build_model(scenario.file.vehicle.mount, **model_kwargs(scenario))
+        else:
+            check_diagonal_inertia(j)
     except (ValueError, TypeError) as exc:
         msg = " ".join(str(exc).replace("Error:", "").split())
         raise ConfigError(

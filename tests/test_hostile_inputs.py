@@ -6,6 +6,7 @@ import os
 import threading
 import time
 
+import numpy as np
 import pytest
 from conftest import PAPER
 
@@ -69,6 +70,57 @@ def test_validation_compiles_the_model_like_mujoco():
     bad = dataclasses.replace(sc, file=sc.file.model_copy(update={"plant": plant}))
     with pytest.raises(ConfigError, match=r"MuJoCo.s compiler refuses.*mjMINVAL"):
         check_model(bad)  # (validation would refuse it earlier, by the stated bound)
+
+
+@pytest.mark.parametrize(
+    "inertia",
+    [
+        (0.0042, 0.0042, 0.0084),  # A + B = C: accepted
+        (1.0, 1.0, 2.0 + 1e-15),  # just over
+        (1.0, 2.0 + 1e-12, 1.0),
+        (2.5, 1.0, 1.0),
+        (1e-15, 1.0, 1.0),  # mjMINVAL itself: accepted
+        (1e-16, 1.0, 1.0),
+        (0.0, 1.0, 1.0),
+        (0.004, 0.004, 0.0084),  # the paper's nominal J breaks A + B >= C
+    ],
+)
+def test_the_fast_inertia_check_agrees_with_mujocos_compiler(inertia):
+    # a sweep of inertia compiles nothing per run: the loop's check must say what the compiler says
+    from quad_ctrl.model import build_model
+    from quad_ctrl.sim.setup import check_diagonal_inertia
+
+    def verdict(f):
+        try:
+            f()
+        except ValueError as exc:
+            return " ".join(str(exc).replace("Error:", "").split()).split(" Element")[0]
+        return "ok"
+
+    compiler = verdict(lambda: build_model("stand", inertia=inertia))
+    ours = verdict(lambda: check_diagonal_inertia(np.asarray(inertia)))
+    assert ours == compiler
+
+
+def test_check_model_of_a_fast_plant_compiles_nothing_per_run(monkeypatch):
+    import dataclasses
+
+    from quad_ctrl.sim import vehicle
+
+    sc = parse_scenario(TEXT)
+    check_model(sc)  # the base model is compiled (and cached) here
+    calls = []
+    real = vehicle.build.build_model
+    monkeypatch.setattr(
+        vehicle.build, "build_model", lambda *a, **k: calls.append(1) or real(*a, **k)
+    )
+    for scale in (1.1, 1.3, 1.7):
+        plant = sc.file.plant.model_copy(update={"inertia_scale": scale})
+        check_model(dataclasses.replace(sc, file=sc.file.model_copy(update={"plant": plant})))
+    assert calls == []
+    plant = sc.file.plant.model_copy(update={"inertia": (1.0, 1.0, 2.5), "inertia_scale": 1.0})
+    with pytest.raises(ConfigError, match=r"A \+ B >= C"):
+        check_model(dataclasses.replace(sc, file=sc.file.model_copy(update={"plant": plant})))
 
 
 def test_run_memory_is_estimated_and_refused_up_front(tmp_path, capsys):

@@ -391,3 +391,19 @@ def test_a_batch_split_in_shards_equals_single_runs_for_compiled_and_numpy_laws(
             for key in METRIC_KEYS:
                 assert b[key] == s[key], key
     assert len({tuple(r["quat_final_wxyz"]) for r in batched}) > 100  # the runs differ
+
+
+def test_a_raising_plugin_in_a_sharded_batch_is_attributed_to_its_own_run():
+    sc = load_scenario(PAPER)
+    raw = copy.deepcopy(sc.raw)
+    raw["duration"] = 0.03
+    raw["controllers"] = {"c": {"controller": "test_scripted", "torque": [0.0, 0.0, 0.0]}}
+    ok = scenario_from_data(raw, "ok")
+    raw["controllers"]["c"]["raise_after"] = 0.01
+    bad = scenario_from_data(raw, "bad")
+    runs = [ok] * 128
+    runs[100] = bad  # in the second of two shards
+    rows = run_many(runs, "c", nthread=2)
+    assert [k for k, r in enumerate(rows) if r["termination"] != "completed"] == [100]
+    assert rows[100]["termination"] == "controller_error"
+    assert "RuntimeError: plugin bug" in rows[100]["message"]

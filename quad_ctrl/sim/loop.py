@@ -46,36 +46,11 @@ from quad_ctrl.sim.setup import (
     structure,
 )
 from quad_ctrl.sim.shards import Shard, commit_state, make_shards, run_window, stage_state
+from quad_ctrl.sim.tracks import fill_window
 
 __all__ = ["TERMINATIONS", "Outcome", "initial_state", "run_loop"]
 
 F64 = NDArray[np.float64]
-
-
-#: reference track columns: (offset in ``ref``, key of quad_ctrl.references.reference_tracks, width)
-_REF_COLUMNS = (
-    (L.RF_QUAT, "quat_ref_wxyz", 4),
-    (L.RF_OMEGA, "omega_ref_body", 3),
-    (L.RF_ALPHA, "alpha_ref_body", 3),
-    (L.RF_POS, "pos_ref_world", 3),
-    (L.RF_VEL, "vel_ref_world", 3),
-    (L.RF_ACC, "acc_ref_world", 3),
-    (L.RF_JERK, "jerk_ref_world", 3),
-    (L.RF_SNAP, "snap_ref_world", 3),
-    (L.RF_YAW, "yaw_ref", 1),
-    (L.RF_YAW_RATE, "yaw_rate_ref", 1),
-    (L.RF_YAW_ACC, "yaw_acc_ref", 1),
-)
-
-
-#: disturbance track columns: (offset in ``track``, field of quad_ctrl.disturbances.WrenchTracks)
-_WRENCH_COLUMNS = (
-    (L.TR_TORQUE_BODY, "torque_body"),
-    (L.TR_TORQUE_WORLD, "torque_world"),
-    (L.TR_FORCE_BODY, "force_body"),
-    (L.TR_FORCE_WORLD, "force_world"),
-    (L.TR_WIND, "wind_world"),
-)
 
 
 def _failed_before_start(m: Member) -> Outcome:
@@ -214,7 +189,6 @@ class _Group:
         self.shards: list[Shard] | None = None
         m = self.model
         if n == 1:
-            self.batch = None
             self.data = mujoco.MjData(m) if agent is None else agent[1]
             d = self.data
             if agent is None:
@@ -245,8 +219,8 @@ class _Group:
         for k, mem in enumerate(members):
             configure_vehicle(self, k, mem)
         assign_slots(self)
-        self._nonzero: set[tuple[int, int]] = set()  # (track slot, column) holding values
-        self._ref_constant: set[int] = set()  # reference slots that no longer change
+        self.track_written: set[tuple[int, int]] = set()  # (track slot, column) holding values
+        self.ref_constant: set[int] = set()  # reference slots that no longer change
         if self.shards is not None:
             commit_state(self, self.shards)
         else:
@@ -254,41 +228,7 @@ class _Group:
 
     # -- tracks -----------------------------------------------------------------------------------
     def _fill_window(self, i0: int, i_end: int) -> None:
-        """Disturbance wrench of steps i0 .. i_end - 1 and reference of their control rows."""
-        from quad_ctrl.references import constant_from, reference_tracks
-
-        t = np.arange(i0, i_end) * self.h
-        row0 = i0 // self.nsub
-        rows = (i_end - 1) // self.nsub - row0 + 1
-        t_rows = (row0 + np.arange(rows)) * self.period
-        n = len(t)
-        for slot, k in enumerate(self.track_owner):  # runs with the same disturbances share one
-            sc = self.members[k].scenario
-            # the same draws as at set-up: a fresh generator from the seed, in file order
-            w = sc.wrench_tracks(t, np.random.default_rng(sc.file.seed))
-            tk = self.track[slot]
-            for col, name in _WRENCH_COLUMNS:
-                v = getattr(w, name)
-                if v.any():
-                    tk[:n, col : col + 3] = v
-                    self._nonzero.add((slot, col))
-                elif (slot, col) in self._nonzero:  # the buffer starts zero: write zeros once
-                    tk[:n, col : col + 3] = 0.0
-                    self._nonzero.discard((slot, col))
-        for slot, k in enumerate(self.ref_owner):  # and the same reference and start
-            sc = self.members[k].scenario
-            since = constant_from(sc.file.reference)
-            if since is not None and slot in self._ref_constant:
-                continue  # a window wholly after the reference stopped changing is kept
-            constant = since is not None and t_rows[0] >= since - 1e-12
-            t_eval = t_rows[:1] if constant else t_rows  # a constant window: its one row
-            tr = reference_tracks(sc, t_eval, pos0_world=self.pos0[k], g=float(self.vf[k, L.VF_G]))
-            block = self.ref[slot]
-            for col, name, width in _REF_COLUMNS:
-                block[: len(t_eval), col : col + width] = np.asarray(tr[name]).reshape(-1, width)
-            if constant:
-                self._ref_constant.add(slot)
-                self.vi[self.vi[:, L.VI_REF] == slot, L.VI_REF_STEP] = 0
+        fill_window(self, i0, i_end)
 
     def _args(self, i0: int) -> tuple[Any, ...]:
         return (

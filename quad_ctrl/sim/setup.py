@@ -136,6 +136,40 @@ def base_model(sc: Scenario) -> mujoco.MjModel:
     return _BASE_MODELS[key]
 
 
+#: MuJoCo's smallest mass or moment of inertia of a moving body (``mjMINVAL``)
+MJ_MINVAL = 1e-15
+
+
+def fast_inertia(sc: Scenario) -> F64 | None:
+    """The plant's diagonal inertia [kg m^2] if the loop sets it on the base model, else None.
+
+    The loop does so when the base body's principal axes are its body axes (every shipped
+    vehicle but x2_class and micro): ``[plant] inertia``, or the MJCF's moments times
+    ``inertia_scale``. Otherwise it compiles the plant's own model (None).
+    """
+    base = base_model(sc)
+    b = QuadModel.from_model(base).body_id
+    if not np.all(np.abs(base.body_iquat[b] - [1.0, 0.0, 0.0, 0.0]) < 1e-15):
+        return None
+    plant = sc.file.plant
+    if plant.inertia is not None:
+        return np.asarray(plant.inertia, dtype=float)
+    return np.asarray(base.body_inertia[b], dtype=float) * np.asarray(plant.scale3(), float)
+
+
+def check_diagonal_inertia(j: F64) -> None:
+    """Refuse (ValueError) a diagonal inertia MuJoCo's compiler refuses, with its message.
+
+    Each moment must be at least ``mjMINVAL`` and A + B >= C for every permutation
+    (``balanceinertia`` off, as in every shipped model); tested against the compiler.
+    """
+    if np.any(j < MJ_MINVAL):
+        raise ValueError("mass and inertia of moving bodies must be larger than mjMINVAL")
+    a, b, c = (float(v) for v in j)
+    if a + b < c or a + c < b or b + c < a:
+        raise ValueError("inertia must satisfy A + B >= C; use 'balanceinertia' to fix")
+
+
 def plant_models(
     scenarios: list[Scenario], *, batched: bool
 ) -> tuple[list[mujoco.MjModel], list[F64], bool]:
@@ -160,17 +194,10 @@ def plant_models(
     for sc in scenarios:
         base = base_model(sc)
         b = QuadModel.from_model(base).body_id
-        plant = sc.file.plant
-        fast = bool(np.all(np.abs(base.body_iquat[b] - [1.0, 0.0, 0.0, 0.0]) < 1e-15))
+        j = fast_inertia(sc)
         bases.add(id(base))
-        all_fast = all_fast and fast
-        if fast:
-            if plant.inertia is not None:
-                j = np.asarray(plant.inertia, dtype=float)
-            else:
-                j = np.asarray(base.body_inertia[b], dtype=float) * np.asarray(
-                    plant.scale3(), float
-                )
+        all_fast = all_fast and j is not None
+        if j is not None:
             out.append(base)
             principal.append(j)
         else:

@@ -29,7 +29,7 @@ from quad_ctrl.sim import drivers
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.cbatch import CBatch
 
-__all__ = ["SHARD_MIN", "Shard", "bare_rate", "make_shards", "shard_count"]
+__all__ = ["SHARD_MIN", "Shard", "bare_rate", "make_shards", "shard_count", "usable_cores"]
 
 #: the fewest vehicles a shard of a split batch holds
 SHARD_MIN = 64
@@ -48,10 +48,24 @@ _STATE = (
 )
 
 
+def usable_cores() -> int:
+    """CPUs this process may run on (its affinity mask where the OS has one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return os.cpu_count() or 1
+
+
 def shard_count(n: int, nthread: int) -> int:
-    """Shards of a batch of ``n`` vehicles on ``nthread`` threads (0: all cores)."""
-    cores = nthread if nthread > 0 else (os.cpu_count() or 1)
+    """Shards of a batch of ``n`` vehicles on ``nthread`` threads (0: the usable cores)."""
+    cores = nthread if nthread > 0 else usable_cores()
     return max(1, min(cores, n // SHARD_MIN))
+
+
+def _threads(nthread: int, s: int) -> int:
+    """Threads of each of s shards' mjBatch: all (usable) cores for one shard, else one."""
+    if s > 1:
+        return 1
+    return nthread if nthread > 0 else usable_cores()
 
 
 def _bounds(n: int, s: int) -> list[tuple[int, int]]:
@@ -110,7 +124,7 @@ def make_shards(g: Any, nthread: int, same: bool, one_base: bool) -> list[Shard]
     s = shard_count(n, nthread)
     out = []
     for k0, k1 in _bounds(n, s):
-        b = CBatch(m, int(k1 - k0), nthread if s == 1 else 1)
+        b = CBatch(m, int(k1 - k0), _threads(nthread, s))
         if same:
             pass
         elif one_base:
@@ -177,7 +191,7 @@ def bare_rate(g: Any, n_runs: int, n_steps: int, nthread: int = 0) -> float:
     s = shard_count(n_runs, nthread)
     batches = []
     for k0, k1 in _bounds(n_runs, s):
-        b = CBatch(g.model, int(k1 - k0), nthread if s == 1 else 1)
+        b = CBatch(g.model, int(k1 - k0), _threads(nthread, s))
         b.reset(g.model.key("hover").id)
         for name, bit in _STATE:
             b.component(bit)[:] = getattr(g, name)[0]

@@ -18,7 +18,6 @@ median over the repeats, each repeat timing the two interleaved:
 from __future__ import annotations
 
 import copy
-import os
 import statistics
 import sys
 import tempfile
@@ -221,7 +220,7 @@ def _batch_figures(
     out: dict[str, Any] = {
         "batch_runs": n_runs,
         "batch_shards": shards.shard_count(n_runs, 0),
-        "batch_threads": os.cpu_count() or 1,
+        "batch_threads": shards.usable_cores(),
         "batch_duration": dur,
         "batch_steps_per_s": round(b_c, 1),
         "bare_batch_steps_per_s": round(b_b, 1),

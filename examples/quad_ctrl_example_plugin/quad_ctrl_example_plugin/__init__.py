@@ -13,11 +13,11 @@ from __future__ import annotations
 
 from typing import ClassVar
 
-import numba
 import numpy as np
 from pydantic import Field
 
 from quad_ctrl import Command, Controller, ControllerParams, Observation
+from quad_ctrl.controllers.jit import kernel
 from quad_ctrl.controllers.kernel_api import (
     OBS_GYRO,
     OBS_QUAT,
@@ -27,9 +27,14 @@ from quad_ctrl.controllers.kernel_api import (
 )
 
 
-@numba.njit(cache=True)
+@kernel
 def qpd_law(obs, params, state, out):
-    """The compiled form: params = (kp, kd); stateless."""
+    """The compiled form: params = (kp, kd); stateless.
+
+    ``kernel`` is ``numba.njit(cache=True)`` without numba's runtime (no reference counting,
+    no allocation: temporaries would come from ``quad_ctrl.controllers.jit.stack_empty``),
+    as the loop's own kernels; a plain ``@numba.njit`` law works too, a little slower.
+    """
     q = obs[OBS_QUAT : OBS_QUAT + 4]
     r = obs[OBS_QUAT_REF : OBS_QUAT_REF + 4]
     # q_err = conj(r) * q
