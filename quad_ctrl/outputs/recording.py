@@ -34,11 +34,12 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from quad_ctrl.mixer import Mixer
-from quad_ctrl.model import QuadModel, build_model
+from quad_ctrl.model import QuadModel
 from quad_ctrl.outputs.table import format_table
 from quad_ctrl.rotations import geodesic_angle, quat_to_rpy, wxyz_to_xyzw
 from quad_ctrl.runner import RunResult
 from quad_ctrl.scenario import Scenario
+from quad_ctrl.sim.setup import base_model
 
 __all__ = ["SERIES", "blueprint", "log_results", "rrd_contents", "write_rrd"]
 
@@ -138,9 +139,7 @@ def _ground(rec: rr.RecordingStream, base: str) -> None:
 def log_results(rec: rr.RecordingStream, scenario: Scenario, results: dict[str, RunResult]) -> None:
     """Log every run of ``results`` into ``rec`` (see the module docstring for the layout)."""
     sf = scenario.file
-    quad = QuadModel.from_model(
-        build_model(sf.vehicle.mount, vehicle=getattr(scenario, "vehicle_info", None))
-    )
+    quad = QuadModel.from_model(base_model(scenario))  # the run's own (cached) model
     mixer = Mixer.from_model(quad.model) if sf.vehicle.actuation == "rotors" else None
     rotor_pos = np.array(
         [quad.model.site_pos[int(quad.model.actuator(f"rotor{i}").trnid[0])] for i in range(1, 5)]
