@@ -39,6 +39,22 @@ def _rotor_noise_estimator(duration=1.0, seed=0, inertia_scale=1.0, tau=None):
     return scenario_from_data(raw, sc.source)
 
 
+def _count_compute(monkeypatch, name):
+    """The batch size of every ``compute`` call of controller ``name`` (a list filled later)."""
+    from quad_ctrl.controllers import CONTROLLERS
+
+    cls = CONTROLLERS.get(name)
+    calls = []
+    real = cls.compute
+
+    def counting(self, obs):
+        calls.append(obs.gyro_body.shape[0])
+        return real(self, obs)
+
+    monkeypatch.setattr(cls, "compute", counting)
+    return calls
+
+
 METRIC_KEYS = ("iae", "ise", "itae", "peak_error", "control_energy", "peak_torque", "final_error")
 
 
@@ -62,17 +78,8 @@ def test_batch_equals_single_with_rotors_lag_noise_and_estimator(label):
 
 
 def test_batch_equals_single_for_a_numpy_plugin_called_once_per_step_for_the_batch(monkeypatch):
-    from quad_ctrl.controllers import CONTROLLERS
 
-    cls = CONTROLLERS.get("pid")
-    calls = []
-    real = cls.compute
-
-    def counting(self, obs):
-        calls.append(obs.gyro_body.shape[0])
-        return real(self, obs)
-
-    monkeypatch.setattr(cls, "compute", counting)
+    calls = _count_compute(monkeypatch, "pid")
     runs = [_rotor_noise_estimator(duration=0.2, seed=s) for s in range(3)]
     batched = run_many(runs, "pid", force_python=True)
     n_batch_calls = len(calls)
@@ -362,19 +369,10 @@ def test_windows_share_equal_tracks_and_keep_a_reference_once_it_stops_changing(
 def test_a_batch_split_in_shards_equals_single_runs_for_compiled_and_numpy_laws(monkeypatch):
     # 128 vehicles on 2 threads: two shards of 64, each its own mjBatch and thread; a numpy law
     # then has one controller per shard, called once per control step with the shard's 64
-    from quad_ctrl.controllers import CONTROLLERS
     from quad_ctrl.sim.shards import SHARD_MIN, shard_count
 
     assert shard_count(128, 2) == 2 and 128 // 2 == SHARD_MIN
-    cls = CONTROLLERS.get("pid")
-    calls = []
-    real = cls.compute
-
-    def counting(self, obs):
-        calls.append(obs.gyro_body.shape[0])
-        return real(self, obs)
-
-    monkeypatch.setattr(cls, "compute", counting)
+    calls = _count_compute(monkeypatch, "pid")
     runs = [
         _rotor_noise_estimator(duration=0.06, seed=s, inertia_scale=1.0 + 0.002 * s)
         for s in range(128)

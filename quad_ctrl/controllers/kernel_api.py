@@ -19,6 +19,12 @@ control step of every vehicle, single run or batch, inside its own compiled code
 
 The numpy form (:meth:`Controller.compute`) and the compiled form of a controller must give the
 same command; the built-ins and the example plugin test that they do.
+
+Speed: decorate the law with :func:`quad_ctrl.controllers.jit.kernel` (``numba.njit(cache=True)``
+without numba's runtime, as the loop's own kernels) and take temporaries from its
+``stack_empty(n)``; a plain ``@numba.njit`` law also works, paying an atomic reference count per
+array argument and view and a heap allocation per ``np.empty``. In a batch the law runs on the
+batch's threads, several vehicles at once: it must not write anything but ``state`` and ``out``.
 """
 
 from __future__ import annotations
