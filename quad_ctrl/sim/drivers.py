@@ -4,12 +4,13 @@ Two drivers call it and nothing else steps a closed loop:
 
 * :func:`drive_single` (B = 1) runs a window of physics steps entirely in compiled code, calling
   MuJoCo's C ``mj_step`` on a plain ``MjData`` directly (through ctypes, no Python per step);
-* :func:`drive_batch` does one physics step's work for every live vehicle of a
-  ``mujoco.batch.Batch``; Python then calls ``Batch.step()``.
+* :func:`drive_batch` (B > 1) runs a window of steps of one shard of a batch
+  (:mod:`quad_ctrl.sim.shards`): every live vehicle's work, then ``mjb_step`` of the shard's
+  mjBatch (MuJoCo's batch C API, :mod:`quad_ctrl.sim.cbatch`), without the GIL.
 
 A compiled law (:mod:`quad_ctrl.controllers.kernel_api`) is called inside :func:`advance`. A
 Python law (``external``) makes the driver return :data:`~quad_ctrl.sim.layout.NEED_COMMAND`
-at a control step; Python fills ``out`` with one ``compute`` for the whole batch and calls the
+at a control step; Python fills ``out`` with one ``compute`` for the run or shard and calls the
 driver again with ``resume`` set, which finishes that step after the law.
 
 These functions take the law as an argument, so numba compiles them once per law and process
@@ -23,19 +24,14 @@ from pathlib import Path
 from typing import Any
 
 import mujoco
-import numba
 import numpy as np
-from numba import types
-from numba.core import cgutils
-from numba.extending import intrinsic
 
 from quad_ctrl.controllers.jit import kernel
-from quad_ctrl.sim.cbatch import mjb_apply as _mjb_apply
 from quad_ctrl.sim.cbatch import mjb_step as _mjb_step
 from quad_ctrl.sim.kernel import post_step, pre_step
 from quad_ctrl.sim.layout import COMPLETED, NEED_COMMAND, OK, ST_CODE, VI_EXTERNAL, VI_NSUB
 
-__all__ = ["advance", "apply_function", "bare_batch", "drive_batch", "drive_single", "no_law"]
+__all__ = ["advance", "bare_batch", "drive_batch", "drive_single", "no_law"]
 
 
 def _load_mujoco_c() -> tuple[Any, Any]:
@@ -120,150 +116,40 @@ def drive_single(
 
 
 # --------------------------------------------------------------------------------------------
-# B > 1: the batch's threads run advance for every vehicle (mjb_apply), then mjb_step
-
-#: the batch descriptor (int64 words): where the apply function finds the loop's arrays
-D_STATE, D_NSIM, D_NSTATE, D_TIME, D_QPOS, D_NQ, D_QVEL, D_NV, D_CTRL, D_NU = range(10)
-D_QFRC, D_XFRC, D_NX, D_WARN, D_NWARN, D_I0, D_ROW0, D_OBSERVER = range(10, 18)
-D_ARRAYS = 18  # then 4 words per array of ARRAYS: address and up to three sizes
-#: the loop's own arrays in the descriptor, in order (all C-contiguous)
-ARRAYS = (
-    "adr", "vi", "vf", "vs", "meas", "sring", "rring", "rng", "falloc", "alloc", "alloc_inv",
-    "faults", "track", "ref", "obs", "out", "cparams", "cstate", "acc", "log", "status", "ctl",
-    "codes",
-)  # fmt: skip
-(A_ADR, A_VI, A_VF, A_VS, A_MEAS, A_SRING, A_RRING, A_RNG, A_FALLOC, A_ALLOC, A_ALLOC_INV,
- A_FAULTS, A_TRACK, A_REF, A_OBS, A_OUT, A_CPARAMS, A_CSTATE, A_ACC, A_LOG, A_STATUS, A_CTL,
- A_CODES) = range(len(ARRAYS))  # fmt: skip
-D_LEN = D_ARRAYS + 4 * len(ARRAYS)
-#: ``codes`` entry of a vehicle that had already ended (the apply function skipped it)
-SKIPPED = -2
-
-
-@intrinsic
-def _voidptr(typingctx: Any, address: Any) -> Any:
-    """The int64 ``address`` as a void pointer."""
-
-    def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
-        return builder.inttoptr(args[0], cgutils.voidptr_t)
-
-    return types.voidptr(types.int64), codegen
-
-
-@numba.njit(inline="always")
-def _a1(w: np.ndarray, j: int, dtype: Any) -> np.ndarray:
-    b = D_ARRAYS + 4 * j
-    return numba.carray(_voidptr(w[b]), (w[b + 1],), dtype)
-
-
-@numba.njit(inline="always")
-def _a2(w: np.ndarray, j: int, dtype: Any) -> np.ndarray:
-    b = D_ARRAYS + 4 * j
-    return numba.carray(_voidptr(w[b]), (w[b + 1], w[b + 2]), dtype)
-
-
-@numba.njit(inline="always")
-def _a3(w: np.ndarray, j: int) -> np.ndarray:
-    b = D_ARRAYS + 4 * j
-    return numba.carray(_voidptr(w[b]), (w[b + 1], w[b + 2], w[b + 3]), np.float64)
-
-
-_APPLY: dict[int, Any] = {}
-
-
-def apply_function(law: Any) -> Any:
-    """The ``mjb_apply`` function of ``law`` (a numba cfunc, compiled once per law and process).
-
-    For simulation ``sim`` it runs :func:`advance` of vehicle ``sim`` at the step and resume
-    flag in ``ctl`` and writes its code into ``codes`` (SKIPPED if the vehicle had ended); the
-    arrays come from the descriptor ``arg`` points to. The vehicle's MjData is not used: the
-    loop reads and writes the batch's state rows directly (no state is saved back).
-    """
-    key = id(law)
-    if key in _APPLY:
-        return _APPLY[key][1]
-
-    def apply(m: Any, d: Any, sim: Any, arg: Any) -> None:
-        w = numba.carray(arg, (D_LEN,), np.int64)
-        k = np.int64(sim)
-        status = _a2(w, A_STATUS, np.int64)
-        codes = _a1(w, A_CODES, np.int64)
-        if status[k, ST_CODE] != OK:
-            codes[k] = SKIPPED
-            return
-        ctl = _a1(w, A_CTL, np.int64)
-        st = numba.carray(_voidptr(w[D_STATE]), (w[D_NSIM], w[D_NSTATE]), np.float64)
-        wn = numba.carray(_voidptr(w[D_WARN]), (w[D_NSIM], w[D_NWARN], 2), np.int32)
-        a = (
-            st[:, w[D_QPOS] : w[D_QPOS] + w[D_NQ]],
-            st[:, w[D_QVEL] : w[D_QVEL] + w[D_NV]],
-            st[:, w[D_CTRL] : w[D_CTRL] + w[D_NU]],
-            st[:, w[D_QFRC] : w[D_QFRC] + w[D_NV]],
-            st[:, w[D_XFRC] : w[D_XFRC] + w[D_NX]],
-            wn[:, :, 1],
-            _a1(w, A_ADR, np.int64),
-            _a2(w, A_VI, np.int64),
-            _a2(w, A_VF, np.float64),
-            _a2(w, A_VS, np.float64),
-            _a2(w, A_MEAS, np.float64),
-            _a3(w, A_SRING),
-            _a3(w, A_RRING),
-            _a1(w, A_RNG, np.uint64),
-            _a3(w, A_FALLOC),
-            _a3(w, A_ALLOC),
-            _a3(w, A_ALLOC_INV),
-            _a3(w, A_FAULTS),
-            _a3(w, A_TRACK),
-            w[D_I0],
-            _a3(w, A_REF),
-            w[D_ROW0],
-            _a2(w, A_OBS, np.float64),
-            _a2(w, A_OUT, np.float64),
-            _a2(w, A_CPARAMS, np.float64),
-            _a2(w, A_CSTATE, np.float64),
-            _a2(w, A_ACC, np.float64),
-            _a3(w, A_LOG),
-            status,
-            w[D_OBSERVER] != 0,
-        )
-        codes[k] = advance(law, k, ctl[0], ctl[1] != 0, st[k, w[D_TIME]], a)
-
-    cf = numba.cfunc(types.void(types.voidptr, types.voidptr, types.int32, types.voidptr))(apply)
-    _APPLY[key] = (law, cf.address)  # the law is kept alive with its function
-    return cf.address
+# B > 1: a shard's vehicles one after another, then mjb_step of its mjBatch
 
 
 @kernel(cache=False, nogil=True)
 def drive_batch(
+    law: Any,
     b_ptr: int,
-    func: int,
-    desc: np.ndarray,
-    ctl: np.ndarray,
-    codes: np.ndarray,
     i_start: int,
     i_stop: int,
     resume: bool,
+    tbuf: np.ndarray,
+    a: Any,
 ) -> tuple[int, int, int]:
-    """Steps i_start .. i_stop - 1 of every vehicle of the batch; returns (code, step, failed).
+    """Steps i_start .. i_stop - 1 of a shard's vehicles; returns (code, step, failed).
 
-    Each step runs the apply function ``func`` on the batch's threads, then ``mjb_step``.
-    Returns early with NEED_COMMAND (a Python law's turn; call again with ``resume`` to finish
-    that step), COMPLETED when no vehicle is left, or with ``failed`` > 0 simulations in which
-    MuJoCo raised an error (OK otherwise).
+    Each step runs :func:`advance` for every live vehicle, then ``mjb_step`` of the shard's
+    mjBatch (``b_ptr``). Returns early with NEED_COMMAND (a Python law's turn; call again with
+    ``resume`` to finish that step), COMPLETED when no vehicle is left, or with ``failed`` > 0
+    simulations in which MuJoCo raised an error (OK otherwise). ``tbuf`` (nsim, 1) is the
+    time component of the batch's state rows. Releases the GIL: shards run side by side.
     """
+    status = a[28]
     i = i_start
     while i < i_stop:
-        ctl[0] = i
-        ctl[1] = 1 if resume else 0
-        _mjb_apply(b_ptr, 0, 0, func, desc.ctypes.data, 0)
         alive = 0
         need = False
-        for k in range(codes.shape[0]):
-            c = codes[k]
-            if c == NEED_COMMAND:
+        for k in range(status.shape[0]):
+            if status[k, ST_CODE] != OK:
+                continue
+            code = advance(law, k, i, resume, tbuf[k, 0], a)
+            if code == NEED_COMMAND:
                 need = True
                 alive += 1
-            elif c == OK:
+            elif code == OK:
                 alive += 1
         if need and not resume:
             return NEED_COMMAND, i, 0

@@ -1,11 +1,13 @@
 """A batch's vehicles in shards: one mjBatch per shard, stepped by its own thread.
 
-A group of B > 1 vehicles is split into S contiguous shards (S = 1 below ``2 * SHARD_MIN``
-vehicles or on one core). With S = 1 the shard's mjBatch runs on a thread pool of all cores.
-With S > 1 each shard's mjBatch runs on the one thread that drives it, and the S threads run
-their windows side by side: the compiled window driver releases the GIL, so a thread never waits
-for another, and a shard's threads never sleep between its control work and its physics step
-(waking a pool's idle threads costs about 10-25 % of a step on this machine's VM).
+A group of B > 1 vehicles is split into S contiguous shards: one per core for a compiled law,
+and for a Python law one per core with at least ``SHARD_MIN`` vehicles each (so S = 1 below
+``2 * SHARD_MIN``). With S > 1 each shard's mjBatch runs on the one thread that drives it, and
+the S threads run their windows side by side: the compiled window driver releases the GIL, so a
+thread never waits for another, and no thread sleeps between the control work and the physics
+step (waking a pool's idle threads cost about 10-25 % of a step on this machine's VM). With
+S = 1 (a Python law's small batch, or one core) the mjBatch steps on a pool of all cores and the
+control work runs on the calling thread.
 
 Each shard reads and writes its own rows of the group's per-vehicle arrays (views) and its own
 mjBatch state rows; the disturbance and reference windows are shared and read-only. A Python law
@@ -18,12 +20,11 @@ from __future__ import annotations
 import itertools
 import os
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import mujoco
 import numpy as np
-from numpy.typing import NDArray
 
 from quad_ctrl.sim import drivers
 from quad_ctrl.sim import layout as L
@@ -55,10 +56,14 @@ def usable_cores() -> int:
     return os.cpu_count() or 1
 
 
-def shard_count(n: int, nthread: int) -> int:
-    """Shards of a batch of ``n`` vehicles on ``nthread`` threads (0: the usable cores)."""
+def shard_count(n: int, nthread: int, *, python_law: bool = False) -> int:
+    """Shards of a batch of ``n`` vehicles on ``nthread`` threads (0: the usable cores).
+
+    A compiled law: one per core (at most one per vehicle). A Python law: at least
+    :data:`SHARD_MIN` vehicles per shard, so that each ``compute`` stays a batch.
+    """
     cores = nthread if nthread > 0 else usable_cores()
-    return max(1, min(cores, n // SHARD_MIN))
+    return max(1, min(cores, n // SHARD_MIN if python_law else n))
 
 
 def _threads(nthread: int, s: int) -> int:
@@ -76,42 +81,29 @@ def _bounds(n: int, s: int) -> list[tuple[int, int]]:
 
 @dataclass
 class Shard:
-    """Vehicles k0 .. k1 - 1 of a group: their mjBatch and the window driver's arguments."""
+    """Vehicles k0 .. k1 - 1 of a group: their mjBatch and controller (a Python law's)."""
 
     k0: int
     k1: int
     batch: CBatch
-    ctl: NDArray[np.int64] = field(default_factory=lambda: np.zeros(2, dtype=np.int64))
-    codes: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     pyctrl: Any = None
 
-    def descriptor(self, g: Any, i0: int) -> NDArray[np.int64]:
-        """The window driver's descriptor of this shard's rows for the window from step i0."""
-        D, b, m = drivers, self.batch, g.model
-        S = mujoco.mjtState
-        w = np.zeros(D.D_LEN, dtype=np.int64)
-        w[D.D_STATE], w[D.D_NSIM], w[D.D_NSTATE] = b.state().ctypes.data, b.nsim, b.nstate
-        w[D.D_TIME] = b.offset(S.mjSTATE_TIME)[0]
-        w[D.D_QPOS], w[D.D_NQ] = b.offset(S.mjSTATE_QPOS)
-        w[D.D_QVEL], w[D.D_NV] = b.offset(S.mjSTATE_QVEL)
-        w[D.D_CTRL], w[D.D_NU] = b.offset(S.mjSTATE_CTRL)
-        w[D.D_QFRC] = b.offset(S.mjSTATE_QFRC_APPLIED)[0]
-        w[D.D_XFRC], w[D.D_NX] = b.offset(S.mjSTATE_XFRC_APPLIED)
-        if (w[D.D_NX], w[D.D_NQ], w[D.D_NV]) != (6 * m.nbody, m.nq, m.nv):
+    def args(self, g: Any, i0: int) -> tuple[Any, ...]:
+        """The driver's argument tuple of the shard's rows and state views from step i0.
+
+        The layout of :meth:`quad_ctrl.sim.loop._Group._args` (the single run's).
+        """
+        b = self.batch
+        r = {name: getattr(g, name)[self.k0 : self.k1] for name in _ROWS}
+        state = [b.component(bit) for _, bit in _STATE]
+        if state[4].shape[1] != 6 * g.model.nbody:
             raise AssertionError("the batch's state rows do not match the model")
-        w[D.D_WARN], w[D.D_NWARN] = b.warning_address(), int(mujoco.mjtWarning.mjNWARNING)
-        w[D.D_I0], w[D.D_ROW0] = i0, i0 // g.nsub
-        w[D.D_OBSERVER] = 1 if g.has_observer else 0
-        rows = {name: getattr(g, name)[self.k0 : self.k1] for name in _ROWS}
-        own = {"adr": g.adr, "track": g.track, "ref": g.ref, "ctl": self.ctl, "codes": self.codes}
-        for j, name in enumerate(D.ARRAYS):
-            arr = rows[name] if name in rows else own[name]
-            if not arr.flags.c_contiguous or arr.ndim > 3:
-                raise AssertionError(f"loop array {name} must be C-contiguous, at most 3-D")
-            base = D.D_ARRAYS + 4 * j
-            w[base] = arr.ctypes.data
-            w[base + 1 : base + 1 + arr.ndim] = arr.shape
-        return w
+        return (
+            *state, b.warning_number(), g.adr, r["vi"], r["vf"], r["vs"], r["meas"], r["sring"],
+            r["rring"], r["rng"], r["falloc"], r["alloc"], r["alloc_inv"], r["faults"], g.track,
+            i0, g.ref, i0 // g.nsub, r["obs"], r["out"], r["cparams"], r["cstate"], r["acc"],
+            r["log"], r["status"], g.has_observer,
+        )  # fmt: skip
 
 
 def make_shards(g: Any, nthread: int, same: bool, one_base: bool) -> list[Shard]:
@@ -121,7 +113,7 @@ def make_shards(g: Any, nthread: int, same: bool, one_base: bool) -> list[Shard]
     per-run inertia (expanded, then mj_setConst per run); otherwise each run's own model.
     """
     n, m = g.B, g.model
-    s = shard_count(n, nthread)
+    s = shard_count(n, nthread, python_law=g.external)
     out = []
     for k0, k1 in _bounds(n, s):
         b = CBatch(m, int(k1 - k0), _threads(nthread, s))
@@ -135,7 +127,7 @@ def make_shards(g: Any, nthread: int, same: bool, one_base: bool) -> list[Shard]
         else:
             b.set_models(g.models[k0:k1])
         b.reset(m.key("hover").id)
-        out.append(Shard(int(k0), int(k1), b, codes=np.zeros(int(k1 - k0), dtype=np.int64)))
+        out.append(Shard(int(k0), int(k1), b))
     return out
 
 
@@ -157,15 +149,14 @@ def run_window(
     g: Any, shards: list[Shard], pool: ThreadPoolExecutor | None, i0: int, i_end: int
 ) -> bool:
     """Steps i0 .. i_end - 1 of every shard (side by side); True when every vehicle ended."""
-    apply = drivers.apply_function(g.law_update)
+    law = g.law_update
 
     def one(sh: Shard) -> int:
-        desc = sh.descriptor(g, i0)
+        a = sh.args(g, i0)
+        tbuf = sh.batch.component(mujoco.mjtState.mjSTATE_TIME)
         i, resume = i0, False
         while True:
-            code, i, failed = drivers.drive_batch(
-                sh.batch.address, apply, desc, sh.ctl, sh.codes, i, i_end, resume
-            )
+            code, i, failed = drivers.drive_batch(law, sh.batch.address, i, i_end, resume, tbuf, a)
             if failed:
                 sh.batch.check(failed, "mjb_step")  # MuJoCo raised an error: named, raised
             if code != L.NEED_COMMAND:
@@ -180,7 +171,9 @@ def run_window(
     return all(c == L.COMPLETED for c in codes)
 
 
-def bare_rate(g: Any, n_runs: int, n_steps: int, nthread: int = 0) -> float:
+def bare_rate(
+    g: Any, n_runs: int, n_steps: int, nthread: int = 0, *, python_law: bool = False
+) -> float:
     """Steps/s of bare ``mjb_step`` on the shards of a batch of ``n_runs`` runs of ``g``'s run.
 
     The same shard sizes and threads as the loop's, every simulation from ``g``'s initial state
@@ -188,7 +181,7 @@ def bare_rate(g: Any, n_runs: int, n_steps: int, nthread: int = 0) -> float:
     """
     import time
 
-    s = shard_count(n_runs, nthread)
+    s = shard_count(n_runs, nthread, python_law=python_law)
     batches = []
     for k0, k1 in _bounds(n_runs, s):
         b = CBatch(g.model, int(k1 - k0), _threads(nthread, s))

@@ -36,6 +36,8 @@ from quad_ctrl.sim import shards
 __all__ = ["bench"]
 
 EXAMPLE = "example_qpd"
+#: runs of a warm-up batch: shards of two or more vehicles, typed as the timed batch's are
+_WARM = 2 * shards.usable_cores()
 #: the example plugin with gains equivalent to the paper's hinf law near hover (kp = 4 b, kd = a)
 EXAMPLE_GAINS = {"kp": 8.0, "kd": 2.1708}
 
@@ -94,7 +96,7 @@ def _bare_single(sc: Scenario, label: str) -> float:
     return n / (time.perf_counter() - t0)
 
 
-def _bare_batch(sc: Scenario, label: str, n_runs: int) -> float:
+def _bare_batch(sc: Scenario, label: str, n_runs: int, *, python_law: bool = False) -> float:
     """Steps/s of bare batched stepping in the loop's configuration, from the run's initial state.
 
     The loop's shards (:mod:`quad_ctrl.sim.shards`: the same mjBatch sizes and threads) and
@@ -102,7 +104,8 @@ def _bare_batch(sc: Scenario, label: str, n_runs: int) -> float:
     every simulation starts from the run's initial attitude and rates and holds its initial
     controls.
     """
-    return shards.bare_rate(_group([(sc, label)]), n_runs, sc.n_steps)
+    g = _group([(sc, label)])
+    return shards.bare_rate(g, n_runs, sc.n_steps, python_law=python_law)
 
 
 def _ratio(closed: Any, bare: Any, repeats: int) -> tuple[float, float, float]:
@@ -193,9 +196,11 @@ def _plugin_figures(sc: Scenario, repeats: int, n_runs: int, dur: float) -> dict
     )
     pb = _with(ps, duration=dur)
     runs = [(pb, "qpd")] * n_runs
-    L.run_loop(runs[:2], force_python=True)  # the batch driver of Python laws compiles here
+    L.run_loop(runs[:_WARM], force_python=True)  # the batch driver compiles here
     pbr, pb_c, _ = _ratio(
-        lambda: _time_group(runs, True), lambda: _bare_batch(pb, "qpd", n_runs), repeats
+        lambda: _time_group(runs, True),
+        lambda: _bare_batch(pb, "qpd", n_runs, python_law=True),
+        repeats,
     )
     return {
         "python_ratio": round(py, 4),
@@ -213,7 +218,7 @@ def _batch_figures(
 ) -> dict[str, Any]:
     pb = _with(sc, duration=dur)
     runs = [(pb, controller)] * n_runs
-    L.run_loop(runs[:2])
+    L.run_loop(runs[:_WARM])  # the batch driver compiles here
     br, b_c, b_b = _ratio(
         lambda: _time_group(runs), lambda: _bare_batch(pb, controller, n_runs), repeats
     )
@@ -233,7 +238,7 @@ def _batch_figures(
             out[key], out[f"{key}_reason"] = None, f"gust.toml has no controller {lab!r}"
             continue
         gr = [(g, lab)] * n_runs
-        L.run_loop(gr[:2])
+        L.run_loop(gr[:_WARM])
         r, c, b = _ratio(lambda gr=gr: _time_group(gr), lambda lab=lab: _bare_batch(g, lab, n_runs),
                          repeats)  # fmt: skip
         out[key] = round(r, 4)
