@@ -1,10 +1,8 @@
 """MuJoCo's batch C API (``mujoco/mjbatch.h``) through ctypes, callable from numba.
 
-The closed loop of B > 1 vehicles steps an ``mjBatch``: the same thread pool and numbers as
-``mujoco.batch.Batch`` (its Python wrapper, which does not expose the C pointer), but a numba
-window driver can call ``mjb_step`` and ``mjb_apply`` itself, so no Python runs per physics step
-for a compiled law and the per-vehicle control work runs on the batch's own threads
-(``mjb_apply``) right before the step, while they are awake.
+The closed loop of B > 1 vehicles steps an ``mjBatch``: the same engine and numbers as
+``mujoco.batch.Batch`` (its Python wrapper, which does not expose the C pointer), but the numba
+window driver calls ``mjb_step`` itself, so no Python runs per physics step for a compiled law.
 
 Only what the loop needs is wrapped: make/delete, state components as numpy views of the state
 rows, warning counters, expand/set_const/set_models, reset, forward and step.
@@ -20,7 +18,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-__all__ = ["CBatch", "mjb_apply", "mjb_step"]
+__all__ = ["CBatch", "mjb_step"]
 
 _U64 = ctypes.c_uint64
 _INT = ctypes.c_int
@@ -66,8 +64,6 @@ _status = _fn("mjb_status", _U64, _U64)
 _error = _fn("mjb_error", ctypes.c_char_p, _U64, _INT)
 #: numba-callable: mjb_step(b, ids, nid, nstep, stage) -> failed simulations
 mjb_step = _fn("mjb_step", _INT, _U64, _U64, _INT, _INT, _INT)
-#: numba-callable: mjb_apply(b, ids, nid, func, arg, save) -> failed simulations
-mjb_apply = _fn("mjb_apply", _INT, _U64, _U64, _INT, _U64, _U64, _INT)
 
 _STAGE_ACC = int(mujoco.mjtStage.mjSTAGE_ACC)
 
@@ -120,10 +116,6 @@ class CBatch:
         """A state component of every row, (nsim, size) (a strided, writable view)."""
         off, size = self.offset(bit)
         return self.state()[:, off : off + size]
-
-    def warning_address(self) -> int:
-        """Address of the warning counters (nsim x mjNWARNING mjWarningStat)."""
-        return int(_warning(self.address))
 
     def warning_number(self) -> np.ndarray:
         """Warning counters ``number`` (nsim, mjNWARNING) int32 (a view)."""
