@@ -291,8 +291,7 @@ def test_the_gymnasium_example_prints_what_the_readme_says(tmp_path):
 def test_code_in_the_docs_is_formatted_as_ci_wants():
     # CI runs `ruff format --check .`, which formats the Python blocks of Markdown files too
     ruff = shutil.which("ruff")
-    if ruff is None:
-        pytest.skip("ruff is not installed")
+    assert ruff is not None, "ruff comes with the test extra: pip install -e '.[test]'"
     docs = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
     out = subprocess.run(
         [ruff, "format", "--check", "--diff", *map(str, docs)],

@@ -17,7 +17,7 @@ from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2
 from quad_ctrl.disturbances.base import Disturbance, DisturbanceParams, Vec3, check_force_point
 from quad_ctrl.disturbances.registry import DISTURBANCES
 
-__all__ = ["BandLimited", "Chirp", "Gust", "Impulse", "gust_drag_force"]
+__all__ = ["BandLimited", "Chirp", "Gust", "Impulse", "gust_drag_force", "gust_drag_force_r"]
 
 Positive = Annotated[float, Field(gt=0)]
 F64 = NDArray[np.float64]
@@ -243,6 +243,18 @@ def gust_drag_force(
     """
     r = stack_empty2(3, 3)
     quat_to_mat(quat_wxyz, r)  # the one rotation kernel (normalises q)
+    gust_drag_force_r(vel_world, wind_world, r, coeffs, out_force_world)
+
+
+@kernel
+def gust_drag_force_r(
+    vel_world: np.ndarray,
+    wind_world: np.ndarray,
+    r: np.ndarray,
+    coeffs: np.ndarray,
+    out_force_world: np.ndarray,
+) -> None:
+    """:func:`gust_drag_force` given the attitude as R_world_body (3x3): the loop's form."""
     a0 = wind_world[0] - vel_world[0]
     a1 = wind_world[1] - vel_world[1]
     a2 = wind_world[2] - vel_world[2]

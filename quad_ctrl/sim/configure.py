@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quad_ctrl import rotations
+from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.mixer import Mixer
 from quad_ctrl.model import QuadModel
@@ -167,6 +168,9 @@ def configure_vehicle(g: Any, k: int, mem: Member) -> None:
     imu = int(m.sensor("gyro").objid[0])
     vf[L.VF_SITE_POS : L.VF_SITE_POS + 3] = m.site_pos[imu]
     vf[L.VF_SITE_QUAT : L.VF_SITE_QUAT + 4] = m.site_quat[imu]
+    site_r = np.empty((3, 3))
+    K.quat_to_mat(np.array(m.site_quat[imu], dtype=float), site_r)  # the loop's rotation kernel
+    vf[L.VF_SITE_R : L.VF_SITE_R + 9] = site_r.ravel()
     # disturbances, then the per-run gyro bias, from the scenario's generator (file order)
     rng = np.random.default_rng(sf.seed)
     dists = [d.cls(d.params) for d in sc.disturbances]

@@ -20,7 +20,7 @@ import numpy as np
 from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2, stack_zeros
-from quad_ctrl.disturbances.library import gust_drag_force
+from quad_ctrl.disturbances.library import gust_drag_force_r
 from quad_ctrl.position import altitude_control, position_control
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.actuation import _fail, command, rotors
@@ -236,10 +236,9 @@ def post_step(
     drag = stack_zeros(3)
     if vi[k, L.VI_DRAG] != 0 and adr[L.AD_FREE] != 0:
         # state-dependent: the gust's linear rotor drag from the air-relative velocity
-        gust_drag_force(
-            qvel[k, 0:3], tr[L.TR_WIND : L.TR_WIND + 3], qpos[k, qa : qa + 4],
-            vf[k, L.VF_DRAG : L.VF_DRAG + 3], drag,
-        )  # fmt: skip
+        gust_drag_force_r(
+            qvel[k, 0:3], tr[L.TR_WIND : L.TR_WIND + 3], r, vf[k, L.VF_DRAG : L.VF_DRAG + 3], drag
+        )
     for j in range(3):
         qfrc[k, va + j] = tr[L.TR_TORQUE_BODY + j]
         xfrc[k, 6 * b + 3 + j] = tr[L.TR_TORQUE_WORLD + j]

@@ -99,7 +99,8 @@ VF_STEP_ANGLE = 72  # step angle [rad]
 VF_STEP_P0 = 73  # (3) start (position step) [m]
 VF_STEP_P1 = 76  # (3) target (position step) [m]
 VF_COM_BODY = 79  # (3) centre of mass in the body frame [m]
-VF_LEN = 82
+VF_SITE_R = 82  # (9) R_body_site, row-major (constant: computed once at set-up)
+VF_LEN = 91
 
 # --- vs: per-vehicle loop state ---------------------------------------------------------------
 VS_TAU_PREV = 0  # (3) body torque applied over the previous control period (given to the law)

@@ -230,13 +230,23 @@ class _Group:
     def _fill_window(self, i0: int, i_end: int) -> None:
         fill_window(self, i0, i_end)
 
-    def _args(self, i0: int) -> tuple[Any, ...]:
+    def _args(
+        self, i0: int, rows: slice = slice(None), state: tuple[Any, ...] | None = None
+    ) -> tuple[Any, ...]:
+        """The drivers' argument tuple (the layout :func:`drivers.advance` unpacks).
+
+        ``rows`` selects the vehicles (a shard's), ``state`` their (qpos, qvel, ctrl, qfrc,
+        xfrc, warn) views (default: the single run's MjData views); the windows are shared.
+        """
+        if state is None:
+            state = (self.qpos, self.qvel, self.ctrl, self.qfrc, self.xfrc, self.warn)
+        r = rows
         return (
-            self.qpos, self.qvel, self.ctrl, self.qfrc, self.xfrc, self.warn, self.adr, self.vi,
-            self.vf, self.vs, self.meas, self.sring, self.rring, self.rng, self.falloc,
-            self.alloc, self.alloc_inv, self.faults, self.track, i0, self.ref,
-            i0 // self.nsub, self.obs, self.out, self.cparams, self.cstate, self.acc, self.log,
-            self.status, self.has_observer,
+            *state, self.adr, self.vi[r], self.vf[r], self.vs[r], self.meas[r], self.sring[r],
+            self.rring[r], self.rng[r], self.falloc[r], self.alloc[r], self.alloc_inv[r],
+            self.faults[r], self.track, i0, self.ref, i0 // self.nsub, self.obs[r], self.out[r],
+            self.cparams[r], self.cstate[r], self.acc[r], self.log[r], self.status[r],
+            self.has_observer,
         )  # fmt: skip
 
     # -- Python laws ----------------------------------------------------------------------------

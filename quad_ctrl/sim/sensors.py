@@ -43,8 +43,7 @@ def sample_sensors(
     quat_b = qpos[k, qa : qa + 4]
     K.quat_to_mat(quat_b, r)
     sq = vf[k, L.VF_SITE_QUAT : L.VF_SITE_QUAT + 4]
-    rs = stack_empty2(3, 3)
-    K.quat_to_mat(sq, rs)
+    rs = vf[k, L.VF_SITE_R : L.VF_SITE_R + 9].reshape(3, 3)  # constant, from set-up
     w = qvel[k, va : va + 3]
     for j in range(3):
         out[L.SR_GYRO + j] = rs[0, j] * w[0] + rs[1, j] * w[1] + rs[2, j] * w[2]

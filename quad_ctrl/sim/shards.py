@@ -35,11 +35,6 @@ __all__ = ["SHARD_MIN", "Shard", "bare_rate", "make_shards", "shard_count", "usa
 #: the fewest vehicles a shard of a split batch holds
 SHARD_MIN = 64
 
-#: the per-vehicle arrays a shard sees as its rows (group attributes, leading axis B)
-_ROWS = (
-    "vi", "vf", "vs", "meas", "sring", "rring", "rng", "falloc", "alloc", "alloc_inv", "faults",
-    "obs", "out", "cparams", "cstate", "acc", "log", "status",
-)  # fmt: skip
 _STATE = (
     ("qpos", mujoco.mjtState.mjSTATE_QPOS),
     ("qvel", mujoco.mjtState.mjSTATE_QVEL),
@@ -89,21 +84,12 @@ class Shard:
     pyctrl: Any = None
 
     def args(self, g: Any, i0: int) -> tuple[Any, ...]:
-        """The driver's argument tuple of the shard's rows and state views from step i0.
-
-        The layout of :meth:`quad_ctrl.sim.loop._Group._args` (the single run's).
-        """
+        """The driver's argument tuple of the shard's rows and state views from step i0."""
         b = self.batch
-        r = {name: getattr(g, name)[self.k0 : self.k1] for name in _ROWS}
         state = [b.component(bit) for _, bit in _STATE]
         if state[4].shape[1] != 6 * g.model.nbody:
             raise AssertionError("the batch's state rows do not match the model")
-        return (
-            *state, b.warning_number(), g.adr, r["vi"], r["vf"], r["vs"], r["meas"], r["sring"],
-            r["rring"], r["rng"], r["falloc"], r["alloc"], r["alloc_inv"], r["faults"], g.track,
-            i0, g.ref, i0 // g.nsub, r["obs"], r["out"], r["cparams"], r["cstate"], r["acc"],
-            r["log"], r["status"], g.has_observer,
-        )  # fmt: skip
+        return g._args(i0, slice(self.k0, self.k1), (*state, b.warning_number()))
 
 
 def make_shards(g: Any, nthread: int, same: bool, one_base: bool) -> list[Shard]:
@@ -138,11 +124,16 @@ def stage_state(g: Any, shards: list[Shard]) -> None:
 
 
 def commit_state(g: Any, shards: list[Shard]) -> None:
-    """Write the configured state into the shards' rows and compute their forward stages."""
+    """Write the configured state into the shards' rows and compute their forward stages.
+
+    The staging arrays are dropped: from here on the shards' rows are the only state.
+    """
     for sh in shards:
         for name, bit in _STATE:
             sh.batch.component(bit)[:] = getattr(g, name)[sh.k0 : sh.k1]
         sh.batch.forward()
+    for name, _ in _STATE:
+        setattr(g, name, None)
 
 
 def run_window(
