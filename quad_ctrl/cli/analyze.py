@@ -55,6 +55,8 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     names = out.adopt_dir(fig_tmp, analysis.figures(fig_tmp, res))
     out.stage_text("analysis.json", json.dumps(res, indent=2, allow_nan=False) + "\n")
     out.commit()
+    for note in res.get("notes", []):
+        print(f"note: {note}")
     for lab, e in res["controllers"].items():
         print(analysis.summary_line(lab, e))
     kind = "exhaustive search (--full)" if args.full else "default search"

@@ -22,6 +22,11 @@ and sup_omega H = r - p^T Q^-1 p / 4 when Q is negative definite, +inf otherwise
 where the inequality holds for every omega is then found per rotation axis: the largest
 rotation angle alpha such that sup_omega H <= 0 on (0, alpha], on a 1 deg grid refined by
 bisection. It cannot hold globally: every 180 deg rotation at rest is an equilibrium.
+
+That angle (``pointwise_deg``, printed as ``hji_pointwise_deg``) certifies the inequality
+pointwise only. What it protects, the largest sublevel set of V inside the region and the L2
+budget of disturbances from rest for which gamma is then certified, is computed by
+:mod:`~quad_ctrl.studies.analysis.hji_level` and reported beside it.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
 from quad_ctrl.rotations import quat_to_matrix, vee_y
+from quad_ctrl.studies.analysis.hji_level import certified_level
 
 __all__ = [
     "fibonacci_axes",
@@ -202,8 +208,18 @@ def _region(params: Any, j: F64, n_axes: int) -> dict[str, Any]:
     else:
         why = "sup over omega of H becomes positive beyond this angle (Q still negative definite)"
     body_worst = min(per_axis, key=lambda n: per_axis[n])
+    level = certified_level(
+        params,
+        j,
+        np.vstack([body, sphere]),
+        s["angle_deg"],
+        lambda n: holds_up_to(params, j, n)["angle_deg"],
+    )
     return {
         "inertia": [float(v) for v in j],
+        "pointwise_deg": worst,
+        "pointwise_deg_per_axis": per_axis,
+        # the names of the first releases (aliases of pointwise_deg*, kept one release)
         "holds_up_to_deg": worst,
         "holds_up_to_rad": float(np.radians(worst)),
         "holds_up_to_deg_per_axis": per_axis,
@@ -211,6 +227,7 @@ def _region(params: Any, j: F64, n_axes: int) -> dict[str, Any]:
         "worst_rotation_axis": [float(v) for v in axis],
         "failure": why,
         "axes_searched": int(len(body) + n_axes),
+        **level,
     }
 
 
@@ -233,6 +250,11 @@ def hji_region(
     jp = np.asarray(j_plant, dtype=np.float64)
     nominal = _region(params, jn, n_axes)
     plant = _region(params, jp, n_axes)
+    keys = ("pointwise_deg", "pointwise_deg_per_axis", "certified_level", "certified_l2_budget")
+    top = {f"hji_{k}": nominal[k] for k in (*keys, "certified_angle_at_rest_deg")}
+    for k in ("certified_level", "certified_l2_budget", "certified_angle_at_rest_deg"):
+        if f"{k}_reason" in nominal:
+            top[f"hji_{k}_reason"] = nominal[f"{k}_reason"]
     return {
         "applies": True,
         "certifies": (
@@ -240,6 +262,25 @@ def hji_region(
             "torque (no sampling, latency, rotors or saturation), storage V of eq. (9), "
             "h(x) = [Y; omega]"
         ),
+        "kinds": {
+            "hji_pointwise_deg": (
+                "certificate of the inequality only: H <= 0 for every body rate at attitude "
+                "errors below this angle (worst rotation axis); not a set trajectories stay in"
+            ),
+            "hji_certified_level": (
+                "certificate: {V < level} lies inside that region, so a trajectory of the "
+                "certified model that starts there and obeys the budget stays there"
+            ),
+            "hji_certified_l2_budget": (
+                "certificate: from rest at hover, every disturbance with ||d||_2 up to this "
+                "[N m s^0.5] keeps V <= level, so ||z||_2 <= gamma ||d||_2 holds for it"
+            ),
+            "hji_covers_scenario": (
+                "whether the scenario's own initial state and disturbance lie inside that "
+                "certificate (plant inertia): V(x0) + gamma^2 ||d||_2^2 / 2 <= level"
+            ),
+        },
+        **top,
         "law": "hinf (eq. 10)",
         "h": "[Y; omega]",
         "a": float(params.a),
@@ -251,6 +292,7 @@ def hji_region(
             "sup over omega in closed form (H is quadratic in omega), per rotation axis the "
             "first failing angle on a 1 deg grid refined by bisection"
         ),
+        # the names of the first releases (aliases of hji_pointwise_deg*, kept one release)
         "holds_up_to_deg": nominal["holds_up_to_deg"],
         "holds_up_to_rad": nominal["holds_up_to_rad"],
         "holds_up_to_deg_per_axis": nominal["holds_up_to_deg_per_axis"],
@@ -271,9 +313,13 @@ def hji_not_applicable(controller: str) -> dict[str, Any]:
             f"the HJI check does not apply to {controller!r}: it certifies the hinf law "
             "(eq. 10) with the storage function of eq. (9) only"
         )
+    out: dict[str, Any] = {"applies": False, "reason": why}
+    for key in ("hji_pointwise_deg", "hji_pointwise_deg_per_axis", "hji_certified_level",
+                "hji_certified_l2_budget", "hji_covers_scenario"):  # fmt: skip
+        out[key] = None
+        out[f"{key}_reason"] = why
     return {
-        "applies": False,
-        "reason": why,
+        **out,
         "holds_up_to_deg": None,
         "holds_up_to_deg_reason": why,
         "holds_up_to_deg_per_axis": None,

@@ -1,21 +1,32 @@
-"""Everything ``quad-ctrl analyze`` reports per controller, its one-line summary and figures."""
+"""Everything ``quad-ctrl analyze`` reports per controller, and its terminal summary.
+
+Each figure is labelled with what it is: the search's gain is a lower bound, the linearised
+norm a reference value, the region of attraction an estimate with its interval, the HJI
+figures certificates of the idealised model (of the inequality, of a set, of gamma).
+"""
 
 from __future__ import annotations
 
 import time
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from quad_ctrl.scenario import Scenario
+from quad_ctrl.studies.analysis.coverage import scenario_coverage
+from quad_ctrl.studies.analysis.figures import figures
 from quad_ctrl.studies.analysis.hji import hji_not_applicable, hji_region
 from quad_ctrl.studies.analysis.l2gain import GainSearch, l2_gain_search, planned_runs
-from quad_ctrl.studies.analysis.linear import discrete_axis_gain, hinf_norm
+from quad_ctrl.studies.analysis.linearise import (
+    LINEARISED_LAWS,
+    continuous_system,
+    hinf_of,
+    sampled_system,
+)
 from quad_ctrl.studies.analysis.roa import DEFAULT_ALTITUDE_LOSS_M, region_of_attraction
-from quad_ctrl.studies.analysis.variants import sensor_age
+from quad_ctrl.studies.analysis.variants import analysis_notes, sensor_age
 
-__all__ = ["analyze", "figures", "plant_inertia", "summary_line"]
+__all__ = ["analyze", "figures", "plant_inertia", "summary_line", "summary_lines"]
 
 
 def plant_inertia(sc: Scenario) -> np.ndarray:
@@ -28,38 +39,103 @@ def plant_inertia(sc: Scenario) -> np.ndarray:
     return np.asarray(base_inertia()) * np.asarray(p.scale3())
 
 
+def _peak_axis(sys: Any, f_hz: float) -> str:
+    """Body axis of the worst input direction at ``f_hz``: the top right singular vector."""
+    w = 2.0 * np.pi * f_hz
+    s = np.exp(1j * w * sys.dt) if sys.isdtime() else 1j * w
+    g = np.asarray(sys(s), dtype=np.complex128)
+    _, _, vh = np.linalg.svd(g)
+    return "xyz"[int(np.argmax(np.abs(vh[0])))]
+
+
 def _linear_reference(sc: Scenario, name: str, params: Any, f_lo: float, f_hi: float) -> dict:
-    """Closed-form H-infinity norm of the linearised sampled ``hinf`` loop, where it exists."""
-    sf = sc.file
-    why = None
-    if name != "hinf":
-        why = f"closed form only for the hinf law (this is {name!r})"
-    elif sf.vehicle.actuation != "torque":
-        why = "closed form only for ideal torque actuation (rotors add lag and saturation)"
-    elif sc.n_sub != 1:
-        why = "closed form only when the control period equals the physics step"
-    if why is not None:
-        return {"linear_hinf_norm": None, "linear_hinf_norm_reason": why}
+    """H-infinity norm of the loop linearised about hover (law + rigid body), python-control."""
     j = plant_inertia(sc)
-    lat = sensor_age(sc)
-    h = sf.physics.timestep
-    per_axis = [
-        hinf_norm(
-            lambda f, jj=jj: discrete_axis_gain(params.a, params.b, jj, h, lat, f), f_lo, f_hi
+    sys = continuous_system(name, params, j)
+    out: dict[str, Any] = {}
+    if sys is None:
+        why = f"no analytic linearisation of {name!r} (built-in laws: {', '.join(LINEARISED_LAWS)})"
+        for key in ("linear_hinf_norm", "linear_hinf_freq_hz", "linear_hinf_frequency_hz"):
+            out[key], out[f"{key}_reason"] = None, why
+    else:
+        g, f = hinf_of(sys)
+        if not np.isfinite(g):
+            why = "the linearised loop is unstable: no finite H-infinity norm"
+            for key in ("linear_hinf_norm", "linear_hinf_freq_hz", "linear_hinf_frequency_hz"):
+                out[key], out[f"{key}_reason"] = None, why
+        else:
+            out.update(
+                linear_hinf_norm=g,
+                linear_hinf_freq_hz=f,
+                linear_hinf_frequency_hz=f,  # the key of the first releases (one release)
+                linear_hinf_axis=_peak_axis(sys, f),
+                linear_hinf_in_search_band=bool(f_lo <= f <= f_hi),
+            )
+    out["linear_hinf_kind"] = (
+        "reference value: the H-infinity norm (exact L2 gain from rest) of the continuous loop "
+        "linearised about hover, law + rigid body with the plant inertia, d -> z = [Y; omega; "
+        "u] (control.linfnorm, SLICOT ab13dd); rotor lag, mixer, saturation, sampling, latency "
+        "and noise are not in it, and the nonlinear loop at larger amplitudes can differ"
+    )
+    sf = sc.file
+    why_s = None
+    if sf.vehicle.actuation != "torque":
+        why_s = "only for ideal torque actuation (rotor lag and saturation are not modelled)"
+    elif sc.n_sub != 1:
+        why_s = "only when the control period equals the physics step"
+    sampled = None
+    if why_s is None:
+        sampled = sampled_system(name, params, j, sf.physics.timestep, sensor_age(sc))
+        if sampled is None:
+            why_s = f"only for the static laws hinf, geometric and lqr (this is {name!r})"
+    if sampled is not None:
+        gs, fs = hinf_of(sampled)
+        if np.isfinite(gs):
+            out.update(linear_hinf_norm_sampled=gs, linear_hinf_freq_hz_sampled=fs)
+        else:
+            why_s = "the sampled linearised loop is unstable"
+    if why_s is not None:
+        for key in ("linear_hinf_norm_sampled", "linear_hinf_freq_hz_sampled"):
+            out[key], out[f"{key}_reason"] = None, why_s
+    else:
+        out["linear_hinf_sampled_note"] = (
+            f"the same linearisation sampled at {sf.physics.timestep} s as the simulator runs "
+            f"it: u and d held (ZOH), a measurement {sensor_age(sc)} step(s) old"
         )
-        for jj in j
-    ]
-    k = int(np.argmax([g for g, _ in per_axis]))
-    return {
-        "linear_hinf_norm": per_axis[k][0],
-        "linear_hinf_frequency_hz": per_axis[k][1],
-        "linear_hinf_axis": "xyz"[k],
-        "linear_hinf_note": (
-            f"small-angle linearisation with the plant inertia, sampled at {h} s with the torque "
-            f"and disturbance held (ZOH) and a measurement {lat} step(s) old, over the searched "
-            "frequency range; the nonlinear loop at larger amplitudes can differ"
-        ),
-    }
+    return out
+
+
+def _gain_verdicts(l2: dict[str, Any], spec_name: str, gamma: float | None) -> None:
+    """``search_below_gamma`` and ``linear_below_gamma`` (with the alias ``below_gamma``)."""
+    l2["gamma"] = gamma
+    l2["worst_gain_kind"] = (
+        "lower bound of the L2 gain: the largest ||z||_2 / ||d||_2 the search measured (any "
+        "input it did not try may give more)"
+    )
+    if gamma is None:
+        why = f"controller {spec_name!r} has no gamma"
+        for key in ("search_below_gamma", "linear_below_gamma"):
+            l2[key], l2[f"{key}_reason"] = None, why
+    else:
+        if l2["worst_gain"] is None:
+            l2["search_below_gamma"] = None
+            l2["search_below_gamma_reason"] = l2["worst_gain_reason"]
+        else:
+            l2["search_below_gamma"] = bool(l2["worst_gain"] < gamma)
+        if l2.get("linear_hinf_norm") is None:
+            l2["linear_below_gamma"] = None
+            l2["linear_below_gamma_reason"] = l2["linear_hinf_norm_reason"]
+        else:
+            l2["linear_below_gamma"] = bool(l2["linear_hinf_norm"] < gamma)
+    l2["search_below_gamma_kind"] = (
+        "worst_gain < gamma: false disproves gamma (a measured ratio above it); true proves "
+        "nothing (a lower bound below gamma)"
+    )
+    l2["linear_below_gamma_kind"] = "linear_hinf_norm < gamma: holds for the linearised loop only"
+    # the key of the first releases (alias of search_below_gamma, kept one release)
+    l2["below_gamma"] = l2["search_below_gamma"]
+    if "search_below_gamma_reason" in l2:
+        l2["below_gamma_reason"] = l2["search_below_gamma_reason"]
 
 
 def analyze(
@@ -93,33 +169,28 @@ def analyze(
     t0 = time.perf_counter()
     search = search or GainSearch()
     total = len(labels) * (planned_runs(search) + roa_samples)
-    out: dict[str, Any] = {"scenario": sc.source, "controllers": {}}
+    out: dict[str, Any] = {"scenario": sc.source, "notes": analysis_notes(sc), "controllers": {}}
     with make_progress(total, f"analyze {sc.name}", unit="run", enabled=progress) as bar:
         for lab in labels:
             spec = sc.controller(lab)
             params = spec.params
             entry: dict[str, Any] = {"controller": spec.name}
             l2 = l2_gain_search(sc, lab, search, seed=seed, bar=bar)
-            gamma = getattr(params, "gamma", None)
-            l2["gamma"] = gamma
-            if gamma is None:
-                l2["below_gamma"] = None
-                l2["below_gamma_reason"] = f"controller {spec.name!r} has no gamma"
-            elif l2["worst_gain"] is None:
-                l2["below_gamma"] = None
-                l2["below_gamma_reason"] = l2["worst_gain_reason"]
-            else:
-                l2["below_gamma"] = bool(l2["worst_gain"] < gamma)
             f_lo, f_hi = l2["search"]["frequency_range_hz"]
             l2.update(_linear_reference(sc, spec.name, params, f_lo, f_hi))
+            _gain_verdicts(l2, spec.name, getattr(params, "gamma", None))
             entry["l2_gain"] = l2
             entry["region_of_attraction"] = region_of_attraction(
                 sc, lab, roa_samples, seed, altitude_loss_limit=altitude_loss_limit, bar=bar
             )
             if spec.name == "hinf":
-                entry["hji"] = hji_region(
-                    params, params.inertia_nominal, plant_inertia(sc), n_axes=hji_axes
-                )
+                h = hji_region(params, params.inertia_nominal, plant_inertia(sc), n_axes=hji_axes)
+                cov = scenario_coverage(sc, params, h["plant"])
+                h["hji_covers_scenario"] = cov["hji_covers_scenario"]
+                if "hji_covers_scenario_reason" in cov:
+                    h["hji_covers_scenario_reason"] = cov["hji_covers_scenario_reason"]
+                h["scenario"] = cov
+                entry["hji"] = h
             else:
                 entry["hji"] = hji_not_applicable(spec.name)
             out["controllers"][lab] = entry
@@ -131,133 +202,99 @@ def _fmt(v: float | None, spec: str) -> str:
     return "n/a" if v is None else format(v, spec)
 
 
-def summary_line(label: str, e: dict[str, Any]) -> str:
-    """One readable line per controller for the terminal."""
-    l2 = e["l2_gain"]
+def _gain_lines(l2: dict[str, Any]) -> list[str]:
     if l2["worst_gain"] is None:
-        gain = f"L2 gain n/a ({l2['worst_gain_reason']})"
+        lines = [f"L2 gain: n/a ({l2['worst_gain_reason']})"]
     else:
         d = ", ".join(f"{x:.2f}" for x in l2["worst_direction"])
-        gain = (
-            f"L2 gain {l2['worst_gain']:.3f} at {l2['worst_frequency_hz']:.3g} Hz, "
-            f"|d| {l2['worst_amplitude']:.3g} N m along ({d})"
+        g = (
+            f"L2 gain >= {l2['worst_gain']:.4g} [lower bound, from the search] at "
+            f"{l2['worst_frequency_hz']:.3g} Hz, |d| {l2['worst_amplitude']:.3g} N m along ({d})"
         )
         if l2["on_search_bound"]:
-            gain += f" [on search bound: {', '.join(l2['search_bounds_hit'])}]"
-        if l2["gamma"] is not None:
-            gain += f", gamma {l2['gamma']:.3f} (below: {l2['below_gamma']})"
-    roa = e["region_of_attraction"]
-    text = f"{label:<12} {gain}; RoA success {roa['success_rate']:.3f}"
-    h = e["hji"]
-    if h["applies"]:
-        n, p = h["nominal"], h["plant"]
-        ax = "/".join(f"{n['holds_up_to_deg_per_axis'][a]:.1f}" for a in "xyz")
-        if n["holds_up_to_deg"] < 1e-6:
-            text += f"; HJI fails at every attitude error ({n['failure']})"
-        else:
-            text += (
-                f"; HJI holds to {n['holds_up_to_deg']:.1f} deg (x/y/z {ax}, nominal J), "
-                f"{p['holds_up_to_deg']:.1f} deg (plant J)"
+            g += f" [on search bound: {', '.join(l2['search_bounds_hit'])}]"
+        lines = [g]
+    if l2.get("linear_hinf_norm") is not None:
+        lin = (
+            f"linearised H-inf norm {l2['linear_hinf_norm']:.4g} at "
+            f"{l2['linear_hinf_freq_hz']:.3g} Hz [reference value: law + rigid body about hover]"
+        )
+        if l2.get("linear_hinf_norm_sampled") is not None:
+            lin += (
+                f"; sampled as simulated {l2['linear_hinf_norm_sampled']:.4g} at "
+                f"{l2['linear_hinf_freq_hz_sampled']:.3g} Hz"
             )
+        lines.append(lin)
     else:
-        text += "; HJI: does not apply"
-    return text
+        lines.append(f"linearised H-inf norm: n/a ({l2['linear_hinf_norm_reason']})")
+    if l2["gamma"] is not None:
+        lines.append(
+            f"gamma {l2['gamma']:.4g}: search below gamma {l2['search_below_gamma']} (a lower "
+            f"bound: only False is conclusive), linear below gamma {l2['linear_below_gamma']}"
+        )
+    return lines
 
 
-def figures(out_dir: Path | str, result: dict[str, Any]) -> list[str]:
-    """l2_gain.png, roa.png and (if any law is certified) hji.png in ``out_dir``."""
-    import quad_ctrl.outputs.figstyle as figstyle
+def _hji_lines(h: dict[str, Any]) -> list[str]:
+    if not h["applies"]:
+        return ["HJI: does not apply"]
+    n, p = h["nominal"], h["plant"]
+    if n["pointwise_deg"] < 1e-6:
+        return [f"HJI fails at every attitude error ({n['failure']}): nothing certified"]
+    ax = "/".join(f"{n['pointwise_deg_per_axis'][a]:.1f}" for a in "xyz")
+    lines = [
+        f"HJI pointwise up to {n['pointwise_deg']:.1f} deg (x/y/z {ax}, nominal J; plant J "
+        f"{p['pointwise_deg']:.1f}) [certificate of the inequality: H <= 0 for every rate]"
+    ]
+    if n.get("certified_level") is None:
+        lines.append(f"HJI certified set: none ({n['certified_level_reason']})")
+        return lines
+    lines.append(
+        f"HJI certified set V <= {n['certified_level']:.4g} (about "
+        f"{n['certified_angle_at_rest_deg']:.1f} deg at rest; plant J "
+        f"{_fmt(p.get('certified_level'), '.4g')}) [certificate: the largest sublevel set of "
+        "V inside that region]"
+    )
+    lines.append(
+        f"HJI L2 budget from rest {n['certified_l2_budget']:.4g} N m s^0.5 (plant J "
+        f"{_fmt(p.get('certified_l2_budget'), '.4g')}) [certificate: gamma holds for "
+        "||d||_2 up to it]"
+    )
+    cov = h.get("scenario", {})
+    d_l2 = cov.get("scenario_d_l2")
+    if h.get("hji_covers_scenario") is None:
+        lines.append(
+            f"HJI covers the scenario: n/a ({h.get('hji_covers_scenario_reason')}); its "
+            f"||d||_2 = {_fmt(d_l2, '.4g')} N m s^0.5"
+        )
+    else:
+        lines.append(
+            f"HJI covers the scenario: {h['hji_covers_scenario']} (||d||_2 = {d_l2:.4g} N m "
+            f"s^0.5, V(x0) = {cov['initial_storage']:.4g}: V(x0) + gamma^2 ||d||_2^2 / 2 = "
+            f"{cov['storage_bound']:.4g} against the plant-J level {cov['certified_level']:.4g})"
+        )
+    return lines
 
-    plt = figstyle.plt
-    out = Path(out_dir)
-    written = []
-    ctrl = result["controllers"]
-    fig, ax = plt.subplots(figsize=(7.5, 4.2))
-    for k, (lab, e) in enumerate(ctrl.items()):
-        l2 = e["l2_gain"]
-        st = figstyle.controller_style(k)
-        g = l2["grid"]
-        f = np.array(g["frequencies_hz"])
-        worst = [max((x for x in row if x is not None), default=np.nan) for row in g["gain"]]
-        ax.semilogx(f, worst, label=f"{lab}: grid (worst over axes, amplitudes)", **st)
-        ev = [x for x in l2["evaluations"] if x["stage"] != "grid" and x["gain"] is not None]
-        if ev:
-            ax.semilogx(
-                [x["frequency_hz"] for x in ev],
-                [x["gain"] for x in ev],
-                ls="none",
-                marker=".",
-                color=st["color"],
-                alpha=0.5,
-                label=f"{lab}: refinement",
-            )
-        if l2["worst_gain"] is not None:
-            ax.semilogx(
-                [l2["worst_frequency_hz"]],
-                [l2["worst_gain"]],
-                marker="*",
-                ms=14,
-                ls="none",
-                color=st["color"],
-                label=f"{lab}: worst {l2['worst_gain']:.3f} at {l2['worst_frequency_hz']:.3g} Hz",
-            )
-        if l2.get("gamma") is not None:
-            ax.axhline(l2["gamma"], color=st["color"], ls=":", lw=0.8)
-    ax.set_xlabel("disturbance frequency [Hz]")
-    ax.set_ylabel("||z||2 / ||d||2 from rest [-]")
-    ax.set_title("Empirical L2 gain, z = [Y; omega; u] (dotted: gamma)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    figstyle.check_units(fig)
-    fig.savefig(out / "l2_gain.png", dpi=110)
-    plt.close(fig)
-    written.append("l2_gain.png")
-    fig, ax = plt.subplots(figsize=(7.5, 4.2))
-    for k, (lab, e) in enumerate(ctrl.items()):
-        roa = e["region_of_attraction"]
-        edges = np.array(roa["angle_bins_rad"])
-        centers = np.degrees(0.5 * (edges[:-1] + edges[1:]))
-        rate = [np.nan if v is None else v for v in roa["success_by_angle"]]
-        st = dict(figstyle.controller_style(k), markevery=1)
-        ax.plot(centers, rate, label=f"{lab} (overall {roa['success_rate']:.2f})", **st)
-    ax.set_xlabel("initial rotation angle from the reference [deg] (uniform on SO(3))")
-    ax.set_ylabel("success rate [-]")
-    ax.set_ylim(-0.05, 1.05)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title("Region of attraction (from rest)")
-    fig.tight_layout()
-    figstyle.check_units(fig)
-    fig.savefig(out / "roa.png", dpi=110)
-    plt.close(fig)
-    written.append("roa.png")
-    certified = [(lab, e["hji"]) for lab, e in ctrl.items() if e["hji"]["applies"]]
-    if certified:
-        fig, ax = plt.subplots(figsize=(7.5, 4.2))
-        width = 0.8 / (2 * len(certified))
-        for k, (lab, h) in enumerate(certified):
-            for m, which in enumerate(("nominal", "plant")):
-                r = h[which]
-                vals = [r["holds_up_to_deg_per_axis"][a] for a in "xyz"] + [r["holds_up_to_deg"]]
-                pos = np.arange(4) + (2 * k + m - len(certified) + 0.5) * width
-                bars = ax.bar(
-                    pos,
-                    vals,
-                    width,
-                    label=f"{lab}, {which} J",
-                    color=figstyle.controller_style(2 * k + m)["color"],
-                )
-                ax.bar_label(bars, fmt="%.1f", fontsize=7)
-        ax.set_xticks(np.arange(4), ["x axis", "y axis", "z axis", "worst axis (sphere)"])
-        ax.set_xlabel("rotation axis [-]")
-        ax.set_ylabel("largest attitude error with sup_omega H <= 0 [deg]")
-        ax.set_title("HJI inequality (8) of the hinf law, h(x) = [Y; omega], exact in omega")
-        ax.grid(True, axis="y", alpha=0.3)
-        ax.legend(fontsize=8, loc="lower center")
-        fig.tight_layout()
-        figstyle.check_units(fig)
-        fig.savefig(out / "hji.png", dpi=110)
-        plt.close(fig)
-        written.append("hji.png")
-    return written
+
+def summary_lines(label: str, e: dict[str, Any]) -> list[str]:
+    """The terminal report of one controller, each figure with what it is.
+
+    Every number is labelled as a bound (which side), an estimate, a reference value or a
+    certificate (of what).
+    """
+    roa = e["region_of_attraction"]
+    lo, hi = roa["roa_ci95"]
+    lines = [f"{label} ({e['controller']})"]
+    lines += ["  " + x for x in _gain_lines(e["l2_gain"])]
+    lines.append(
+        f"  region of attraction: success {roa['success_rate']:.3f} [estimate, "
+        f"{roa['success_count']}/{roa['samples']} samples; 95 % Clopper-Pearson "
+        f"{lo:.3f}-{hi:.3f}]"
+    )
+    lines += ["  " + x for x in _hji_lines(e["hji"])]
+    return lines
+
+
+def summary_line(label: str, e: dict[str, Any]) -> str:
+    """:func:`summary_lines` joined into one printable block."""
+    return "\n".join(summary_lines(label, e))

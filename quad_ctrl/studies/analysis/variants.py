@@ -14,10 +14,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from quad_ctrl.references import START_POS_WORLD
 from quad_ctrl.scenario import Scenario, scenario_from_data
 
 __all__ = [
     "Probe",
+    "analysis_notes",
     "gain_scenario",
     "initial_attitude_scenario",
     "probe_timing",
@@ -76,9 +78,53 @@ def probe_timing(
 
 
 def _base(sc: Scenario) -> dict[str, Any]:
+    """The scenario's data as the analysis runs it: regulation about the identity.
+
+    The ``[reference]`` goes, and with it what only a reference gives meaning to: the
+    ``[acceptance]`` criteria (the analysis checks none of them) and, for a position
+    reference, the position loop ``[position]`` (free flight then holds the start height
+    with the ``[altitude]`` loop at its defaults). :func:`analysis_notes` says so.
+    """
     raw = copy.deepcopy(sc.raw)
     raw.pop("reference", None)  # regulation about the identity
+    raw.pop("acceptance", None)
+    if _position_reference(sc):
+        raw.pop("position", None)
+        if sc.file.vehicle.mount == "free" and "altitude" not in raw:
+            raw["altitude"] = {"z_ref": float(START_POS_WORLD[2])}
     return raw
+
+
+def _position_reference(sc: Scenario) -> bool:
+    from quad_ctrl.scenario import POSITION_REFERENCES
+
+    return sc.file.reference.type in POSITION_REFERENCES
+
+
+def analysis_notes(sc: Scenario) -> list[str]:
+    """What of the scenario the analysis ignores, one sentence each (printed and in the JSON)."""
+    notes = []
+    ref = sc.file.reference
+    if "reference" in sc.raw:
+        notes.append(
+            f"[reference] ({ref.type!r}) is not used: every analysis regulates about the "
+            "identity attitude"
+        )
+    acc = sc.raw.get("acceptance") or {}
+    if acc:
+        notes.append(
+            "[acceptance] is not checked by analyze (it applies to runs of the scenario): "
+            f"ignored {', '.join(sorted(acc))}"
+        )
+    if _position_reference(sc):
+        what = "the position loop [position] is not part of the analysis"
+        if sc.file.vehicle.mount == "free" and "altitude" not in sc.raw:
+            what += (
+                f"; free flight holds the start height z_ref = {START_POS_WORLD[2]} m with the "
+                "[altitude] loop at its defaults"
+            )
+        notes.append(what)
+    return notes
 
 
 def _at_rest(raw: dict[str, Any], euler_zyx: tuple[float, float, float]) -> None:
