@@ -8,6 +8,7 @@ __all__ = [
     "ConfigError",
     "FolderLocked",
     "MixerError",
+    "MuJoCoBindingError",
     "OutputError",
     "QuadCtrlError",
     "ResourceLimitError",
@@ -66,6 +67,13 @@ class ResourceLimitError(ConfigError):
     """A run or sweep would exceed a stated cap (rows, physics steps, memory or disk; exit 2).
 
     The message gives the estimate, the cap and the flag that raises it.
+    """
+
+
+class MuJoCoBindingError(QuadCtrlError):
+    """The installed mujoco is not one quad_ctrl's C binding was written for (CLI exit code 2).
+
+    The message names the installed and the supported versions, or the struct that differs.
     """
 
 

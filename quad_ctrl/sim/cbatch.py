@@ -3,48 +3,64 @@
 The closed loop of B > 1 vehicles steps an ``mjBatch``: the same engine and numbers as
 ``mujoco.batch.Batch`` (its Python wrapper, which does not expose the C pointer), but the numba
 window driver calls ``mjb_step`` itself, so no Python runs per physics step for a compiled law.
+The library and the mirrored structs come from :mod:`quad_ctrl.sim.mjbinding` (checked there).
 
 Only what the loop needs is wrapped: make/delete, state components as numpy views of the state
-rows, warning counters, expand/set_const/set_models, reset, forward and step.
+rows, warning counters, per-simulation status and errors, expand/set_const/set_models, reset,
+forward and step. An engine error inside a call is trapped per simulation by the batch API
+itself (``setjmp`` in ``libmujoco``): the call returns the number of failed simulations, and
+:meth:`CBatch.errors` names them. After :meth:`CBatch.close` every method raises
+:class:`BatchClosedError` (views taken before must not be used).
 """
 
 from __future__ import annotations
 
 import ctypes
+import functools
+import re
 from collections.abc import Sequence
-from pathlib import Path
-from typing import Any
 
 import mujoco
 import numpy as np
 
-__all__ = ["CBatch", "mjb_step"]
+from quad_ctrl.sim.mjbinding import BatchConfig as _Config
+from quad_ctrl.sim.mjbinding import WarningStat
+from quad_ctrl.sim.mjbinding import function as _fn
+
+__all__ = ["BatchClosedError", "CBatch", "EngineError", "is_engine_error", "mjb_step"]
 
 _U64 = ctypes.c_uint64
 _INT = ctypes.c_int
 
 
-class _Config(ctypes.Structure):
-    _fields_ = [("nthread", ctypes.c_int), ("persistent", ctypes.c_ubyte)]
+class EngineError(RuntimeError):
+    """MuJoCo raised an error in some simulations of a batch call (set-up: reset, forward).
+
+    Attributes:
+        errors: simulation index -> MuJoCo's message.
+    """
+
+    def __init__(self, what: str, errors: dict[int, str]) -> None:
+        first = next(iter(errors.items()), (-1, ""))
+        super().__init__(
+            f"{what}: {len(errors)} simulation(s) failed, first {first[0]}: {first[1]}"
+            if errors
+            else what
+        )
+        self.errors = errors
 
 
-def _lib() -> ctypes.CDLL:
-    pkg = Path(mujoco.__file__).parent
-    libs = sorted(pkg.glob("libmujoco.so*")) + sorted(pkg.glob("libmujoco*.dylib"))
-    libs += sorted(pkg.glob("mujoco*.dll"))
-    if not libs:
-        raise ImportError(f"MuJoCo's shared library was not found in {pkg}")
-    return ctypes.CDLL(str(libs[0]))
+def is_engine_error(exc: BaseException) -> bool:
+    """Whether MuJoCo's engine raised (``mju_error``) ``exc``.
+
+    Through the Python binding (``mujoco.FatalError``), a batch (:class:`EngineError`), or the
+    compiler, which reports an engine error inside it as a ValueError "... engine error: ...".
+    """
+    return isinstance(exc, (mujoco.FatalError, EngineError)) or "engine error" in str(exc)
 
 
-_L = _lib()
-
-
-def _fn(name: str, restype: Any, *argtypes: Any) -> Any:
-    f = getattr(_L, name)
-    f.restype = restype
-    f.argtypes = list(argtypes)
-    return f
+class BatchClosedError(RuntimeError):
+    """A method of a :class:`CBatch` was called after :meth:`CBatch.close`."""
 
 
 _default_config = _fn("mjb_defaultConfig", None, ctypes.POINTER(_Config))
@@ -62,41 +78,80 @@ _reset = _fn("mjb_reset", _INT, _U64, _U64, _INT, _U64, _INT)
 _forward = _fn("mjb_forward", _INT, _U64, _U64, _INT, _INT)
 _status = _fn("mjb_status", _U64, _U64)
 _error = _fn("mjb_error", ctypes.c_char_p, _U64, _INT)
+_persistent = _fn("mjb_persistent", _INT, _U64)
+_get_data = _fn("mjb_getData", None, _U64, _INT, _U64)
 #: numba-callable: mjb_step(b, ids, nid, nstep, stage) -> failed simulations
 mjb_step = _fn("mjb_step", _INT, _U64, _U64, _INT, _INT, _INT)
 
 _STAGE_ACC = int(mujoco.mjtStage.mjSTAGE_ACC)
 
 
+@functools.cache
+def _data_sizes() -> tuple[str, ...]:
+    """The model sizes that shape mjData's arrays (from mujoco's introspection of mjData)."""
+    from mujoco.introspect import structs
+
+    m = mujoco.MjModel.from_xml_string("<mujoco/>")
+    names = {"narena"}
+    for f in structs.STRUCTS["mjData"].fields:
+        for ext in getattr(f, "array_extent", None) or ():
+            if isinstance(ext, str):
+                names.update(n for n in re.findall(r"n[a-z_]+", ext) if hasattr(m, n))
+    return tuple(sorted(names))
+
+
+def _sizes(m: mujoco.MjModel) -> tuple[int, ...]:
+    """The sizes of ``m`` that make an mjData's layout (``mjb_setModels``'s check)."""
+    return tuple(int(getattr(m, n)) for n in _data_sizes())
+
+
 class CBatch:
     """``nsim`` simulations of a copy of ``model`` on ``nthread`` threads (0: one per CPU).
 
     ``address`` is the ``mjBatch*`` for numba; :meth:`component` views a state component of
-    every row (writable: the simulation's state at its next call).
+    every row (writable: the simulation's state at its next call). ``persistent``: one mjData
+    per simulation (the loop uses the default, one per thread).
     """
 
-    def __init__(self, model: mujoco.MjModel, nsim: int, nthread: int = 0) -> None:
+    def __init__(
+        self, model: mujoco.MjModel, nsim: int, nthread: int = 0, *, persistent: bool = False
+    ) -> None:
         cfg = _Config()
         _default_config(ctypes.byref(cfg))
         cfg.nthread = int(nthread)
+        cfg.persistent = int(persistent)
         err = ctypes.create_string_buffer(1000)
-        self.address = int(_make(model._address, int(nsim), ctypes.byref(cfg), err, 1000) or 0)
-        if not self.address:
-            raise RuntimeError(f"mjb_makeBatch failed: {err.value.decode(errors='replace')}")
+        self._address = int(_make(model._address, int(nsim), ctypes.byref(cfg), err, 1000) or 0)
+        if not self._address:
+            raise EngineError(f"mjb_makeBatch failed: {err.value.decode(errors='replace')}", {})
         self.model = model  # the batch holds a copy; this keeps sizes for the views
         self.nsim = int(nsim)
-        self.nstate = int(_nstate(self.address))
-        self.nthread = int(_nthread(self.address))
+        self.nstate = int(_nstate(self._address))
+        self.nthread = int(_nthread(self._address))
+        self.persistent = bool(_persistent(self._address))
         self._models: list[mujoco.MjModel] = []
 
+    @property
+    def address(self) -> int:
+        """The ``mjBatch*`` (raises :class:`BatchClosedError` once closed)."""
+        if not self._address:
+            raise BatchClosedError("the mjBatch was closed: it cannot be used any more")
+        return self._address
+
+    @property
+    def closed(self) -> bool:
+        """True after :meth:`close`."""
+        return not self._address
+
     def close(self) -> None:
-        """Free the batch (views taken from it must not be used afterwards)."""
-        if self.address:
-            _delete(self.address)
-            self.address = 0
+        """Free the batch (idempotent; views taken from it must not be used afterwards)."""
+        if self._address:
+            _delete(self._address)
+            self._address = 0
 
     def __del__(self) -> None:
-        self.close()
+        if getattr(self, "_address", 0):
+            self.close()
 
     # -- views ------------------------------------------------------------------------------------
     def state(self) -> np.ndarray:
@@ -106,16 +161,42 @@ class CBatch:
 
     def offset(self, bit: mujoco.mjtState) -> tuple[int, int]:
         """(first column, size) of a state component in the state rows."""
-        size = _INT(0)
-        first = _component(self.address, int(bit), ctypes.byref(size))
-        if not first:
+        c = int(bit)
+        if c <= 0 or c & (c - 1) or not c & int(mujoco.mjtState.mjSTATE_INTEGRATION):
+            # checked here: MuJoCo's own check is an mju_error, which would end the process
             raise ValueError(f"mjb_stateComponent: {bit!r} is not one bit of mjSTATE_INTEGRATION")
+        size = _INT(0)
+        first = _component(self.address, c, ctypes.byref(size))
         return (first - _state(self.address)) // 8, size.value
 
     def component(self, bit: mujoco.mjtState) -> np.ndarray:
         """A state component of every row, (nsim, size) (a strided, writable view)."""
         off, size = self.offset(bit)
         return self.state()[:, off : off + size]
+
+    def warnings(self) -> ctypes.Array[WarningStat]:
+        """The warning counters as ctypes structs, (nsim * mjNWARNING), row-major (writable)."""
+        n = self.nsim * int(mujoco.mjtWarning.mjNWARNING)
+        return (WarningStat * n).from_address(_warning(self.address))
+
+    def status(self) -> np.ndarray:
+        """Each simulation's status of the last call, (nsim,) int32: nonzero if it failed."""
+        ptr = ctypes.cast(_status(self.address), ctypes.POINTER(ctypes.c_int))
+        return np.ctypeslib.as_array(ptr, shape=(self.nsim,))
+
+    def error(self, sim: int) -> str:
+        """MuJoCo's message of simulation ``sim``'s last call ("" if it did not fail)."""
+        return (_error(self.address, int(sim)) or b"").decode(errors="replace")
+
+    def errors(self) -> dict[int, str]:
+        """Failed simulation -> MuJoCo's message, of the last call."""
+        return {int(k): self.error(k) for k in np.flatnonzero(self.status())}
+
+    def get_data(self, sim: int, data: mujoco.MjData) -> None:
+        """Simulation ``sim``'s state into ``data`` (``mjb_getData``; the batch's sizes)."""
+        if data.nbuffer != mujoco.MjData(self.model).nbuffer:
+            raise ValueError("get_data: the MjData's sizes differ from the batch's")
+        _get_data(self.address, int(sim), data._address)
 
     def warning_number(self) -> np.ndarray:
         """Warning counters ``number`` (nsim, mjNWARNING) int32 (a view)."""
@@ -127,6 +208,8 @@ class CBatch:
     # -- model ------------------------------------------------------------------------------------
     def expand(self, name: str) -> np.ndarray:
         """Per-simulation values of a float64 model field, (nsim, size) (a view)."""
+        if self._models:  # MuJoCo's check is an mju_error (the process would end)
+            raise ValueError("mjb_expand: the batch runs on caller models (set_models)")
         size, elem = _INT(0), _INT(0)
         ptr = _expand(self.address, name.encode(), ctypes.byref(size), ctypes.byref(elem))
         if not ptr or elem.value != 8:
@@ -136,17 +219,33 @@ class CBatch:
 
     def set_const(self) -> None:
         """mj_setConst on each simulation's model."""
+        if self._models:
+            raise ValueError("mjb_setConst: the batch runs on caller models (set_models)")
         self.check(_set_const(self.address, 0, 0), "mjb_setConst")
 
     def set_models(self, models: Sequence[mujoco.MjModel]) -> None:
-        """Run simulation i on ``models[i]`` (kept alive by the batch object)."""
-        self._models = list(models)
+        """Run simulation i on ``models[i]`` (kept alive by the batch object).
+
+        Each model must give mjData the batch model's layout (MuJoCo's check is an mju_error,
+        which would end the process, so it is made here first: equal sizes and arena).
+        """
+        ms = list(models)
+        if len(ms) != self.nsim:
+            raise ValueError(f"set_models: {len(ms)} models for {self.nsim} simulations")
+        ref = self.model
+        for k, m in enumerate(ms):
+            same = _sizes(m) == _sizes(ref) and m.opt.enableflags == ref.opt.enableflags
+            if m is not ref and not same:
+                raise ValueError(f"set_models: model {k} does not give mjData the batch's layout")
+        self._models = ms
         ptrs = (ctypes.c_uint64 * self.nsim)(*[m._address for m in self._models])
         _set_models(self.address, ctypes.addressof(ptrs))
 
     # -- calls ------------------------------------------------------------------------------------
     def reset(self, keyframe: int) -> None:
         """Every simulation to keyframe ``keyframe``, then the forward stages."""
+        if not -1 <= keyframe < self.model.nkey:
+            raise ValueError(f"mjb_reset: keyframe {keyframe} is not in [-1, {self.model.nkey})")
         keys = (ctypes.c_int * self.nsim)(*([int(keyframe)] * self.nsim))
         self.check(_reset(self.address, 0, 0, ctypes.addressof(keys), _STAGE_ACC), "mjb_reset")
 
@@ -159,9 +258,6 @@ class CBatch:
         self.check(mjb_step(self.address, 0, 0, 1, 0), "mjb_step")
 
     def check(self, nfail: int, what: str) -> None:
-        """Raise RuntimeError naming the first failed simulation if ``nfail`` > 0."""
+        """Raise :class:`EngineError` naming the failed simulations if ``nfail`` > 0."""
         if nfail:
-            status = ctypes.cast(_status(self.address), ctypes.POINTER(ctypes.c_int))
-            bad = [k for k in range(self.nsim) if status[k]]
-            msg = _error(self.address, bad[0]).decode(errors="replace") if bad else ""
-            raise RuntimeError(f"{what}: {nfail} simulation(s) failed, first {bad[:1]}: {msg}")
+            raise EngineError(what, self.errors())

@@ -3,10 +3,14 @@
 Two drivers call it and nothing else steps a closed loop:
 
 * :func:`drive_single` (B = 1) runs a window of physics steps entirely in compiled code, calling
-  MuJoCo's C ``mj_step`` on a plain ``MjData`` directly (through ctypes, no Python per step);
+  MuJoCo's C ``mj_step`` on a plain ``MjData`` directly (no Python per step) through
+  :func:`quad_ctrl.sim.mjtrap.trapped_step`, which turns an engine error into the run's
+  ``MUJOCO_ERROR`` with MuJoCo's message instead of MuJoCo's ``exit(1)``;
 * :func:`drive_batch` (B > 1) runs a window of steps of one shard of a batch
   (:mod:`quad_ctrl.sim.shards`): every live vehicle's work, then ``mjb_step`` of the shard's
-  mjBatch (MuJoCo's batch C API, :mod:`quad_ctrl.sim.cbatch`), without the GIL.
+  mjBatch (MuJoCo's batch C API, :mod:`quad_ctrl.sim.cbatch`), without the GIL; the batch API
+  traps an engine error per simulation, and the driver returns the step of a vehicle's first
+  one (the caller marks it ``MUJOCO_ERROR``; the others go on).
 
 A compiled law (:mod:`quad_ctrl.controllers.kernel_api`) is called inside :func:`advance`. A
 Python law (``external``) makes the driver return :data:`~quad_ctrl.sim.layout.NEED_COMMAND`
@@ -19,40 +23,29 @@ These functions take the law as an argument, so numba compiles them once per law
 
 from __future__ import annotations
 
-import ctypes
-from pathlib import Path
 from typing import Any
 
-import mujoco
 import numpy as np
 
 from quad_ctrl.controllers.jit import kernel
+from quad_ctrl.sim.actuation import _fail
 from quad_ctrl.sim.cbatch import mjb_step as _mjb_step
 from quad_ctrl.sim.kernel import post_step, pre_step
-from quad_ctrl.sim.layout import COMPLETED, NEED_COMMAND, OK, ST_CODE, VI_EXTERNAL, VI_NSUB
+from quad_ctrl.sim.layout import (
+    COMPLETED,
+    MUJOCO_ERROR,
+    NEED_COMMAND,
+    OK,
+    ST_CODE,
+    VI_EXTERNAL,
+    VI_NSUB,
+)
+from quad_ctrl.sim.mjtrap import trapped_step
 
 __all__ = ["advance", "bare_batch", "drive_batch", "drive_single", "no_law"]
 
-
-def _load_mujoco_c() -> tuple[Any, Any]:
-    """MuJoCo's ``mj_step`` and ``mj_getState`` from the library the Python bindings loaded."""
-    pkg = Path(mujoco.__file__).parent
-    libs = sorted(pkg.glob("libmujoco.so*")) + sorted(pkg.glob("libmujoco*.dylib"))
-    libs += sorted(pkg.glob("mujoco*.dll"))
-    if not libs:
-        raise ImportError(f"MuJoCo's shared library was not found in {pkg}")
-    lib = ctypes.CDLL(str(libs[0]))
-    step = lib.mj_step
-    step.argtypes = [ctypes.c_uint64, ctypes.c_uint64]
-    step.restype = None
-    get_state = lib.mj_getState
-    get_state.argtypes = [ctypes.c_uint64, ctypes.c_uint64, ctypes.c_uint64, ctypes.c_int]
-    get_state.restype = None
-    return step, get_state
-
-
-_mj_step, _mj_get_state = _load_mujoco_c()
-_STATE_TIME = int(mujoco.mjtState.mjSTATE_TIME)
+#: mj_step + mj_getState(mjSTATE_TIME) with MuJoCo's errors trapped: (m, d, errbuf, time) -> 0/1
+_mj_step_trapped = trapped_step()
 
 
 @kernel(cache=False)
@@ -96,11 +89,14 @@ def drive_single(
     i_stop: int,
     resume: bool,
     tbuf: np.ndarray,
+    errbuf: np.ndarray,
     a: Any,
 ) -> tuple[int, int]:
     """Steps i_start .. i_stop - 1 of vehicle 0 with ``mj_step``; returns (code, next step).
 
-    Stops early with NEED_COMMAND (a Python law's turn, step not taken) or a termination code.
+    Stops early with NEED_COMMAND (a Python law's turn, step not taken) or a termination code;
+    MUJOCO_ERROR when MuJoCo raised an error in step i (its message in ``errbuf``, uint8
+    (:data:`~quad_ctrl.sim.mjtrap.ERRBUF_LEN`,); the MjData must be reset before reuse).
     ``tbuf`` (1,) holds ``MjData.time``, refreshed after every step for the health check.
     """
     i = i_start
@@ -109,8 +105,8 @@ def drive_single(
         resume = False
         if code != OK:
             return code, i
-        _mj_step(m_ptr, d_ptr)
-        _mj_get_state(m_ptr, d_ptr, tbuf.ctypes.data, _STATE_TIME)
+        if _mj_step_trapped(m_ptr, d_ptr, errbuf.ctypes.data, tbuf.ctypes.data) != 0:
+            return _fail(a[28], 0, MUJOCO_ERROR, i, 0), i
         i += 1
     return OK, i
 
@@ -127,15 +123,19 @@ def drive_batch(
     i_stop: int,
     resume: bool,
     tbuf: np.ndarray,
+    bstat: np.ndarray,
     a: Any,
 ) -> tuple[int, int, int]:
     """Steps i_start .. i_stop - 1 of a shard's vehicles; returns (code, step, failed).
 
     Each step runs :func:`advance` for every live vehicle, then ``mjb_step`` of the shard's
     mjBatch (``b_ptr``). Returns early with NEED_COMMAND (a Python law's turn; call again with
-    ``resume`` to finish that step), COMPLETED when no vehicle is left, or with ``failed`` > 0
-    simulations in which MuJoCo raised an error (OK otherwise). ``tbuf`` (nsim, 1) is the
-    time component of the batch's state rows. Releases the GIL: shards run side by side.
+    ``resume`` to finish that step), COMPLETED when no vehicle is left, or, after step i
+    (taken by every simulation but the failed ones), with ``failed`` > 0 live vehicles in
+    which MuJoCo raised an error (``bstat`` (nsim,), the batch's ``mjb_status``, nonzero);
+    the caller marks them and goes on from step i + 1. A failure of a vehicle already ended
+    does not stop the window. ``tbuf`` (nsim, 1) is the time component of the batch's state
+    rows. Releases the GIL: shards run side by side.
     """
     status = a[28]
     i = i_start
@@ -158,7 +158,12 @@ def drive_batch(
             return COMPLETED, i, 0
         failed = _mjb_step(b_ptr, 0, 0, 1, 0)
         if failed != 0:
-            return OK, i, failed
+            live = 0
+            for k in range(status.shape[0]):
+                if bstat[k] != 0 and status[k, ST_CODE] == OK:
+                    live += 1
+            if live != 0:
+                return OK, i, live
         i += 1
     return OK, i, 0
 

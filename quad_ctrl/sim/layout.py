@@ -27,6 +27,7 @@ OUT_OF_ENVELOPE = 5
 CONTROLLER_NONFINITE = 6
 DISTURBANCE_NONFINITE = 7
 CONTROLLER_ERROR = 8  # a Python controller raised (set from Python, not by the kernel)
+MUJOCO_ERROR = 9  # MuJoCo raised an engine error (mju_error) in the vehicle's step or set-up
 NEED_COMMAND = -1  # driver return: a Python controller must fill ``out`` for this step
 
 # --- adr: model addresses (shared) -------------------------------------------------------------

@@ -28,53 +28,25 @@ from quad_ctrl.controllers import Command, Controller, Observation
 from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.model import QuadModel
 from quad_ctrl.scenario import Scenario
-from quad_ctrl.sim import drivers
+from quad_ctrl.sim import drivers, mjbinding, mjtrap
 from quad_ctrl.sim import layout as L
+from quad_ctrl.sim.cbatch import EngineError, is_engine_error
 from quad_ctrl.sim.configure import allocate, assign_slots, configure_vehicle
 from quad_ctrl.sim.outcome import (
     TERMINATIONS,
     Outcome,
     command_into,
     describe,
+    ended_before_start,
     metrics_from_acc,
 )
-from quad_ctrl.sim.setup import (
-    Member,
-    initial_state,
-    member,
-    plant_models,
-    structure,
-)
+from quad_ctrl.sim.setup import Member, initial_state, member, plant_models, structure
 from quad_ctrl.sim.shards import Shard, commit_state, make_shards, run_window, stage_state
 from quad_ctrl.sim.tracks import fill_window
 
 __all__ = ["TERMINATIONS", "Outcome", "initial_state", "run_loop"]
 
 F64 = NDArray[np.float64]
-
-
-def _failed_before_start(m: Member) -> Outcome:
-    """The outcome of a run whose controller could not even be built (a plugin's error)."""
-    acc = np.zeros(L.AC_LEN)
-    sf = m.scenario.file
-    spec = m.scenario.controller(m.label)
-    return Outcome(
-        label=m.label,
-        controller=spec.name,
-        termination="controller_error",
-        termination_time=0.0,
-        message=f"controller {m.label!r} raised before the run: {m.error}",
-        metrics=metrics_from_acc(acc, sf.control.period, sf.metrics.settling_band, False, False),
-        peak_error_after=float("nan"),
-        altitude_peak_error=float("nan"),
-        altitude_min=None,
-        quat_final_wxyz=np.full(4, np.nan),
-        log=None,
-        plant_inertia=np.full(3, np.nan),
-        controller_inertia=None,
-        has_observer=bool(spec.cls.has_observer),
-        rotors=sf.vehicle.actuation == "rotors",
-    )
 
 
 class _PythonLawError(Exception):
@@ -111,16 +83,33 @@ def run_loop(
     out: list[Outcome | None] = [None] * len(members)
     for idx, m in enumerate(members):
         if m.error is not None:
-            out[idx] = _failed_before_start(m)
+            out[idx] = ended_before_start(
+                m, "controller_error", f"controller {m.label!r} raised before the run: {m.error}"
+            )
             continue
         key = structure(m) if batch else ("alone", idx)
         groups.setdefault(key, []).append(idx)
-    for idxs in groups.values():
+
+    def alone(m: Member) -> Outcome:
         try:
-            res = _Group([members[j] for j in idxs], record, nthread, poll).run()
-        except _PythonLawError:
-            # attribute the error: the same runs one at a time
-            res = [_Group([members[j]], record, nthread, poll).run()[0] for j in idxs]
+            return _Group([m], record, nthread, poll).run()[0]
+        except (mujoco.FatalError, EngineError, ValueError) as exc:  # set-up: model, reset, forward
+            if not is_engine_error(exc):
+                raise
+            return ended_before_start(m, "mujoco_error", f"MuJoCo raised at set-up: {exc}")
+
+    for idxs in groups.values():
+        if len(idxs) == 1:
+            res = [alone(members[idxs[0]])]
+        else:
+            try:
+                res = _Group([members[j] for j in idxs], record, nthread, poll).run()
+            except (_PythonLawError, mujoco.FatalError, EngineError, ValueError) as exc:
+                if not isinstance(exc, _PythonLawError) and not is_engine_error(exc):
+                    raise
+                # attribute the error (a Python law's, or MuJoCo's at set-up of the batch): the
+                # same runs one at a time, through the Python binding's mujoco.FatalError
+                res = [alone(members[j]) for j in idxs]
         for j, r in zip(idxs, res, strict=True):
             out[j] = r
     return [r for r in out if r is not None]
@@ -142,8 +131,11 @@ class _Group:
         *,
         agent: tuple[mujoco.MjModel, mujoco.MjData] | None = None,
     ) -> None:
+        mjbinding.probe()  # once per process: the C binding reads what the Python binding wrote
         self.members = members
         self.poll = poll
+        self.engine_errors: dict[int, str] = {}  # vehicle -> MuJoCo's message (MUJOCO_ERROR)
+        self.errbuf = np.zeros(mjtrap.ERRBUF_LEN, np.uint8)  # the trapped step's message
         self.B = n = len(members)
         sc0 = members[0].scenario
         # each run's model made the same way alone or in a batch: bit-identical numbers
@@ -329,8 +321,11 @@ class _Group:
             resume = False
             while True:
                 code, i = drivers.drive_single(
-                    law, self.model._address, d._address, i, i_end, resume, self.time, a
-                )
+                    law, self.model._address, d._address, i, i_end, resume, self.time,
+                    self.errbuf, a,
+                )  # fmt: skip
+                if code == L.MUJOCO_ERROR:
+                    self.engine_failed()
                 if code != L.NEED_COMMAND:
                     break
                 try:
@@ -349,6 +344,14 @@ class _Group:
             self.poll()
         return i, done, error
 
+    def engine_failed(self) -> None:
+        """After a trapped MuJoCo error in the single run's step: keep the message, reset.
+
+        The trap left the MjData's stack frames open; ``mj_resetData`` closes them.
+        """
+        self.engine_errors[0] = mjtrap.message(self.errbuf)
+        mujoco.mj_resetData(self.model, self.data)
+
     def _outcome(self, k: int, wall: float, error: str) -> Outcome:
         mem = self.members[k]
         code, step, detail = (int(v) for v in self.status[k])
@@ -359,6 +362,8 @@ class _Group:
         message = describe(code, detail, t_stop, mem.label)
         if code == L.CONTROLLER_ERROR:
             message = f"controller {mem.label!r} raised at t = {t_stop:.6g} s: {error}"
+        elif code == L.MUJOCO_ERROR:
+            message = f"MuJoCo raised at t = {t_stop:.6g} s: {self.engine_errors.get(k, '')}"
         acc = self.acc[k]
         rows = int(acc[L.AC_ROWS])
         ci = mem.controller.nominal_inertia() if mem.controller is not None else None

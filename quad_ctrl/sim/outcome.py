@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -14,7 +15,14 @@ from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.metrics import Metrics
 from quad_ctrl.sim import layout as L
 
-__all__ = ["TERMINATIONS", "Outcome", "command_into", "describe", "metrics_from_acc"]
+__all__ = [
+    "TERMINATIONS",
+    "Outcome",
+    "command_into",
+    "describe",
+    "ended_before_start",
+    "metrics_from_acc",
+]
 
 F64 = NDArray[np.float64]
 
@@ -28,6 +36,7 @@ TERMINATIONS = {
     L.CONTROLLER_NONFINITE: "controller_nonfinite",
     L.DISTURBANCE_NONFINITE: "disturbance_nonfinite",
     L.CONTROLLER_ERROR: "controller_error",
+    L.MUJOCO_ERROR: "mujoco_error",
 }
 _WARNING_NAMES = sorted(
     (n for n in mujoco.mjtWarning.__members__ if n != "mjNWARNING"),
@@ -70,6 +79,34 @@ class Outcome:
     has_observer: bool
     rotors: bool
     wall_time_s: float = 0.0
+
+
+def ended_before_start(m: Any, termination: str, message: str) -> Outcome:
+    """The outcome of run ``m`` (a :class:`~quad_ctrl.sim.setup.Member`) that never stepped.
+
+    Its controller could not be built (``controller_error``), or MuJoCo raised while its model
+    and state were set up (``mujoco_error``); the time is 0 and every metric NaN.
+    """
+    acc = np.zeros(L.AC_LEN)
+    sf = m.scenario.file
+    spec = m.scenario.controller(m.label)
+    return Outcome(
+        label=m.label,
+        controller=spec.name,
+        termination=termination,
+        termination_time=0.0,
+        message=message,
+        metrics=metrics_from_acc(acc, sf.control.period, sf.metrics.settling_band, False, False),
+        peak_error_after=float("nan"),
+        altitude_peak_error=float("nan"),
+        altitude_min=None,
+        quat_final_wxyz=np.full(4, np.nan),
+        log=None,
+        plant_inertia=np.full(3, np.nan),
+        controller_inertia=None,
+        has_observer=bool(spec.cls.has_observer),
+        rotors=sf.vehicle.actuation == "rotors",
+    )
 
 
 def command_into(cmd: Command, out: F64, n: int) -> None:
@@ -175,6 +212,8 @@ def describe(status: int, detail: int, t: float, label: str) -> str:
     if status == L.CONTROLLER_NONFINITE:
         what = "thrust" if detail == 3 else f"torque (axis {'xyz'[detail]})"
         return f"controller {label!r} returned a non-finite {what} at t = {t:.6g} s"
+    if status == L.MUJOCO_ERROR:
+        return f"MuJoCo raised an error at t = {t:.6g} s (the run ended there)"
     if status == L.DISTURBANCE_NONFINITE:
         return f"disturbance is non-finite (axis {'xyz'[detail]}) at t = {t:.6g} s"
     return f"status {status} at t = {t:.6g} s"

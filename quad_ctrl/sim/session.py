@@ -108,7 +108,10 @@ class Session:
     def message(self) -> str:
         """Detail of the termination."""
         st = self.g.status[0]
-        return describe(int(st[L.ST_CODE]), int(st[L.ST_DETAIL]), st[L.ST_STEP] * self.g.h, "agent")
+        text = describe(int(st[L.ST_CODE]), int(st[L.ST_DETAIL]), st[L.ST_STEP] * self.g.h, "agent")
+        if int(st[L.ST_CODE]) == L.MUJOCO_ERROR:
+            text = f"{text}: {self.g.engine_errors.get(0, '')}"
+        return text
 
     # -- commands ---------------------------------------------------------------------------------
     def command(self, *, torque_body: Any = None, rotor_thrust: Any = None) -> None:
@@ -145,9 +148,11 @@ class Session:
                 self._args = g._args(i0)
             code, self.i = drivers.drive_single(
                 law, self.model._address, self.data._address, self.i, self.i_end, resume,
-                g.time, self._args,
+                g.time, g.errbuf, self._args,
             )  # fmt: skip
             resume = False
+            if code == L.MUJOCO_ERROR:
+                g.engine_failed()
             if code != L.OK:
                 self.code = code
                 return

@@ -30,7 +30,15 @@ from quad_ctrl.sim import drivers
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.cbatch import CBatch
 
-__all__ = ["SHARD_MIN", "Shard", "bare_rate", "make_shards", "shard_count", "usable_cores"]
+__all__ = [
+    "SHARD_MIN",
+    "Shard",
+    "bare_rate",
+    "make_shards",
+    "mark_engine_errors",
+    "shard_count",
+    "usable_cores",
+]
 
 #: the fewest vehicles a shard of a split batch holds
 SHARD_MIN = 64
@@ -136,6 +144,18 @@ def commit_state(g: Any, shards: list[Shard]) -> None:
         setattr(g, name, None)
 
 
+def mark_engine_errors(g: Any, sh: Shard, i: int) -> None:
+    """End the shard's live vehicles whose simulation failed in step i as ``MUJOCO_ERROR``.
+
+    MuJoCo's message of each is kept in ``g.engine_errors`` (vehicle -> message).
+    """
+    for j, msg in sh.batch.errors().items():
+        k = sh.k0 + j
+        if g.status[k, L.ST_CODE] == L.OK:
+            g.status[k] = (L.MUJOCO_ERROR, i, 0)
+            g.engine_errors[k] = msg
+
+
 def run_window(
     g: Any, shards: list[Shard], pool: ThreadPoolExecutor | None, i0: int, i_end: int
 ) -> bool:
@@ -143,13 +163,16 @@ def run_window(
     law = g.law_update
 
     def one(sh: Shard) -> int:
+        b = sh.batch
         a = sh.args(g, i0)
-        tbuf = sh.batch.component(mujoco.mjtState.mjSTATE_TIME)
+        tbuf, bstat = b.component(mujoco.mjtState.mjSTATE_TIME), b.status()
         i, resume = i0, False
         while True:
-            code, i, failed = drivers.drive_batch(law, sh.batch.address, i, i_end, resume, tbuf, a)
-            if failed:
-                sh.batch.check(failed, "mjb_step")  # MuJoCo raised an error: named, raised
+            code, i, failed = drivers.drive_batch(law, b.address, i, i_end, resume, tbuf, bstat, a)
+            if failed:  # MuJoCo raised in step i of some live vehicles: they end, the rest go on
+                mark_engine_errors(g, sh, i)
+                i, resume = i + 1, False
+                continue
             if code != L.NEED_COMMAND:
                 return int(code)
             g._python_command(i, sh.k0, sh.k1, sh.pyctrl)  # raises _PythonLawError

@@ -201,7 +201,7 @@ def _run_chunk(
                 row[m] = r.get(m)
             row["termination"] = r["termination"]
             row["termination_time"] = r["termination_time"]
-            row["message"] = ""
+            row["message"] = r["message"] if r["termination"] == "mujoco_error" else ""
         else:
             for m in METRICS:
                 row[m] = None
