@@ -22,6 +22,7 @@ __all__ = [
     "position_step_progress",
     "quat_to_rotvec",
     "rise_time",
+    "settling_time_after",
     "tracking_rms_att",
     "tracking_rms_pos",
 ]
@@ -175,9 +176,12 @@ class Metrics:
         ise: integral of e^2 dt [rad^2 s].
         itae: integral of t |e| dt [rad s^2].
         peak_error: max e [rad].
-        settling_time: first time after which e stays inside ``settling_band`` [s]
-            (None if it never does).
-        settling_band: the band [rad].
+        settling_time: time from the settling event (``settling_event_time``) until e enters
+            ``settling_band`` and stays inside it to the end of the run [s] (None if e is
+            outside at the last control step, or the run ended before the event);
+            :mod:`quad_ctrl.settling` states the rule.
+        settling_band: the band actually used [rad] (a fraction of the step angle for an
+            attitude step, else ``metrics.settling_band``).
         peak_torque: max |u| of the applied body torque [N m].
         control_energy: integral of |u|^2 dt [N^2 m^2 s].
         observer_rms: RMS of |d - dhat| [N m] (None without an observer).
@@ -189,9 +193,26 @@ class Metrics:
         overshoot: overshoot of a step reference, a fraction [-] (None without a step).
         rise_time: 10-90 % rise time of a step reference [s] (None without a step, or if
             90 % is never reached).
-        tracking_rms_att: RMS geodesic attitude error to the reference [rad].
+        tracking_rms_att: RMS geodesic attitude error to the reference's nominal attitude
+            [rad]: for position references the flat attitude of the reference trajectory
+            (thrust along a_ref + g e3, heading yaw_ref); for attitude references the reference
+            itself (then equal to ``tracking_rms_att_cmd``).
         tracking_rms_pos: RMS |p - p_ref| [m] (None without a position reference).
         position_peak_error: peak |p - p_ref| [m] (None without a position reference).
+        settling_band_kind: ``"fraction_of_step"`` or ``"absolute"``.
+        settling_band_fraction: the fraction of the step [-] (None for an absolute band).
+        settling_event_time: time settling_time counts from [s]; settling_event: what it is
+            (``attitude_step``, ``position_step``, ``initial_condition``, ``disturbance``,
+            ``fault``, ``start``).
+        tracking_rms_att_cmd: RMS geodesic attitude error to the attitude reference given to
+            the law [rad] (position references: the position loop's command).
+        position_settling_time: position step: time from ``t_step`` until |p - p_ref| enters
+            ``position_settling_band`` and stays inside it [s] (None without a position step
+            or if it never does).
+        position_settling_band: fraction x step distance [m] (None without a position step).
+        position_overshoot, position_rise_time: position step: overshoot [-] and 10-90 % rise
+            time [s] of the progress (p - p0) . d / |d|^2 (equal to ``overshoot`` and
+            ``rise_time``, which are the step's whatever its kind).
     """
 
     iae: float
@@ -212,10 +233,37 @@ class Metrics:
     tracking_rms_att: float | None = None
     tracking_rms_pos: float | None = None
     position_peak_error: float | None = None
+    settling_band_kind: str | None = None
+    settling_band_fraction: float | None = None
+    settling_event_time: float | None = None
+    settling_event: str | None = None
+    tracking_rms_att_cmd: float | None = None
+    position_settling_time: float | None = None
+    position_settling_band: float | None = None
+    position_overshoot: float | None = None
+    position_rise_time: float | None = None
 
     def to_json(self) -> dict[str, Any]:
         """Plain dict (None for missing values)."""
         return asdict(self)
+
+
+def settling_time_after(t: F64, err: F64, band: float, t_event: float) -> float | None:
+    """Settling time [s]: from ``t_event`` until ``err`` enters ``band`` and stays inside.
+
+    Only samples at or after the event count: 0 if none of them is outside the band, None if
+    the last one is (or there is none), else the time of the sample after the last one outside
+    minus ``t_event``.
+    """
+    after = np.nonzero(t >= t_event - 1e-12)[0]
+    if after.size == 0:
+        return None
+    outside = after[err[after] > band]
+    if outside.size == 0:
+        return 0.0
+    if outside[-1] + 1 < err.size:
+        return float(t[outside[-1] + 1]) - t_event
+    return None
 
 
 def compute_metrics(
@@ -234,25 +282,28 @@ def compute_metrics(
     pos_world: F64 | None = None,
     pos_ref_world: F64 | None = None,
     step: AttitudeStepSpec | PositionStepSpec | None = None,
+    settling: Any = None,
+    quat_nom_wxyz: F64 | None = None,
     **_: Any,
 ) -> Metrics:
     """Metrics of one run from its control-step arrays (see :class:`Metrics`).
 
     ``pos_ref_world`` (with ``pos_world``) enables the position metrics; ``step`` the overshoot
-    and rise time, measured on the samples from ``step.t_step`` on.
+    and rise time, measured on the samples from ``step.t_step`` on. ``settling`` (a
+    :class:`quad_ctrl.settling.SettlingRule`) gives the settling band and event (default: the
+    absolute ``settling_band`` from t = 0); ``quat_nom_wxyz`` the nominal attitude of
+    ``tracking_rms_att`` (default: ``quat_ref_wxyz``).
     """
+    if settling is not None:
+        settling_band = settling.band
+    t_event = 0.0 if settling is None else float(settling.event_time)
     if t.size == 0:
         nan = float("nan")
         return Metrics(nan, nan, nan, nan, None, settling_band, nan, nan, None, None, nan)  # empty
     e = geodesic_angle(quat_wxyz, quat_ref_wxyz)
+    e_nom = e if quat_nom_wxyz is None else geodesic_angle(quat_wxyz, quat_nom_wxyz)
     u2 = np.sum(torque_body**2, axis=1)
-    outside = np.nonzero(e > settling_band)[0]
-    if outside.size == 0:
-        settling: float | None = float(t[0])
-    elif outside[-1] + 1 < e.size:
-        settling = float(t[outside[-1] + 1])
-    else:
-        settling = None
+    settling_t = settling_time_after(t, e, settling_band, t_event)
     obs = None
     if dhat_body is not None:
         obs = float(np.sqrt(np.mean(np.sum((dist_body - dhat_body) ** 2, axis=1))))
@@ -278,12 +329,18 @@ def compute_metrics(
                 over = overshoot_of_progress(prog)
                 rise = rise_time(t[after], prog)
     has_pos = pos_world is not None and pos_ref_world is not None
+    pos_step = isinstance(step, PositionStepSpec) and has_pos
+    pos_band = None if settling is None else settling.position_band
+    pos_settle = None
+    if pos_step and pos_band is not None:
+        ep = np.linalg.norm(np.asarray(pos_world) - pos_ref_world, axis=-1)
+        pos_settle = settling_time_after(t, ep, pos_band, step.t_step)
     return Metrics(
         iae=float(np.sum(e) * dt),
         ise=float(np.sum(e**2) * dt),
         itae=float(np.sum(t * e) * dt),
         peak_error=float(np.max(e)),
-        settling_time=settling,
+        settling_time=settling_t,
         settling_band=float(settling_band),
         peak_torque=float(np.sqrt(np.max(u2))),
         control_energy=float(np.sum(u2) * dt),
@@ -296,7 +353,16 @@ def compute_metrics(
         else [int(c) for c in saturation_counts],
         overshoot=over,
         rise_time=rise,
-        tracking_rms_att=float(np.sqrt(np.mean(e**2))),
+        tracking_rms_att=float(np.sqrt(np.mean(e_nom**2))),
         tracking_rms_pos=tracking_rms_pos(pos_world, pos_ref_world) if has_pos else None,
         position_peak_error=position_peak_error(pos_world, pos_ref_world) if has_pos else None,
+        settling_band_kind=None if settling is None else settling.band_kind,
+        settling_band_fraction=None if settling is None else settling.band_fraction,
+        settling_event_time=t_event,
+        settling_event=None if settling is None else settling.event,
+        tracking_rms_att_cmd=float(np.sqrt(np.mean(e**2))),
+        position_settling_time=pos_settle,
+        position_settling_band=pos_band if pos_step else None,
+        position_overshoot=over if pos_step else None,
+        position_rise_time=rise if pos_step else None,
     )

@@ -202,9 +202,11 @@ def _numpy_metrics(sc, r):
     from quad_ctrl.metrics import compute_metrics
     from quad_ctrl.references import step_spec
     from quad_ctrl.scenario import POSITION_REFERENCES
+    from quad_ctrl.settling import settling_rule
 
     pos0 = r.pos_world[0] if sc.file.vehicle.mount == "free" else None
     posref = sc.file.reference.type in POSITION_REFERENCES
+    step = step_spec(sc, pos0) if pos0 is not None else step_spec(sc)
     return compute_metrics(
         t=r.t,
         quat_wxyz=r.quat_wxyz,
@@ -219,7 +221,9 @@ def _numpy_metrics(sc, r):
         saturation_counts=r.saturation_counts,
         pos_world=r.pos_world if posref or sc.file.reference.type == "position_step" else None,
         pos_ref_world=r.pos_ref_world if posref else None,
-        step=step_spec(sc, pos0) if pos0 is not None else step_spec(sc),
+        step=step,
+        settling=settling_rule(sc, step),
+        quat_nom_wxyz=r.quat_nom_wxyz,
     )
 
 
@@ -239,7 +243,9 @@ def test_streamed_metrics_equal_the_numpy_definitions(name, label):
     for key in (
         "iae", "ise", "itae", "peak_error", "settling_time", "peak_torque", "control_energy",
         "observer_rms", "l2_ratio", "final_error", "time_saturated", "overshoot", "rise_time",
-        "tracking_rms_att", "tracking_rms_pos", "position_peak_error",
+        "tracking_rms_att", "tracking_rms_pos", "position_peak_error", "settling_band",
+        "settling_event_time", "tracking_rms_att_cmd", "position_settling_time",
+        "position_settling_band", "position_overshoot", "position_rise_time",
     ):  # fmt: skip
         a, b = getattr(got, key), getattr(ref, key)
         assert (a is None) == (b is None), key
@@ -263,6 +269,9 @@ def test_position_step_overshoot_and_rise_time_are_streamed_like_numpy():
     assert r.metrics.rise_time == pytest.approx(ref.rise_time, rel=1e-9)
     assert r.metrics.overshoot == pytest.approx(ref.overshoot, rel=1e-9, abs=1e-12)
     assert r.metrics.tracking_rms_pos == pytest.approx(ref.tracking_rms_pos, rel=1e-9)
+    a, b = r.metrics.position_settling_time, ref.position_settling_time
+    assert (a is None) == (b is None) and (a is None or a == pytest.approx(b, rel=1e-9))
+    assert r.metrics.tracking_rms_att == pytest.approx(ref.tracking_rms_att, rel=1e-9)
 
 
 @pytest.mark.parametrize("bad", ["not a law", "raises"])

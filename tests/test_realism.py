@@ -435,11 +435,11 @@ def test_free_flight_holds_altitude_and_acceptance_tells_good_from_bad():
     strict = dataclasses.replace(
         sc,
         file=sc.file.model_copy(
-            update={"acceptance": sc.file.acceptance.model_copy(update={"max_settling_time": 1.0})}
+            update={"acceptance": sc.file.acceptance.model_copy(update={"max_settling_time": 0.2})}
         ),
     )
-    bad = evaluate(strict, r)
-    assert not bad["max_settling_time"]["pass"] and bad["max_settling_time"]["value"] > 1.0
+    bad = evaluate(strict, r)  # settling_time counts from the step at t = 1 s
+    assert not bad["max_settling_time"]["pass"] and bad["max_settling_time"]["value"] > 0.2
     assert bad["max_overshoot"]["pass"] and bad["max_overshoot"]["value"] < 0.1
     # the rewritten criterion catches pid's overshoot of the step (the old max_att_err did not)
     p = run(sc, "pid")

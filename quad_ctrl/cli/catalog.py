@@ -26,7 +26,9 @@ def _cmd_list(args: argparse.Namespace) -> int:
     # plugins whose import raised: skipped (and reported once on stderr), the rest works
     plugin_errors = CONTROLLERS.errors + DISTURBANCES.errors
     if args.json:
-        print(json.dumps({**data, "plugin_errors": plugin_errors}))
+        from quad_ctrl.metric_docs import METRIC_DEFINITIONS
+
+        print(json.dumps({**data, "plugin_errors": plugin_errors, "metrics": METRIC_DEFINITIONS}))
         return EXIT_OK
     for key, names in data.items():
         print(f"{key}:")

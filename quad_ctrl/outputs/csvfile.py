@@ -78,6 +78,11 @@ CSV_COLUMNS: dict[str, str] = {
     "quat_ref_x": "-, attitude reference x",
     "quat_ref_y": "-, attitude reference y",
     "quat_ref_z": "-, attitude reference z",
+    "quat_nom_w": "-, nominal attitude of the reference w (position references: the flat "
+    "attitude of the trajectory; attitude references: quat_ref_*)",
+    "quat_nom_x": "-, nominal attitude x",
+    "quat_nom_y": "-, nominal attitude y",
+    "quat_nom_z": "-, nominal attitude z",
 }
 ROTOR_COLUMNS = {
     **{f"f{i}": f"N, thrust commanded to rotor{i} (mixer output)" for i in range(1, 5)},
@@ -127,6 +132,11 @@ def _csv_text(result: RunResult) -> str:
         _or_zeros(result.pos_ref_world, n, 3),
         _or_zeros(result.vel_ref_world, n, 3),
         result.quat_ref_wxyz
+        if result.quat_ref_wxyz is not None
+        else np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
+        result.quat_nom_wxyz
+        if result.quat_nom_wxyz is not None
+        else result.quat_ref_wxyz
         if result.quat_ref_wxyz is not None
         else np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)),
     ]

@@ -118,7 +118,8 @@ def _read_checked_csv(path: Path, expected_rows: int | None) -> list[dict[str, s
     lines = text.split("\n")[:-1]
     header = lines[0].split(",") if lines else []
     plain, rotors = list(CSV_COLUMNS), list(CSV_COLUMNS) + list(ROTOR_COLUMNS)
-    if header not in (plain, rotors):
+    old = [c for c in plain if not c.startswith("quat_nom_")]  # before quat_nom_* (0.x)
+    if header not in (plain, rotors, old, old + list(ROTOR_COLUMNS)):
         raise OutputError(f"{shown}: not a quad-ctrl run CSV (unexpected header)")
     n = len(lines) - 1
     if expected_rows is not None and n != expected_rows:

@@ -43,7 +43,11 @@ class Acceptance(_Strict):
     max_final_error: Positive | None = Field(
         default=None, description="final attitude error limit [rad]"
     )
-    max_settling_time: Positive | None = Field(default=None, description="settling-time limit [s]")
+    max_settling_time: Positive | None = Field(
+        default=None,
+        description="limit on settling_time, counted from the settling event (a step's t_step, "
+        "a disturbance's t_start, t = 0 for an initial condition) [s]",
+    )
     max_time_saturated: NonNeg | None = Field(
         default=None, description="limit on time with a saturated rotor [s]"
     )
@@ -57,13 +61,29 @@ class Acceptance(_Strict):
         default=None, description="10-90 % rise-time limit of a step reference [s]"
     )
     max_tracking_rms_att: Positive | None = Field(
-        default=None, description="RMS attitude error to the reference limit [rad]"
+        default=None,
+        description="limit on the RMS attitude error to the reference's nominal attitude "
+        "(position references: its flat attitude) [rad]",
+    )
+    max_tracking_rms_att_cmd: Positive | None = Field(
+        default=None,
+        description="limit on the RMS attitude error to the attitude reference given to the "
+        "law (position references: the position loop's command) [rad]",
     )
     max_tracking_rms_pos: Positive | None = Field(
         default=None, description="RMS position error to the reference limit [m]"
     )
     max_position_peak_error: Positive | None = Field(
         default=None, description="peak |p - p_ref| limit [m]"
+    )
+    max_position_settling_time: Positive | None = Field(
+        default=None, description="position_settling_time limit of a position step [s]"
+    )
+    max_position_overshoot: NonNeg | None = Field(
+        default=None, description="position_overshoot limit of a position step (a fraction) [-]"
+    )
+    max_position_rise_time: Positive | None = Field(
+        default=None, description="10-90 % position_rise_time limit of a position step [s]"
     )
 
 
@@ -79,7 +99,17 @@ class MetricsCfg(_Strict):
     """``[metrics]``: metric settings."""
 
     settling_band: Positive = Field(
-        default=0.02, le=math.pi, description="attitude-error band for settling_time [rad]"
+        default=0.02,
+        le=math.pi,
+        description="absolute attitude-error band of settling_time without an attitude step "
+        "(regulation, trajectories, position steps) [rad]",
+    )
+    settling_band_fraction: Positive = Field(
+        default=0.02,
+        lt=1.0,
+        description="band of a step's settling time as a fraction of the step: attitude "
+        "step (settling_time, times the step angle), position step (position_settling_time, "
+        "times the step distance) [-]",
     )
 
 
@@ -173,6 +203,16 @@ class ScenarioFile(_Strict):
                 raise ValueError(
                     f"@acceptance.{key}: needs a step reference (attitude_step with a nonzero "
                     f"euler_zyx, or position_step); reference.type is {ref.type!r}"
+                )
+        for key in (
+            "max_position_settling_time",
+            "max_position_overshoot",
+            "max_position_rise_time",
+        ):
+            if getattr(acc, key) is not None and ref.type != "position_step":
+                raise ValueError(
+                    f"@acceptance.{key}: needs a position_step reference; reference.type is "
+                    f"{ref.type!r}"
                 )
         for key in ("max_tracking_rms_pos", "max_position_peak_error"):
             if getattr(acc, key) is not None and not flies_position:

@@ -67,11 +67,13 @@ def allocate(g: Any, record: bool) -> None:
     g.cstate = np.zeros((n, ns))
     g.acc = np.zeros((n, L.AC_LEN))
     g.acc[:, L.AC_LAST_OUT] = -1.0
+    g.acc[:, L.AC_POS_LAST_OUT] = -1.0
     g.acc[:, L.AC_ALT_MIN] = np.inf
     rows = g.n_max // g.nsub if record else 0
     g.log = np.zeros((n, rows, L.LG_LEN))
     g.status = np.zeros((n, L.ST_LEN), dtype=np.int64)
     g.pos0 = np.zeros((n, 3))
+    g.settling = [None] * n  # each vehicle's quad_ctrl.settling.SettlingRule
 
 
 def track_key(sc: Scenario) -> str:
@@ -156,7 +158,6 @@ def configure_vehicle(g: Any, k: int, mem: Member) -> None:
     vf[L.VF_ACCEL_STD] = s.accel_noise_std
     vf[L.VF_K_RATE : L.VF_K_RATE + 3] = sf.rate_loop.k_rate
     vf[L.VF_J_RATE : L.VF_J_RATE + 3] = sf.rate_loop.inertia
-    vf[L.VF_BAND] = sf.metrics.settling_band
     vf[L.VF_T_AFTER] = sf.acceptance.max_att_err_after
     lim = getattr(sf.vehicle, "torque_limit", None)
     vf[L.VF_TORQUE_LIM] = np.inf if lim is None else float(lim)
@@ -227,6 +228,7 @@ def configure_outer(g: Any, k: int, mem: Member, q0: F64) -> None:
     from quad_ctrl.position import altitude_gains, position_gains
     from quad_ctrl.references import step_spec
     from quad_ctrl.scenario import POSITION_REFERENCES
+    from quad_ctrl.settling import settling_rule
 
     sc, sf = mem.scenario, mem.scenario.file
     vi, vf = g.vi[k], g.vf[k]
@@ -249,6 +251,9 @@ def configure_outer(g: Any, k: int, mem: Member, q0: F64) -> None:
     vf[L.VF_DRAG : L.VF_DRAG + 3] = w.drag_coeff_body
     vi[L.VI_DRAG] = 1 if np.any(w.drag_coeff_body > 0) else 0
     step = step_spec(sc, g.pos0[k])
+    rule = g.settling[k] = settling_rule(sc, step)
+    vf[L.VF_BAND], vf[L.VF_SETTLE_T0] = rule.band, rule.event_time
+    vf[L.VF_POS_BAND] = np.inf if rule.position_band is None else rule.position_band
     g.acc[k, [L.AC_PROG_PREV, L.AC_T_PREV, L.AC_T10, L.AC_T90]] = np.nan
     g.acc[k, L.AC_PROG_MAX] = -np.inf
     if step is None:

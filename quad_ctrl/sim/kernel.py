@@ -3,8 +3,10 @@
 :func:`pre_step` and :func:`post_step` are the only code that implements the loop's features
 (health checks, sensors with latency, delay, noise and the estimator, the law's observation,
 the rate loop, altitude hold, mixers, motor delay, lag and faults, disturbances, metrics and the
-log); :func:`quad_ctrl.sim.drivers.advance` calls them with the law between them, for one
-vehicle and one physics step. Array layouts are in :mod:`quad_ctrl.sim.layout`.
+log: :mod:`quad_ctrl.sim.record`, settling counted from the event of
+:mod:`quad_ctrl.settling`); :func:`quad_ctrl.sim.drivers.advance` calls them with the law
+between them, for one vehicle and one physics step. Array layouts are in
+:mod:`quad_ctrl.sim.layout`.
 
 Timing (zero-order hold). Before physics step i (t_i = i h): health of the state step i - 1
 produced; on a control step (i % nsub = 0) the measurement, the law and the command; then the

@@ -79,7 +79,7 @@ VF_ACCEL_STD = 16
 VF_GYRO_BIAS = 17  # (3) gyro bias [rad/s]
 VF_K_RATE = 20  # (3) inner rate-loop bandwidth [1/s]
 VF_J_RATE = 23  # (3) inertia the rate loop assumes [kg m^2]
-VF_BAND = 26  # settling band [rad]
+VF_BAND = 26  # settling band used for settling_time [rad] (quad_ctrl.settling: step or absolute)
 VF_T_AFTER = 27  # peak error is also streamed from this time on [s]
 VF_TORQUE_LIM = 28  # ideal-torque limit per axis [N m] (inf: none)
 VF_ROTOR_LO = 29  # (4) rotor thrust range [N]
@@ -100,7 +100,9 @@ VF_STEP_P0 = 73  # (3) start (position step) [m]
 VF_STEP_P1 = 76  # (3) target (position step) [m]
 VF_COM_BODY = 79  # (3) centre of mass in the body frame [m]
 VF_SITE_R = 82  # (9) R_body_site, row-major (constant: computed once at set-up)
-VF_LEN = 91
+VF_SETTLE_T0 = 91  # settling event time [s]: settling_time counts from here (quad_ctrl.settling)
+VF_POS_BAND = 92  # position settling band [m] (position step: fraction x step distance)
+VF_LEN = 93
 
 # --- vs: per-vehicle loop state ---------------------------------------------------------------
 VS_TAU_PREV = 0  # (3) body torque applied over the previous control period (given to the law)
@@ -160,7 +162,7 @@ AC_IAE = 0  # sum e dt [rad s]
 AC_ISE = 1  # sum e^2 dt
 AC_ITAE = 2  # sum t e dt
 AC_PEAK = 3  # max e [rad]
-AC_LAST_OUT = 4  # last row with e > band (-1: none)
+AC_LAST_OUT = 4  # last row at or after VF_SETTLE_T0 with e > VF_BAND (-1: none)
 AC_PEAK_U2 = 5  # max |u|^2 [N^2 m^2]
 AC_ENERGY = 6  # sum |u|^2 dt
 AC_OBS2 = 7  # sum |d - dhat|^2
@@ -181,7 +183,9 @@ AC_T_PREV = 27  # its time [s]
 AC_T10 = 28  # first 10 % crossing [s] (nan: not yet)
 AC_T90 = 29  # first 90 % crossing after it [s] (nan: not yet)
 AC_PROG_MAX = 30  # max progress after the step (-inf: none)
-AC_LEN = 31
+AC_POS_LAST_OUT = 31  # last row at or after the position step with |p - p_ref| > VF_POS_BAND
+AC_ISE_NOM = 32  # sum e_nom^2 dt, e_nom to the reference's nominal attitude [rad^2 s]
+AC_LEN = 33
 
 # --- log: one row per control step ------------------------------------------------------------
 LG_T = 0  # time [s]
@@ -203,7 +207,8 @@ LG_GYRO = 44  # (3) gyro reading [rad/s]
 LG_QREF = 47  # (4) attitude reference given to the law
 LG_POS_REF = 51  # (3) position reference, world [m]
 LG_VEL_REF = 54  # (3) velocity reference, world [m/s]
-LG_LEN = 57
+LG_QNOM = 57  # (4) nominal attitude of the reference (position flight: its flat attitude)
+LG_LEN = 61
 
 # --- status ------------------------------------------------------------------------------------
 ST_CODE = 0

@@ -378,6 +378,8 @@ class _Group:
                 self.rotors,
                 step=int(self.vi[k, L.VI_STEP]) != 0,
                 position=int(self.vi[k, L.VI_POSREF]) != 0,
+                settling=self.settling[k],
+                position_step=int(self.vi[k, L.VI_STEP]) == 2,
             ),
             peak_error_after=float(acc[L.AC_PEAK_AFTER]),
             altitude_peak_error=float(acc[L.AC_ALT_PEAK]),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -99,6 +100,17 @@ def command_into(cmd: Command, out: F64, n: int) -> None:
         out[:, KA.OUT_HAS_THRUST] = 1.0
 
 
+def _settled(last: int, rows: int, dt: float, t_event: float) -> float | None:
+    """Settling time [s] from the last row outside the band at or after the event (-1: none)."""
+    if rows == 0 or (rows - 1) * dt < t_event - 1e-12:
+        return None  # no row at or after the event
+    if last < 0:
+        return 0.0
+    if last + 1 < rows:
+        return (last + 1) * dt - t_event
+    return None
+
+
 def metrics_from_acc(
     acc: F64,
     dt: float,
@@ -108,17 +120,21 @@ def metrics_from_acc(
     *,
     step: bool = False,
     position: bool = False,
+    settling: Any = None,
+    position_step: bool = False,
 ) -> Metrics:
     """The run's :class:`~quad_ctrl.metrics.Metrics` from its streamed accumulators ``acc``.
 
     Args:
         acc: (AC_LEN,) accumulators of one vehicle.
         dt: control period [s].
-        band: settling band [rad].
+        band: settling band used [rad].
         observer: the law estimates the disturbance (observer_rms is reported).
         rotors: rotor actuation (saturation figures are reported).
         step: the reference has a step (overshoot and rise time are reported).
         position: a position reference (position tracking figures are reported).
+        settling: the run's :class:`quad_ctrl.settling.SettlingRule` (None: from t = 0).
+        position_step: the step is a position step (position_* step figures are reported).
     """
     rows = int(acc[L.AC_ROWS])
     sat_t = float(acc[L.AC_SAT_ROWS] * dt) if rotors else None
@@ -126,19 +142,21 @@ def metrics_from_acc(
     if rows == 0:
         nan = float("nan")
         return Metrics(nan, nan, nan, nan, None, band, nan, nan, None, None, nan, sat_t, sat_c)
-    last = int(acc[L.AC_LAST_OUT])
-    if last < 0:
-        settling: float | None = 0.0
-    elif last + 1 < rows:
-        settling = (last + 1) * dt
-    else:
-        settling = None
+    t_event = 0.0 if settling is None else float(settling.event_time)
+    overshoot = (
+        max(0.0, float(acc[L.AC_PROG_MAX]) - 1.0)
+        if step and math.isfinite(acc[L.AC_PROG_MAX])
+        else None
+    )
+    rise = float(acc[L.AC_T90] - acc[L.AC_T10]) if step and math.isfinite(acc[L.AC_T90]) else None
+    pos_step = position_step and position and settling is not None
+    t_step = float(settling.event_time) if pos_step else 0.0
     return Metrics(
         iae=float(acc[L.AC_IAE]),
         ise=float(acc[L.AC_ISE]),
         itae=float(acc[L.AC_ITAE]),
         peak_error=float(acc[L.AC_PEAK]),
-        settling_time=settling,
+        settling_time=_settled(int(acc[L.AC_LAST_OUT]), rows, dt, t_event),
         settling_band=band,
         peak_torque=float(math.sqrt(acc[L.AC_PEAK_U2])),
         control_energy=float(acc[L.AC_ENERGY]),
@@ -147,15 +165,22 @@ def metrics_from_acc(
         final_error=float(acc[L.AC_FINAL]),
         time_saturated=sat_t,
         saturation_counts=sat_c,
-        overshoot=max(0.0, float(acc[L.AC_PROG_MAX]) - 1.0)
-        if step and math.isfinite(acc[L.AC_PROG_MAX])
-        else None,
-        rise_time=float(acc[L.AC_T90] - acc[L.AC_T10])
-        if step and math.isfinite(acc[L.AC_T90])
-        else None,
-        tracking_rms_att=float(math.sqrt(acc[L.AC_ISE] / (rows * dt))),
+        overshoot=overshoot,
+        rise_time=rise,
+        tracking_rms_att=float(math.sqrt(acc[L.AC_ISE_NOM] / (rows * dt))),
         tracking_rms_pos=float(math.sqrt(acc[L.AC_POS2] / rows)) if position else None,
         position_peak_error=float(acc[L.AC_POS_PEAK]) if position else None,
+        settling_band_kind=None if settling is None else settling.band_kind,
+        settling_band_fraction=None if settling is None else settling.band_fraction,
+        settling_event_time=t_event,
+        settling_event=None if settling is None else settling.event,
+        tracking_rms_att_cmd=float(math.sqrt(acc[L.AC_ISE] / (rows * dt))),
+        position_settling_time=_settled(int(acc[L.AC_POS_LAST_OUT]), rows, dt, t_step)
+        if pos_step
+        else None,
+        position_settling_band=float(settling.position_band) if pos_step else None,
+        position_overshoot=overshoot if pos_step else None,
+        position_rise_time=rise if pos_step else None,
     )
 
 

@@ -145,8 +145,8 @@ def record(
     acc[k, L.AC_ISE] += e * e * dt
     acc[k, L.AC_ITAE] += t * e * dt
     acc[k, L.AC_PEAK] = max(acc[k, L.AC_PEAK], e)
-    if e > vf[k, L.VF_BAND]:
-        acc[k, L.AC_LAST_OUT] = row
+    if e > vf[k, L.VF_BAND] and t >= vf[k, L.VF_SETTLE_T0] - 1e-12:
+        acc[k, L.AC_LAST_OUT] = row  # settling counts from the event (quad_ctrl.settling)
     if t >= vf[k, L.VF_T_AFTER] - 1e-12:
         acc[k, L.AC_PEAK_AFTER] = max(acc[k, L.AC_PEAK_AFTER], e)
     acc[k, L.AC_PEAK_U2] = max(acc[k, L.AC_PEAK_U2], u2)
@@ -159,6 +159,13 @@ def record(
     for j in range(3):
         acc[k, L.AC_D2] += d[j] * d[j] * dt
         acc[k, L.AC_OBS2] += (d[j] - o[KA.OUT_DHAT + j]) ** 2
+    # the reference's nominal attitude (position references: the flat attitude of the
+    # trajectory; attitude references: the reference the law was given, the same quaternion)
+    e_nom = e
+    if vi[k, L.VI_POSREF] != 0:
+        K.error_quat(q, rf[L.RF_QUAT : L.RF_QUAT + 4], qe)
+        e_nom = 2.0 * math.atan2(math.sqrt(qe[1] ** 2 + qe[2] ** 2 + qe[3] ** 2), abs(qe[0]))
+    acc[k, L.AC_ISE_NOM] += e_nom * e_nom * dt
     acc[k, L.AC_FINAL] = e
     acc[k, L.AC_ROWS] = row + 1
     for j in range(4):
@@ -169,6 +176,12 @@ def record(
             ep2 += (p_site[j] - rf[L.RF_POS + j]) ** 2
         acc[k, L.AC_POS2] += ep2
         acc[k, L.AC_POS_PEAK] = max(acc[k, L.AC_POS_PEAK], math.sqrt(ep2))
+        if (
+            vi[k, L.VI_STEP] == 2
+            and t >= vf[k, L.VF_STEP_T] - 1e-12
+            and math.sqrt(ep2) > vf[k, L.VF_POS_BAND]
+        ):
+            acc[k, L.AC_POS_LAST_OUT] = row
     if vi[k, L.VI_STEP] != 0 and t >= vf[k, L.VF_STEP_T] - 1e-12:
         _step_progress(k, t, q, p_site, vi, vf, acc)
     if adr[L.AD_FREE] != 0:
@@ -183,6 +196,7 @@ def record(
         lr[L.LG_QMEAS + j] = meas[k, L.MS_QMEAS + j]
         lr[L.LG_QEST + j] = meas[k, L.MS_QEST + j]
         lr[L.LG_QREF + j] = qref[j]
+        lr[L.LG_QNOM + j] = rf[L.RF_QUAT + j]
         lr[L.LG_F_CMD + j] = vs[k, L.VS_F_CMD + j]
         lr[L.LG_F_ACT + j] = vs[k, L.VS_F_ACT + j] * vs[k, L.VS_EFF + j]
     for j in range(3):

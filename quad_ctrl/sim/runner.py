@@ -70,6 +70,8 @@ class RunResult:
         pos_ref_world, vel_ref_world: (N, 3) position [m] and velocity [m/s] references.
         peak_error_after: peak attitude error from ``acceptance.max_att_err_after`` on [rad].
         altitude_peak_error: peak |z - z_ref| in free flight [m].
+        quat_nom_wxyz: (N, 4) nominal attitude of the reference (position references: the
+            flat attitude of the trajectory; attitude references: ``quat_ref_wxyz``).
     """
 
     label: str
@@ -103,6 +105,7 @@ class RunResult:
     vel_ref_world: F64 | None = None
     peak_error_after: float | None = None
     altitude_peak_error: float | None = None
+    quat_nom_wxyz: F64 | None = None
 
     @property
     def completed(self) -> bool:
@@ -172,6 +175,7 @@ def result_from_outcome(o: Outcome) -> RunResult:
         vel_ref_world=col(L.LG_VEL_REF, 3),
         peak_error_after=o.peak_error_after,
         altitude_peak_error=o.altitude_peak_error,
+        quat_nom_wxyz=col(L.LG_QNOM, 4),
     )
 
 

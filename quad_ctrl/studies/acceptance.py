@@ -45,8 +45,12 @@ def evaluate(scenario: Scenario, result: RunResult) -> dict[str, dict[str, Any]]
         "overshoot",
         "rise_time",
         "tracking_rms_att",
+        "tracking_rms_att_cmd",
         "tracking_rms_pos",
         "position_peak_error",
+        "position_settling_time",
+        "position_overshoot",
+        "position_rise_time",
     ):
         limit = getattr(acc, f"max_{key}")
         if limit is not None:

@@ -38,7 +38,10 @@ __all__ = [
 MAX_RUNS = 1_000_000
 _MAX_SWEEP_BYTES = 1_000_000
 METRICS = ["iae", "ise", "itae", "peak_error", "settling_time", "peak_torque", "control_energy",
-           "observer_rms", "l2_ratio", "final_error"]  # fmt: skip
+           "observer_rms", "l2_ratio", "final_error", "settling_band", "settling_event_time",
+           "overshoot", "rise_time", "tracking_rms_att", "tracking_rms_att_cmd",
+           "tracking_rms_pos", "position_peak_error", "position_settling_time",
+           "position_overshoot", "position_rise_time"]  # fmt: skip
 
 
 class _Strict(BaseModel):
