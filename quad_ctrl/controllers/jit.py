@@ -20,16 +20,73 @@ stack array never returned or stored beyond its function.
 
 from __future__ import annotations
 
+import hashlib
+import os
 from collections.abc import Callable
+from functools import cache
+from pathlib import Path
 from typing import Any
 
 import numba
 from numba import types
-from numba.core import cgutils, errors
+from numba.core import caching, cgutils, errors
 from numba.extending import intrinsic
 from numba.np.arrayobj import make_array, populate_array
 
-__all__ = ["kernel", "stack_empty", "stack_empty2", "stack_zeros"]
+__all__ = ["kernel", "package_stamp", "stack_empty", "stack_empty2", "stack_zeros"]
+
+_PACKAGE = Path(__file__).resolve().parent.parent
+
+
+@cache
+def package_stamp() -> str:
+    """sha256 of every ``.py`` file of the package (names and contents), once per process.
+
+    numba keys a cached kernel on its own source file only, but the loop's kernels inline
+    kernels of other files and freeze the layout's constants: a change in any of them would
+    leave a stale compiled kernel behind. Every kernel of the package is therefore keyed on the
+    whole package's source (about 1 ms to hash).
+    """
+    h = hashlib.sha256()
+    for path in sorted(_PACKAGE.rglob("*.py")):
+        h.update(str(path.relative_to(_PACKAGE)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+class _PackageStamp:
+    """Cache-locator mixin: kernels defined in the package are stamped with the package's hash."""
+
+    @classmethod
+    def from_function(cls, py_func: Any, py_file: str) -> Any:
+        try:
+            inside = Path(py_file).resolve().is_relative_to(_PACKAGE)
+        except OSError:
+            return None
+        return super().from_function(py_func, py_file) if inside else None  # type: ignore[misc]
+
+    def get_source_stamp(self) -> str:
+        return package_stamp()
+
+
+class _UserProvidedLocator(_PackageStamp, caching.UserProvidedCacheLocator):
+    """``NUMBA_CACHE_DIR`` when set."""
+
+
+class _InTreeLocator(_PackageStamp, caching.InTreeCacheLocator):
+    """``__pycache__`` beside the source when writable."""
+
+
+class _UserWideLocator(_PackageStamp, caching.UserWideCacheLocator):
+    """The user's cache folder otherwise."""
+
+
+if os.environ.get("NUMBA_CACHE_LOCATOR_CLASSES") is None:
+    caching.CacheImpl._locator_classes[:0] = [
+        _UserProvidedLocator,
+        _InTreeLocator,
+        _UserWideLocator,
+    ]
 
 
 def kernel(fn: Callable[..., Any] | None = None, **options: Any) -> Any:
