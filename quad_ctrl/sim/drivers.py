@@ -17,19 +17,26 @@ Python law (``external``) makes the driver return :data:`~quad_ctrl.sim.layout.N
 at a control step; Python fills ``out`` with one ``compute`` for the run or shard and calls the
 driver again with ``resume`` set, which finishes that step after the law.
 
-These functions take the law as an argument, so numba compiles them once per law and process
-(they are small: the work is in the cached :mod:`quad_ctrl.sim.kernel`).
+The law and MuJoCo's step functions reach the drivers as C function pointers
+(:class:`CFunction`, numba's first-class function type), never as globals or dispatcher
+arguments: the drivers' types are then the same for every law and process, so they are cached
+on disk like every other kernel, and a process only looks them up (a fresh ``quad-ctrl run``
+compiled them for seconds per law before). :func:`law_pointer` gives a compiled law's pointer;
+the indirect call costs about as much as the direct one (measured in the note of 0.4.0).
 """
 
 from __future__ import annotations
 
+import ctypes
+import functools
 from typing import Any
 
 import numpy as np
+from numba import types
 
 from quad_ctrl.controllers.jit import kernel
 from quad_ctrl.sim.actuation import _fail
-from quad_ctrl.sim.cbatch import mjb_step as _mjb_step
+from quad_ctrl.sim.cbatch import mjb_step as _mjb_step_ctypes
 from quad_ctrl.sim.kernel import post_step, pre_step
 from quad_ctrl.sim.layout import (
     COMPLETED,
@@ -42,18 +49,87 @@ from quad_ctrl.sim.layout import (
 )
 from quad_ctrl.sim.mjtrap import trapped_step
 
-__all__ = ["advance", "bare_batch", "drive_batch", "drive_single", "no_law"]
+__all__ = [
+    "LAW_SIG",
+    "CFunction",
+    "advance",
+    "bare_batch",
+    "drive_batch",
+    "drive_single",
+    "law_pointer",
+    "mjb_step_fn",
+    "no_law",
+    "step_fn",
+]
 
-#: mj_step + mj_getState(mjSTATE_TIME) with MuJoCo's errors trapped: (m, d, errbuf, time) -> 0/1
-_mj_step_trapped = trapped_step()
+_ROW = types.Array(types.float64, 1, "C")
+#: a compiled law's type: law(obs, params, state, out), each a C-contiguous float64 row
+LAW_SIG = types.void(_ROW, _ROW, _ROW, _ROW)
+#: the trapped single-run step: (m, d, errbuf, time_out) -> 0, or 1 after an engine error
+_STEP_SIG = types.int32(types.int64, types.int64, types.uint64, types.uint64)
+#: mjb_step(batch, ids, nid, nstep, stage) -> failed simulations
+_MJB_STEP_SIG = types.int32(types.int64, types.int64, types.int32, types.int32, types.int32)
+_ZERO, _ONE = np.int32(0), np.int32(1)  # the C ints of mjb_step(b, 0, 0, 1, 0)
 
 
-@kernel(cache=False)
+class CFunction(types.WrapperAddressProtocol):
+    """A C function pointer with its numba signature (a first-class function argument).
+
+    Attributes:
+        address: the function's address; owner: the object that keeps the code alive.
+    """
+
+    def __init__(self, address: int, sig: Any, owner: Any) -> None:
+        self.address, self._sig, self.owner = int(address), sig, owner
+
+    def __wrapper_address__(self) -> int:
+        return self.address
+
+    def signature(self) -> Any:
+        """The numba signature of the function."""
+        return self._sig
+
+
+_LAWS: dict[int, CFunction] = {}
+
+
+def law_pointer(law: Any) -> CFunction:
+    """The C pointer of a compiled law (a numba dispatcher), compiled for :data:`LAW_SIG` once.
+
+    Raises:
+        numba.core.errors.TypingError: the law cannot take the four float64 rows.
+    """
+    ptr = _LAWS.get(id(law))
+    if ptr is None or ptr.owner is not law:
+        law.compile(LAW_SIG.args)
+        cres = law.get_compile_result(LAW_SIG)
+        address = cres.library.get_pointer_to_function(cres.fndesc.llvm_cfunc_wrapper_name)
+        ptr = _LAWS[id(law)] = CFunction(address, LAW_SIG, law)
+    return ptr
+
+
+def _ctypes_pointer(fn: Any, sig: Any) -> CFunction:
+    return CFunction(ctypes.cast(fn, ctypes.c_void_p).value or 0, sig, fn)
+
+
+@functools.cache
+def step_fn() -> CFunction:
+    """mj_step + mj_getState(mjSTATE_TIME) with MuJoCo's errors trapped (:mod:`~.mjtrap`)."""
+    return _ctypes_pointer(trapped_step(), _STEP_SIG)
+
+
+@functools.cache
+def mjb_step_fn() -> CFunction:
+    """MuJoCo's batch ``mjb_step`` (:mod:`quad_ctrl.sim.cbatch`)."""
+    return _ctypes_pointer(_mjb_step_ctypes, _MJB_STEP_SIG)
+
+
+@kernel
 def no_law(obs: np.ndarray, params: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:
     """Placeholder law of Python controllers (the driver returns before calling it)."""
 
 
-@kernel(cache=False)
+@kernel
 def advance(law: Any, k: int, i: int, resume: bool, t_now: float, a: Any) -> int:
     """Vehicle k's control work for physics step i (before ``mj_step``): the one loop body.
 
@@ -80,9 +156,10 @@ def advance(law: Any, k: int, i: int, resume: bool, t_now: float, a: Any) -> int
     )  # fmt: skip
 
 
-@kernel(cache=False)
+@kernel
 def drive_single(
     law: Any,
+    step: Any,
     m_ptr: int,
     d_ptr: int,
     i_start: int,
@@ -93,6 +170,8 @@ def drive_single(
     a: Any,
 ) -> tuple[int, int]:
     """Steps i_start .. i_stop - 1 of vehicle 0 with ``mj_step``; returns (code, next step).
+
+    ``law`` is :func:`law_pointer` of the compiled law, ``step`` :func:`step_fn`.
 
     Stops early with NEED_COMMAND (a Python law's turn, step not taken) or a termination code;
     MUJOCO_ERROR when MuJoCo raised an error in step i (its message in ``errbuf``, uint8
@@ -105,7 +184,7 @@ def drive_single(
         resume = False
         if code != OK:
             return code, i
-        if _mj_step_trapped(m_ptr, d_ptr, errbuf.ctypes.data, tbuf.ctypes.data) != 0:
+        if step(m_ptr, d_ptr, errbuf.ctypes.data, tbuf.ctypes.data) != 0:
             return _fail(a[28], 0, MUJOCO_ERROR, i, 0), i
         i += 1
     return OK, i
@@ -115,9 +194,10 @@ def drive_single(
 # B > 1: a shard's vehicles one after another, then mjb_step of its mjBatch
 
 
-@kernel(cache=False, nogil=True)
+@kernel(nogil=True)
 def drive_batch(
     law: Any,
+    mjb_step: Any,
     b_ptr: int,
     i_start: int,
     i_stop: int,
@@ -128,8 +208,9 @@ def drive_batch(
 ) -> tuple[int, int, int]:
     """Steps i_start .. i_stop - 1 of a shard's vehicles; returns (code, step, failed).
 
-    Each step runs :func:`advance` for every live vehicle, then ``mjb_step`` of the shard's
-    mjBatch (``b_ptr``). Returns early with NEED_COMMAND (a Python law's turn; call again with
+    Each step runs :func:`advance` for every live vehicle (``law`` is :func:`law_pointer` of
+    the compiled law), then ``mjb_step`` (:func:`mjb_step_fn`) of the shard's mjBatch
+    (``b_ptr``). Returns early with NEED_COMMAND (a Python law's turn; call again with
     ``resume`` to finish that step), COMPLETED when no vehicle is left, or, after step i
     (taken by every simulation but the failed ones), with ``failed`` > 0 live vehicles in
     which MuJoCo raised an error (``bstat`` (nsim,), the batch's ``mjb_status``, nonzero);
@@ -156,7 +237,7 @@ def drive_batch(
         resume = False
         if alive == 0:
             return COMPLETED, i, 0
-        failed = _mjb_step(b_ptr, 0, 0, 1, 0)
+        failed = mjb_step(b_ptr, 0, _ZERO, _ONE, _ZERO)
         if failed != 0:
             live = 0
             for k in range(status.shape[0]):
@@ -168,8 +249,8 @@ def drive_batch(
     return OK, i, 0
 
 
-@kernel(cache=False, nogil=True)
-def bare_batch(b_ptr: int, n: int) -> None:
+@kernel(nogil=True)
+def bare_batch(mjb_step: Any, b_ptr: int, n: int) -> None:
     """``n`` bare ``mjb_step`` calls (the benchmark's baseline of :func:`drive_batch`)."""
     for _ in range(n):
-        _mjb_step(b_ptr, 0, 0, 1, 0)
+        mjb_step(b_ptr, 0, _ZERO, _ONE, _ZERO)

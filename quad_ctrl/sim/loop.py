@@ -177,7 +177,7 @@ class _Group:
             self.pyctrl.reset()
         else:
             self.pyctrl = None
-        self.law_update = drivers.no_law if law is None else law.update
+        self.law_update = drivers.law_pointer(drivers.no_law if law is None else law.update)
         self.shards: list[Shard] | None = None
         m = self.model
         if n == 1:
@@ -321,8 +321,8 @@ class _Group:
             resume = False
             while True:
                 code, i = drivers.drive_single(
-                    law, self.model._address, d._address, i, i_end, resume, self.time,
-                    self.errbuf, a,
+                    law, drivers.step_fn(), self.model._address, d._address, i, i_end, resume,
+                    self.time, self.errbuf, a,
                 )  # fmt: skip
                 if code == L.MUJOCO_ERROR:
                     self.engine_failed()

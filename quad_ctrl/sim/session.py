@@ -139,7 +139,7 @@ class Session:
 
     def _advance(self, *, resume: bool) -> None:
         g = self.g
-        law = drivers.no_law
+        law = drivers.law_pointer(drivers.no_law)
         while True:
             if self.i >= self.i_end:  # a new window of disturbance and reference tracks
                 i0 = self.i
@@ -147,8 +147,8 @@ class Session:
                 g._fill_window(i0, self.i_end)
                 self._args = g._args(i0)
             code, self.i = drivers.drive_single(
-                law, self.model._address, self.data._address, self.i, self.i_end, resume,
-                g.time, g.errbuf, self._args,
+                law, drivers.step_fn(), self.model._address, self.data._address, self.i,
+                self.i_end, resume, g.time, g.errbuf, self._args,
             )  # fmt: skip
             resume = False
             if code == L.MUJOCO_ERROR:

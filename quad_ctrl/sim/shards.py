@@ -160,7 +160,7 @@ def run_window(
     g: Any, shards: list[Shard], pool: ThreadPoolExecutor | None, i0: int, i_end: int
 ) -> bool:
     """Steps i0 .. i_end - 1 of every shard (side by side); True when every vehicle ended."""
-    law = g.law_update
+    law, mjb = g.law_update, drivers.mjb_step_fn()
 
     def one(sh: Shard) -> int:
         b = sh.batch
@@ -168,7 +168,9 @@ def run_window(
         tbuf, bstat = b.component(mujoco.mjtState.mjSTATE_TIME), b.status()
         i, resume = i0, False
         while True:
-            code, i, failed = drivers.drive_batch(law, b.address, i, i_end, resume, tbuf, bstat, a)
+            code, i, failed = drivers.drive_batch(
+                law, mjb, b.address, i, i_end, resume, tbuf, bstat, a
+            )
             if failed:  # MuJoCo raised in step i of some live vehicles: they end, the rest go on
                 mark_engine_errors(g, sh, i)
                 i, resume = i + 1, False
@@ -203,14 +205,18 @@ def bare_rate(
         for name, bit in _STATE:
             b.component(bit)[:] = getattr(g, name)[0]
         b.forward()
-        drivers.bare_batch(b.address, 1)  # compiled before the clock starts
+        drivers.bare_batch(drivers.mjb_step_fn(), b.address, 1)  # compiled before the clock starts
         batches.append(b)
     t0 = time.perf_counter()
     if len(batches) == 1:
-        drivers.bare_batch(batches[0].address, n_steps)
+        drivers.bare_batch(drivers.mjb_step_fn(), batches[0].address, n_steps)
     else:
         with ThreadPoolExecutor(max_workers=len(batches)) as pool:
-            list(pool.map(lambda b: drivers.bare_batch(b.address, n_steps), batches))
+            list(
+                pool.map(
+                    lambda b: drivers.bare_batch(drivers.mjb_step_fn(), b.address, n_steps), batches
+                )
+            )
     wall = time.perf_counter() - t0
     for b in batches:
         b.close()
