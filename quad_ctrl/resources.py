@@ -30,6 +30,7 @@ __all__ = [
     "BYTES_PER_ROW",
     "DEFAULT_MAX_MEMORY",
     "MAX_PHYSICS_STEPS",
+    "MJ_MAXVAL",
     "MJ_MINVAL",
     "check_model",
     "check_run",
@@ -41,6 +42,8 @@ __all__ = [
 
 #: MuJoCo's mjMINVAL: the compiler refuses a moving body's mass or inertia below it
 MJ_MINVAL = 1e-15
+#: MuJoCo's mjMAXVAL: a state or acceleration above it is MuJoCo's divergence (auto-reset)
+MJ_MAXVAL = 1e10
 #: most physics steps one run may take (1e8: 28 h of simulated time at 1 kHz)
 MAX_PHYSICS_STEPS = 100_000_000
 #: process baseline of ``quad-ctrl run`` [bytes]: peak RSS 313 MiB at 10 s of the paper

@@ -356,7 +356,12 @@ def test_cli_run_on_a_users_file_and_with_vehicle_override(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "quad-ctrl: warning: vehicle" in r.stderr and "hull.obj is missing" in r.stderr
     s = json.loads((tmp_path / "out1" / "summary.json").read_text())
-    assert set(s["vehicle"]) == {"model", "sha256", "mass", "inertia", "added"}
+    assert set(s["vehicle"]) == {"model", "sha256", "mass", "inertia", "added", "rotor_layout"}
+    # the rotor layout as read: which actuator got which index (also printed once)
+    layout = s["vehicle"]["rotor_layout"]
+    assert [r["actuator"] for r in layout] == NAMES["rotors"]
+    assert [r["index"] for r in layout] == [1, 2, 3, 4]
+    assert "rotor layout as read" in r.stderr and "rotor1 = 'thrust4'" in r.stderr
     assert s["vehicle"]["model"] == str(p) and s["vehicle"]["mass"] == pytest.approx(1.325)
     assert s["vehicle"]["sha256"] == hashlib.sha256(p.read_bytes()).hexdigest()
     tun = s["scenario"]["parsed"]["controllers"]["hinf"]

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from quad_ctrl.cli.exits import EXIT_OK
@@ -12,7 +11,7 @@ from quad_ctrl.errors import ConfigError
 
 def _cmd_analyze(args: argparse.Namespace) -> int:
     from quad_ctrl import analysis
-    from quad_ctrl.outputs import OutputDir, versions
+    from quad_ctrl.outputs import OutputDir, strictjson, versions
     from quad_ctrl.scenario import load_scenario
 
     sc = load_scenario(args.scenario)
@@ -53,7 +52,7 @@ def _cmd_analyze(args: argparse.Namespace) -> int:
     res["versions"] = versions()
     fig_tmp = out.stage_dir()  # figures drawn there, renamed into place by the commit
     names = out.adopt_dir(fig_tmp, analysis.figures(fig_tmp, res))
-    out.stage_text("analysis.json", json.dumps(res, indent=2, allow_nan=False) + "\n")
+    out.stage_text("analysis.json", strictjson.dumps(res, indent=2) + "\n")
     out.commit()
     for lab, e in res["controllers"].items():
         print(analysis.summary_line(lab, e))

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 from quad_ctrl.cli.exits import EXIT_OK
 from quad_ctrl.errors import ConfigError
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    from quad_ctrl.outputs import strictjson  # lazily: numpy is heavy at start-up
     from quad_ctrl.studies.bench import bench
 
     if args.repeats < 1 or not args.duration > 0:
@@ -21,7 +21,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         extras=not args.loop_only,
     )
     if args.json:
-        print(json.dumps(res))
+        print(strictjson.dumps(res))
     else:
         for k, v in res.items():
             print(f"{k:>26}: {v}")

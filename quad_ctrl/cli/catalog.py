@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 from quad_ctrl.cli.exits import EXIT_OK
 from quad_ctrl.errors import escape_text
@@ -12,6 +11,7 @@ from quad_ctrl.errors import escape_text
 def _cmd_list(args: argparse.Namespace) -> int:
     from quad_ctrl.controllers import CONTROLLERS
     from quad_ctrl.disturbances import DISTURBANCES
+    from quad_ctrl.outputs import strictjson  # lazily: numpy is heavy at start-up
     from quad_ctrl.paths import shipped_scenarios
     from quad_ctrl.vehicle import shipped_vehicles
 
@@ -26,7 +26,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
     # plugins whose import raised: skipped (and reported once on stderr), the rest works
     plugin_errors = CONTROLLERS.errors + DISTURBANCES.errors
     if args.json:
-        print(json.dumps({**data, "plugin_errors": plugin_errors}))
+        print(strictjson.dumps({**data, "plugin_errors": plugin_errors}))
         return EXIT_OK
     for key, names in data.items():
         print(f"{key}:")
@@ -39,11 +39,15 @@ def _cmd_list(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from quad_ctrl.resources import check_model, estimate_run
+    from quad_ctrl.cli.run import print_vehicle_notes
+    from quad_ctrl.resources import estimate_run
     from quad_ctrl.scenario import load_scenario
+    from quad_ctrl.sim.dryrun import preflight
 
     sc = load_scenario(args.scenario)
-    check_model(sc)  # MuJoCo's compiler, from the MjSpec, without stepping
+    print_vehicle_notes(sc)
+    # what the run computes before its first step: compile, authority, each run set up
+    preflight(sc, [c.label for c in sc.controllers], set_up=True)
     labels = ", ".join(f"{c.label} ({c.name})" for c in sc.controllers)
     est = estimate_run(sc, len(sc.controllers))
     print(

@@ -28,16 +28,26 @@ def _target_file(option: str, value: str, suffixes: tuple[str, ...]) -> Path:
     return path
 
 
+def print_vehicle_notes(sc: object) -> None:
+    """The vehicle's warnings, and for a file not shipped its rotor layout as read (stderr)."""
+    info = getattr(sc, "vehicle_info", None)
+    if info is None:
+        return
+    for warning in info.warnings:
+        print(f"quad-ctrl: warning: vehicle {info.model}: {warning}", file=sys.stderr)
+    if not info.shipped:
+        print(f"quad-ctrl: vehicle {info.model}: {info.layout_text()}", file=sys.stderr)
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from quad_ctrl import mjlog, signals
     from quad_ctrl.outputs import OutputDir, format_table, write_csvs, write_summary
-    from quad_ctrl.resources import check_model, check_run
+    from quad_ctrl.resources import check_run
     from quad_ctrl.runner import Simulation
     from quad_ctrl.scenario import load_scenario
 
     sc = load_scenario(args.scenario, vehicle=args.vehicle)
-    for warning in sc.vehicle_info.warnings if sc.vehicle_info is not None else ():
-        print(f"quad-ctrl: warning: vehicle {sc.vehicle_info.model}: {warning}", file=sys.stderr)
+    print_vehicle_notes(sc)
     if args.seed is not None:
         sc = dataclasses.replace(sc, file=sc.file.model_copy(update={"seed": args.seed}))
     labels = args.controller or [c.label for c in sc.controllers]
@@ -47,7 +57,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
             raise ConfigError(f"--controller {escape_text(lab)}: given twice")
         seen.add(lab)
         sc.controller(lab)  # unknown label: ConfigError listing the valid ones
-    check_model(sc)  # what MuJoCo's compiler refuses, before any folder is made
+    from quad_ctrl.sim.dryrun import preflight
+
+    # compile, authority: what validate checks too, before any folder is made
+    authority = preflight(sc, labels)
     out_path = Path(args.out or Path("runs") / sc.name)
     check_run(sc, len(labels), rrd=bool(args.rrd), max_memory=args.max_memory, out_dir=out_path)
     rrd = _target_file("--rrd", args.rrd, (".rrd",)) if args.rrd else None
@@ -74,9 +87,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         rrd_tmp = out.stage_external(rrd, "--rrd") if rrd is not None else None
         video_tmp = out.stage_external(video, "--video") if video is not None else None
         from quad_ctrl.studies.acceptance import evaluate
-        from quad_ctrl.studies.authority import authority_report
 
-        authority = authority_report(sc)
         if authority is not None:
             for axis, a in authority["axes"].items():
                 if a["exceeded"]:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from quad_ctrl.cli.exits import EXIT_OK
@@ -11,7 +10,8 @@ from quad_ctrl.errors import ConfigError, escape_text
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from quad_ctrl.outputs import OutputDir, versions
+    from quad_ctrl.cli.run import print_vehicle_notes
+    from quad_ctrl.outputs import OutputDir, strictjson, versions
     from quad_ctrl.resources import check_sweep
     from quad_ctrl.studies.sweep import (
         _chunk_key,
@@ -24,6 +24,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     )
 
     sweep = load_sweep(args.sweep)
+    print_vehicle_notes(sweep.base)  # once: the base vehicle's warnings and rotor layout
     n_runs = total_runs(sweep.file)
     labels = list(sweep.file.controllers or [c.label for c in sweep.base.controllers])
     check_sweep(sweep, n_runs, len(labels), max_memory=args.max_memory)
@@ -69,7 +70,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
                 else None,
             },
         }
-        out.stage_text("summary.json", json.dumps(summary, indent=2, allow_nan=False) + "\n")
+        out.stage_text("summary.json", strictjson.dumps(summary, indent=2) + "\n")
         out.commit(keep=[_chunk_key(lab, c0) for lab, c0 in _sweep_jobs(sweep, n_runs)])
     for lab, st in stats.items():
         rate = st["success_rate"]

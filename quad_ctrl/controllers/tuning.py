@@ -45,6 +45,7 @@ from typing import Any
 
 import numpy as np
 
+from quad_ctrl.controllers.gain_checks import _check_zoh, achieved, zoh_bound
 from quad_ctrl.disturbances.relative import SCALABLE_FIELDS as SCALABLE_FIELDS
 from quad_ctrl.disturbances.relative import _jsonable
 from quad_ctrl.disturbances.relative import resolve_disturbance as resolve_disturbance
@@ -104,6 +105,29 @@ def _vec3(v: Any, key: str, where: Where) -> tuple[float, float, float]:
     raise ConfigError(
         f'{where(key)}: must be "vehicle" or three positive numbers [kg m^2] (got {v!r})'
     )
+
+
+def _numeric(v: Any) -> bool:
+    """A real number, or a list/tuple of them (bool excluded)."""
+    items = v if isinstance(v, tuple | list) else (v,)
+    return all(isinstance(x, int | float) and not isinstance(x, bool) for x in items)
+
+
+def _finite(v: Any) -> bool:
+    """A real number or sequence of them, all finite (a float of them does not overflow)."""
+    if not _numeric(v):
+        return True  # not a number: the parameter class reports it
+    items = v if isinstance(v, tuple | list) else (v,)
+    try:
+        return all(math.isfinite(float(x)) for x in items)
+    except OverflowError:  # an int too large for a float
+        return False
+
+
+def _has_zero(v: Any) -> bool:
+    """A number (or element) that is exactly zero: a tuned gain that underflowed."""
+    items = v if isinstance(v, tuple | list) else (v,)
+    return any(isinstance(x, int | float) and not isinstance(x, bool) and x == 0 for x in items)
 
 
 def _positive(body: dict[str, Any], key: str, where: Where, *, lo: float = 0.0) -> float:
@@ -191,8 +215,28 @@ def resolve_controller(
         body.pop("bandwidth")
         body.pop("damping")
         record.update({"bandwidth": wn, "damping": zeta})
-        _tune(name, body, np.asarray(j_nom, dtype=float), wn, zeta, where, record)
-    record["gains"] = {k: _jsonable(body[k]) for k in _gain_keys(name) if k in body}
+        given = {k for k in _gain_keys(name) if k in body}  # e.g. ki = 0 stays the user's
+        try:  # the run uses these very numbers: an overflow is refused here, never later
+            with np.errstate(all="raise"):
+                _tune(name, body, np.asarray(j_nom, dtype=float), wn, zeta, where, record)
+            gains = [body[k] for k in _gain_keys(name) if k in body and k not in given]
+            bad = "overflow" if not all(_finite(g) for g in gains) else None
+            if bad is None and any(_has_zero(g) for g in gains):
+                bad = "underflow to 0"
+        except FloatingPointError as exc:  # numpy: "overflow" or "underflow encountered ..."
+            bad = "underflow to 0" if "underflow" in str(exc) else "overflow"
+        except (OverflowError, ZeroDivisionError):
+            bad = "overflow"
+        if bad is not None:
+            raise ConfigError(
+                f"{where('bandwidth')}: bandwidth = {wn!r} rad/s with damping = {zeta!r} and "
+                f"the nominal inertia {list(j_nom)} kg m^2 gives gains beyond floating point "
+                f"({bad}); {'lower' if bad == 'overflow' else 'raise'} the bandwidth"
+            )
+    # raw gains that are not numbers are reported by the parameter class, not recorded here
+    record["gains"] = {
+        k: _jsonable(body[k]) for k in _gain_keys(name) if k in body and _numeric(body[k])
+    }
     ach = achieved(name, body, np.asarray(j_nom, dtype=float))
     if ach is not None:
         record["achieved"] = ach
@@ -279,97 +323,3 @@ def _tune(
         # at exactly zeta = 1/sqrt(2) q_rate is 0; the schema needs > 0: a hair above
         q_rate = np.maximum(r * j**2 * wn**2 * (4 * zeta**2 - 2), 1e-12 * r * j**2 * wn**2)
         body["q_rate"] = tuple(float(x) for x in q_rate)
-
-
-def achieved(name: str, body: dict[str, Any], j: np.ndarray) -> dict[str, Any] | None:
-    """Natural frequency [rad/s] and damping [-] per axis of the small-angle loop on ``j``."""
-    try:
-        if name in ("hinf", "composite"):
-            k = np.full(3, 2.0 * float(body["b"]))
-            c = np.full(3, float(body["a"]))
-        elif name == "geometric":
-            k = np.full(3, float(body["k_R"]))
-            c = np.full(3, float(body["k_Omega"]))
-        elif name == "pid":
-            k = np.asarray(body["kp"], dtype=float)
-            c = np.asarray(body["kd"], dtype=float)
-        elif name == "lqr":
-            gain = _lqr_gain(body, j)
-            k, c = np.diag(gain[:, :3]), np.diag(gain[:, 3:])
-        else:
-            return None
-    except (KeyError, TypeError, ValueError, np.linalg.LinAlgError):
-        return None  # the parameter class reports the bad gains
-    if k.shape != (3,) or c.shape != (3,) or not (np.all(k > 0) and np.all(c > 0)):
-        return None
-    wn = np.sqrt(k / j)
-    zeta = c / (2.0 * np.sqrt(k * j))
-    return {
-        ax: {"bandwidth": float(wn[i]), "damping": float(zeta[i])} for i, ax in enumerate("xyz")
-    }
-
-
-def _lqr_gain(body: dict[str, Any], j: np.ndarray) -> np.ndarray:
-    import scipy.linalg
-
-    a = np.zeros((6, 6))
-    a[0:3, 3:6] = np.eye(3)
-    b = np.zeros((6, 3))
-    b[3:6, :] = np.diag(1.0 / j)
-    q = np.diag([*body["q_att"], *body["q_rate"]])
-    r = np.diag(body["r"])
-    pm = scipy.linalg.solve_continuous_are(a, b, q, r)
-    return np.linalg.solve(r, b.T @ pm)
-
-
-def zoh_bound(
-    name: str, body: dict[str, Any], j_plant: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, str] | None:
-    """Largest stable control period per axis 2 J_j / c_j [s], the rate gains c_j, the key."""
-    j_nom = np.asarray(body.get("inertia_nominal", _DEFAULT_J.get(name, (1, 1, 1))), dtype=float)
-    try:
-        if name in ("hinf", "composite"):
-            c, key = np.full(3, float(body["a"])), "a"
-        elif name == "geometric":
-            c, key = np.full(3, float(body["k_Omega"])), "k_Omega"
-        elif name == "pid":
-            c, key = np.asarray(body["kd"], dtype=float), "kd"
-        elif name == "lqr":
-            c, key = np.diag(_lqr_gain(body, j_nom)[:, 3:]), "q_rate"
-        else:
-            return None
-    except (KeyError, TypeError, ValueError, np.linalg.LinAlgError):
-        return None
-    if c.shape != (3,) or not np.all(c > 0) or not np.all(np.isfinite(c)):
-        return None
-    return 2.0 * j_plant / c, c, key
-
-
-def _check_zoh(
-    name: str,
-    body: dict[str, Any],
-    j_plant: np.ndarray,
-    period: float,
-    where: Where,
-    tuned: bool,
-    vehicle: str,
-) -> None:
-    res = zoh_bound(name, body, j_plant)
-    if res is None:
-        return
-    bound, gains, key = res
-    i = int(np.argmin(bound))
-    if period > bound[i]:
-        c = gains[i]
-        how = (
-            "the tuned gains (lower the bandwidth)"
-            if tuned
-            else "the raw gains (state the "
-            "gains as bandwidth and damping so they follow the vehicle's inertia)"
-        )
-        raise ConfigError(
-            f"{where('bandwidth' if tuned else key)}: rate gain {c:.4g} N m s/rad about {'xyz'[i]} "
-            f"cannot be stable at control.period = {period:g} s on vehicle {vehicle}: the "
-            f"zero-order-hold bound 2 J / c = {bound[i]:.4g} s (J = {j_plant[i]:.4g} kg m^2) is "
-            f"shorter; {how}"
-        )

@@ -89,6 +89,18 @@ def controller_style(index: int) -> dict[str, Any]:
     }
 
 
+#: largest magnitude an axis range is computed with [axis unit]: finite data beyond it (up to
+#: 1.8e308) would overflow span arithmetic to inf, which matplotlib refuses as a limit
+TAME = 1e300
+
+
+def finite_values(values: Sequence[ArrayLike]) -> NDArray[np.float64]:
+    """The finite values of ``values``, pooled and clipped to +-:data:`TAME` (for ranges)."""
+    pooled = [np.ravel(np.asarray(v, dtype=float)) for v in values]
+    x = np.concatenate(pooled) if pooled else np.zeros(0)
+    return np.clip(x[np.isfinite(x)], -TAME, TAME)
+
+
 def bulk_limits(
     values: Sequence[ArrayLike], *, include: Sequence[float] = (), margin: float = MARGIN
 ) -> tuple[float, float]:
@@ -106,16 +118,18 @@ def bulk_limits(
     Returns:
         ``(low, high)`` with ``high > low`` [axis unit]; ``(-1, 1)`` without finite data.
     """
-    pooled = [np.ravel(np.asarray(v, dtype=float)) for v in values]
-    x = np.concatenate(pooled) if pooled else np.zeros(0)
-    x = x[np.isfinite(x)]
+    x = finite_values(values)
     if x.size == 0:
         return (-1.0, 1.0)
     p_lo, p_hi = (float(v) for v in np.percentile(x, PERCENTILES))
     reach = REACH * (p_hi - p_lo)
     lo, hi = max(float(x.min()), p_lo - reach), min(float(x.max()), p_hi + reach)
     for v in include:
-        lo, hi = min(lo, float(v)), max(hi, float(v))
+        if np.isfinite(v):
+            lo, hi = (
+                min(lo, float(np.clip(v, -TAME, TAME))),
+                max(hi, float(np.clip(v, -TAME, TAME))),
+            )
     span = hi - lo
     if span <= 1e-12 * max(1.0, abs(lo), abs(hi)):
         pad = max(abs(lo) * 0.05, 1e-6)
@@ -215,12 +229,13 @@ def bulk_ylim_with_inset(
         keep = {k: v for k, v in kw.items() if k not in ("label", "markevery", "marker")}
         inset.plot(xa[sel], ya[sel], **keep)
         y_full.append(ya[sel])
-    pooled = np.concatenate(y_full) if y_full else np.zeros(0)
-    pooled = pooled[np.isfinite(pooled)]
+    pooled = finite_values(y_full)
     if pooled.size:
         a, b = float(pooled.min()), float(pooled.max())
-        pad = 0.06 * (b - a) if b > a else 1e-6
+        pad = 0.06 * (b - a) if b > a else max(abs(a) * 0.05, 1e-6)
         inset.set_ylim(a - pad, b + pad)
+    if not x_hi > x_first:  # one sample (a run that ended at once): a range around it
+        x_hi = x_first + max(abs(x_first) * 1e-3, 1e-9)
     inset.set_xlim(x_first, x_hi)
     inset.axhspan(lo, hi, color="0.85", zorder=0, lw=0)
     inset.tick_params(labelsize=6, pad=1)
@@ -304,15 +319,13 @@ def shared_bin_edges(
         ``(edges, n_below, n_above)``: the edges, and how many pooled finite values lie below
         the first or above the last edge (the caller clips them into the end bins and says so).
     """
-    pooled = [np.ravel(np.asarray(v, dtype=float)) for v in values]
-    x = np.concatenate(pooled) if pooled else np.zeros(0)
-    x = x[np.isfinite(x)]
+    x = finite_values(values)
     if x.size == 0:
         return np.linspace(0.0, 1.0, bins + 1), 0, 0
     lo, hi = (float(v) for v in np.percentile(x, PERCENTILES))
     if hi <= lo:
         lo, hi = float(x.min()), float(x.max())
-    if hi <= lo:
+    if hi - lo <= 1e-12 * max(1.0, abs(lo), abs(hi)):  # one value, or below float resolution
         pad = max(abs(lo) * 0.05, 1e-9)
         lo, hi = lo - pad, hi + pad
     edges = np.linspace(lo, hi, bins + 1)

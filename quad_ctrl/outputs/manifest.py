@@ -14,6 +14,7 @@ from typing import Any
 
 from quad_ctrl.errors import OutputError, escape_text
 from quad_ctrl.locking import LOCK_NAME, MARKER, temp_pattern
+from quad_ctrl.outputs import strictjson
 from quad_ctrl.outputs.fileio import _fsync_write
 
 __all__ = ["MANIFEST"]
@@ -46,7 +47,7 @@ class _ManifestMixin:
             self.extra = {
                 k: v for k, v in data.items() if k not in ("format", "files", "dirs", "external")
             }
-        except (OSError, ValueError, AttributeError, TypeError, OutputError):
+        except (OSError, ValueError, AttributeError, TypeError, RecursionError, OutputError):
             raise self._err(
                 f"{MANIFEST} is unreadable; remove it or choose another folder"
             ) from None
@@ -105,5 +106,5 @@ class _ManifestMixin:
             **self.extra,
         }
         tmp = self.path / f".quad_ctrl-outputs.{MARKER}.partial.json"
-        _fsync_write(tmp, (json.dumps(data, indent=2, allow_nan=False) + "\n").encode())
+        _fsync_write(tmp, (strictjson.dumps(data, indent=2) + "\n").encode())
         os.replace(tmp, self.path / MANIFEST)

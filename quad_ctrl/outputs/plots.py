@@ -186,6 +186,10 @@ def load_run_dir(run_dir: Path) -> tuple[dict[str, Series], dict[str, Any]]:
             raise ValueError("no runs")
     except ConfigError as exc:
         raise OutputError(str(exc)) from None
+    except RecursionError:
+        raise OutputError(
+            f"{escape_text(summary_path)}: unreadable summary (nested too deep)"
+        ) from None
     except (ValueError, KeyError, TypeError) as exc:
         raise OutputError(
             f"{escape_text(summary_path)}: unreadable summary ({escape_text(exc)})"

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import platform
 from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
 
+from quad_ctrl.outputs import strictjson
 from quad_ctrl.runner import RunResult
 from quad_ctrl.scenario import Scenario
 
@@ -33,10 +33,9 @@ def versions() -> dict[str, str]:
 
 
 def _jsonable(x: Any) -> Any:
+    """Arrays as lists; a non-finite number stays, for strictjson to write as null + reason."""
     if isinstance(x, np.ndarray):
         return [float(v) for v in x]
-    if isinstance(x, float) and not np.isfinite(x):
-        return None
     return x
 
 
@@ -102,7 +101,7 @@ def write_summary(
             summary["artifacts"] = artifacts
     if extra:
         summary.update(extra)
-    text = json.dumps(summary, indent=2, allow_nan=False) + "\n"
+    text = strictjson.dumps(summary, indent=2) + "\n"  # null + <key>_reason, never NaN
     out.stage_text("summary.json", text)  # staged last, so renamed last
     out.commit()
     return names

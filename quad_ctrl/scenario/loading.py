@@ -131,6 +131,14 @@ def scenario_from_data(
         except ValidationError as exc:
             errors += validation_messages(exc, source, text, ("controllers", label), data=body)
             continue
+        except (ArithmeticError, TypeError, ValueError, RecursionError) as exc:
+            # a check in the parameter class (a plugin's too) that broke on a value
+            errors.append(
+                f"{_where(source, text, ('controllers', label))}: controllers.{label}: the "
+                f"parameters are refused ({type(exc).__name__}: {_short(str(exc))}); check the "
+                "magnitudes of the gains"
+            )
+            continue
         ctrls.append(ControllerSpec(label, name, cls, params, tuning))
     d_tables = top.disturbances if top is not None else data.get("disturbances", ())
     dists = []
@@ -155,6 +163,12 @@ def scenario_from_data(
             params = cls.Params.model_validate(dict(table))
         except ValidationError as exc:
             errors += validation_messages(exc, source, text, ("disturbances", i), data=dict(table))
+            continue
+        except (ArithmeticError, TypeError, ValueError, RecursionError) as exc:
+            errors.append(
+                f"{_where(source, text, ('disturbances',))}: disturbances[{i}]: the parameters "
+                f"are refused ({type(exc).__name__}: {_short(str(exc))})"
+            )
             continue
         if params.t_end is not None and params.t_end <= params.t_start:
             errors.append(

@@ -121,7 +121,7 @@ def _check_plant(top: ScenarioFile, source: str, text: str, vinfo: Any = None) -
 
 def _check_limits(top: ScenarioFile, source: str, text: str, vinfo: Any = None) -> None:
     """Bounds MuJoCo's compiler and the step cap impose (see quad_ctrl.resources)."""
-    from quad_ctrl.resources import MJ_MINVAL, check_steps
+    from quad_ctrl.resources import MJ_MAXVAL, MJ_MINVAL, check_steps
 
     plant = top.plant
     j = _plant_inertia(top, vinfo)
@@ -131,6 +131,12 @@ def _check_limits(top: ScenarioFile, source: str, text: str, vinfo: Any = None) 
             f"{_where(source, text, tuple(key.split('.')))}: {key}: plant inertia {list(j)} "
             f"kg m^2 has a component below MuJoCo's mjMINVAL = {MJ_MINVAL:g} kg m^2 (the "
             "compiler refuses it)"
+        )
+    if max(j) > MJ_MAXVAL:
+        raise ConfigError(
+            f"{_where(source, text, tuple(key.split('.')))}: {key}: plant inertia {list(j)} "
+            f"kg m^2 has a component above MuJoCo's mjMAXVAL = {MJ_MAXVAL:g} (values beyond it "
+            "are MuJoCo's sign of a diverged simulation)"
         )
     n_ctrl = math.floor(top.duration / top.control.period + 1e-9)
     n_steps = n_ctrl * round(top.control.period / top.physics.timestep)

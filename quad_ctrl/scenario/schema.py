@@ -11,7 +11,7 @@ from typing import Any
 
 from pydantic import Field, model_validator
 
-from quad_ctrl.scenario.schema_common import NonNeg, Positive, _Strict
+from quad_ctrl.scenario.schema_common import NonNeg, Positive, _Strict, whole_steps_error
 from quad_ctrl.scenario.schema_flight import (
     POSITION_REFERENCES,
     Altitude,
@@ -129,11 +129,18 @@ class ScenarioFile(_Strict):
     @model_validator(mode="after")
     def _timing(self) -> ScenarioFile:
         ratio = self.control.period / self.physics.timestep
-        if abs(ratio - round(ratio)) > 1e-9 * ratio or round(ratio) < 1:
+        if not math.isfinite(ratio) or abs(ratio - round(ratio)) > 1e-9 * ratio or ratio < 0.5:
             raise ValueError(
                 f"@control.period: {self.control.period} s is not a whole multiple of "
                 f"physics.timestep = {self.physics.timestep} s"
             )
+        for key, value in (
+            ("rotors.delay", self.rotors.delay),
+            ("sensors.delay", self.sensors.delay),
+        ):
+            msg = whole_steps_error(value, self.physics.timestep)
+            if msg is not None:
+                raise ValueError(f"@{key}: {msg}")
         if self.duration < self.control.period:
             raise ValueError(
                 f"@duration: {self.duration} s is shorter than "

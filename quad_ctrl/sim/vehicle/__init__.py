@@ -100,7 +100,6 @@ from quad_ctrl.sim.vehicle.quadmodel import _drag as _drag
 from quad_ctrl.sim.vehicle.quadmodel import _k_flap as _k_flap
 from quad_ctrl.sim.vehicle.quadmodel import _meta as _meta
 from quad_ctrl.sim.vehicle.quadmodel import _numeric as _numeric
-from quad_ctrl.sim.vehicle.resolve import _INCLUDE as _INCLUDE
 from quad_ctrl.sim.vehicle.resolve import _Resolved as _Resolved
 from quad_ctrl.sim.vehicle.resolve import model_sha256 as model_sha256
 from quad_ctrl.sim.vehicle.resolve import resolve_vehicle as resolve_vehicle

@@ -66,10 +66,11 @@ def build_model(
         timestep: physics step [s] (default: the file's).
         integrator: ``"RK4"``, ``"Euler"``, ``"implicit"`` or ``"implicitfast"``.
         rotor_time_constant: first-order motor lag [s] (0: none; default: the file's).
-        rotor_delay: transport delay of the rotor commands [s], rounded to whole physics steps
-            (MuJoCo actuator ``delay`` with an ``nsample`` history buffer).
+        rotor_delay: transport delay of the rotor commands [s], a whole number of physics
+            steps (MuJoCo actuator ``delay`` with an ``nsample`` history buffer; ValueError
+            otherwise).
         sensor_delay: delay of the gyro, accelerometer and attitude sensor [s] (whole steps;
-            MuJoCo sensor ``delay`` with an ``nsample`` history).
+            MuJoCo sensor ``delay`` with an ``nsample`` history; ValueError otherwise).
         payload_mass: a point payload [kg] added as a welded child body ``payload``.
         payload_offset: its position in the body frame, from the vehicle's CoM [m].
 
@@ -217,7 +218,18 @@ def _build(
         spec.option.timestep = timestep
     if integrator is not None:
         spec.option.integrator = _INTEGRATORS[integrator]
-    h = spec.option.timestep
+    h = float(spec.option.timestep)
+    if not (np.isfinite(h) and h > 0):
+        raise ConfigError(
+            f"{ck.path}: physics time step {h!r} s (the file's <option timestep>, or the "
+            "timestep given) must be a positive number"
+        )
+    from quad_ctrl.scenario.schema_common import whole_steps_error
+
+    for what, value in (("rotor_delay", rotor_delay), ("sensor_delay", sensor_delay)):
+        msg = whole_steps_error(value, h)
+        if msg is not None:
+            raise ValueError(f"{what}: {msg}")
     for name in ROTORS:
         act = spec.actuator(name)
         if rotor_time_constant is not None:
@@ -341,6 +353,6 @@ def _site_pos(spec: mujoco.MjSpec, name: str) -> F64:
 @functools.lru_cache(maxsize=1)
 def base_inertia() -> tuple[float, float, float]:
     """The shipped ``quadrotor``'s diagonal inertia [kg m^2] (x, y, z)."""
-    spec = mujoco.MjSpec.from_file(str(models_dir() / "quadrotor" / "quadrotor.xml"))
+    spec = _load_spec(models_dir() / "quadrotor" / "quadrotor.xml")
     j = [float(v) for v in spec.body("quad").inertia]
     return (j[0], j[1], j[2])

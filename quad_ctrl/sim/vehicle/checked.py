@@ -14,6 +14,7 @@ import numpy as np
 
 from quad_ctrl.errors import ConfigError
 from quad_ctrl.sim.vehicle.checks import (
+    _check_finite,
     _check_rotors,
     _check_sensor,
     _find_body,
@@ -56,6 +57,7 @@ def _check_file(label: str, path: Path, sha: str, names_json: str) -> _Checked:
     for key in list(spec.keys):  # the testbed makes its own hover keyframe
         spec.delete(key)
     m = _compile(spec, path)
+    _check_finite(m, path)
     body = _find_body(spec, m, nm, path)
     bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body)
     ids = _check_rotors(m, nm, bid, path)

@@ -273,3 +273,49 @@ def _check_sensor(
             "frame (reftype); the testbed needs world-frame readings"
         )
     return sid
+
+
+#: compiled-model arrays the testbed computes with, and the kind of element each row belongs to
+_FINITE_ARRAYS = (
+    ("actuator_gear", mujoco.mjtObj.mjOBJ_ACTUATOR),
+    ("actuator_ctrlrange", mujoco.mjtObj.mjOBJ_ACTUATOR),
+    ("actuator_forcerange", mujoco.mjtObj.mjOBJ_ACTUATOR),
+    ("actuator_gainprm", mujoco.mjtObj.mjOBJ_ACTUATOR),
+    ("actuator_biasprm", mujoco.mjtObj.mjOBJ_ACTUATOR),
+    ("actuator_dynprm", mujoco.mjtObj.mjOBJ_ACTUATOR),
+    ("body_pos", mujoco.mjtObj.mjOBJ_BODY),
+    ("body_quat", mujoco.mjtObj.mjOBJ_BODY),
+    ("body_ipos", mujoco.mjtObj.mjOBJ_BODY),
+    ("body_iquat", mujoco.mjtObj.mjOBJ_BODY),
+    ("body_mass", mujoco.mjtObj.mjOBJ_BODY),
+    ("body_inertia", mujoco.mjtObj.mjOBJ_BODY),
+    ("site_pos", mujoco.mjtObj.mjOBJ_SITE),
+    ("site_quat", mujoco.mjtObj.mjOBJ_SITE),
+    ("geom_size", mujoco.mjtObj.mjOBJ_GEOM),
+    ("geom_pos", mujoco.mjtObj.mjOBJ_GEOM),
+    ("sensor_noise", mujoco.mjtObj.mjOBJ_SENSOR),
+)
+
+
+def _check_finite(m: mujoco.MjModel, path: Any) -> None:
+    """Refuse a compiled model with a NaN or infinite number the testbed would compute with.
+
+    MuJoCo's compiler accepts ``gear="0 0 1 0 0 inf"`` or ``ctrlrange="0 inf"``; the allocation,
+    the hover thrusts and the authority LP would then see them.
+    """
+    for name, obj in _FINITE_ARRAYS:
+        arr = np.asarray(getattr(m, name), dtype=float)
+        bad = np.argwhere(~np.isfinite(arr))
+        if bad.size:
+            row = int(bad[0][0])
+            label = mujoco.mj_id2name(m, obj, row) or f"#{row} (unnamed)"
+            raise ConfigError(
+                f"{path}: {name.split('_')[0]} {label!r}: {name.split('_', 1)[1]} "
+                f"{np.array2string(arr[row], separator=' ')} has a non-finite value"
+            )
+    for name in ("timestep", "gravity", "density", "viscosity", "wind", "magnetic"):
+        v = np.atleast_1d(np.asarray(getattr(m.opt, name), dtype=float))
+        if not np.all(np.isfinite(v)):
+            raise ConfigError(f"{path}: <option {name}> has a non-finite value {v.tolist()}")
+    if not m.opt.timestep > 0:
+        raise ConfigError(f"{path}: <option timestep> must be positive (got {m.opt.timestep})")

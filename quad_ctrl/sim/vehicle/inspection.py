@@ -92,4 +92,27 @@ def _inspect(label: str, path: str, names_json: str, sha: str, mount: str) -> Ve
         added=q.added,
         warnings=ck.warnings,
         shipped=label in SHIPPED_VEHICLES,
+        rotor_layout=_rotor_layout(q, ck.rotor_names),
     )
+
+
+def _rotor_layout(q: QuadModel, names: tuple[str, ...]) -> tuple[dict[str, Any], ...]:
+    """Which actuator of the file got which index, where it sits and how it spins."""
+    assert q.rotor_pos_body is not None
+    assert q.rotor_yaw_coefficient is not None
+    assert q.rotor_axis_body is not None
+    out = []
+    for i, name in enumerate(names):
+        k = float(q.rotor_yaw_coefficient[i])
+        up = float(q.rotor_axis_body[i][2]) >= 0  # spin seen from above, along the thrust axis
+        ccw = (k < 0) == up
+        out.append(
+            {
+                "index": i + 1,
+                "actuator": name,
+                "position_body": [float(v) for v in q.rotor_pos_body[i]],
+                "spin": "CCW" if ccw else "CW",
+                "yaw_coefficient": k,
+            }
+        )
+    return tuple(out)

@@ -1,8 +1,12 @@
-"""Loading an MJCF into an MjSpec and compiling it; missing mesh and texture assets dropped."""
+"""Loading an MJCF into an MjSpec and compiling it; missing mesh and texture assets dropped.
+
+The files are read by :func:`quad_ctrl.sim.vehicle.mjcf_files.read_mjcf` (bounded, regular files
+only) and parsed from memory, so MuJoCo never opens a file of its own.
+"""
 
 from __future__ import annotations
 
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 import mujoco
@@ -34,11 +38,12 @@ def _drop_missing_assets(spec: mujoco.MjSpec, path: Path) -> list[str]:
     base = Path(spec.modelfiledir or str(path.parent))
     warnings: list[str] = []
     missing_meshes = []
+    read = set(spec.assets)  # what read_mjcf read, by base name (MuJoCo's key)
     for mesh in list(spec.meshes):
         if not mesh.file:
             continue
         f = base / (spec.meshdir or "") / mesh.file
-        if not f.is_file():
+        if _key(mesh.file) not in read:
             missing_meshes.append((mesh, f))
     for mesh, f in missing_meshes:
         users = [g for g in spec.geoms if g.meshname == mesh.name]
@@ -60,17 +65,38 @@ def _drop_missing_assets(spec: mujoco.MjSpec, path: Path) -> list[str]:
         if not tex.file:
             continue
         f = base / (spec.texturedir or "") / tex.file
-        if not f.is_file():
+        if _key(tex.file) not in read:
             for mat in spec.materials:
                 mat.textures = ["" if t == tex.name else t for t in mat.textures]
             spec.delete(tex)
             warnings.append(f"texture asset {f} is missing: dropped (visual only)")
+    # anything else naming a file must have been read: MuJoCo would open it itself
+    others = [(t, t.cubefiles, spec.texturedir) for t in spec.textures]
+    others += [(h, [h.file], spec.meshdir) for h in spec.hfields]
+    others += [(k, [k.file], spec.meshdir) for k in spec.skins]
+    for el, names, sub in others:
+        kind = type(el).__name__.removeprefix("Mjs").lower()
+        for n in names:
+            if n and _key(n) not in read:
+                raise ConfigError(
+                    f"{path}: asset file {base / (sub or '') / n} of {kind} {el.name!r} is "
+                    "missing: it cannot be dropped (give the file, or remove the element)"
+                )
     return warnings
 
 
+def _key(name: str) -> str:
+    """MuJoCo's in-memory key of a file name: its base name."""
+    return PurePosixPath(str(name)).name
+
+
 def _load_spec(path: Path) -> mujoco.MjSpec:
+    """Parse ``path`` and the files it names from what :func:`read_mjcf` read (bounded)."""
+    from quad_ctrl.sim.vehicle.mjcf_files import read_mjcf
+
+    files = read_mjcf(path)
     try:
-        return mujoco.MjSpec.from_file(str(path))
+        return mujoco.MjSpec.from_string(files.xml, include=files.includes, assets=files.assets)
     except Exception as exc:  # MuJoCo raises ValueError with the parser's message
         raise ConfigError(f"{path}: not a valid MJCF file: {_oneline(exc)}") from None
 

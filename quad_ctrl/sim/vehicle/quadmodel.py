@@ -252,6 +252,9 @@ class VehicleInfo:
         k_flap [N m/(m/s)], drag_coefficient [N/(m/s)]: gust coefficients (None: unstated).
         added, warnings: what building adds and warns of.
         shipped: True for a shipped vehicle.
+        rotor_layout: per rotor (quad_ctrl's index 1..4): the file's actuator name, the site
+            position in the body frame [m], the spin ("CCW"/"CW" seen from above: a negative
+            yaw coefficient is a CCW rotor) and the signed yaw coefficient [m].
     """
 
     model: str
@@ -271,6 +274,7 @@ class VehicleInfo:
     added: tuple[str, ...]
     warnings: tuple[str, ...]
     shipped: bool
+    rotor_layout: tuple[dict[str, Any], ...] = ()
 
     def __hash__(self) -> int:
         return hash(
@@ -285,4 +289,17 @@ class VehicleInfo:
             "mass": self.mass,
             "inertia": list(self.inertia),
             "added": list(self.added),
+            **({} if self.shipped else {"rotor_layout": [dict(r) for r in self.rotor_layout]}),
         }
+
+    def layout_text(self) -> str:
+        """The rotor layout as read, one line (printed once for a file not shipped)."""
+        parts = [
+            f"rotor{r['index']} = {r['actuator']!r} at "
+            f"({', '.join(f'{v:+.4g}' for v in r['position_body'])}) m, {r['spin']}"
+            for r in self.rotor_layout
+        ]
+        return (
+            f"rotor layout as read (index = actuator in the file, site position in the body "
+            f"frame, spin seen from above, from the sign of the yaw gear): {'; '.join(parts)}"
+        )

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
-import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -61,25 +59,14 @@ def resolve_vehicle(
     return str(p), p
 
 
-_INCLUDE = re.compile(rb"<include\s+file\s*=\s*[\"']([^\"']+)[\"']")
-
-
 def model_sha256(path: Path) -> str:
-    """SHA-256 of an MJCF's text: the file, then every file it includes (depth first)."""
-    h = hashlib.sha256()
+    """SHA-256 of an MJCF's text: the file, then every file it includes (depth first).
 
-    def feed(p: Path, depth: int) -> None:
-        try:
-            blob = p.read_bytes()
-        except OSError:
-            return  # reported by the parser
-        h.update(blob)
-        if depth < 16:
-            for inc in _INCLUDE.findall(blob):
-                feed(p.parent / inc.decode("utf-8", "replace"), depth + 1)
+    Read bounded (:func:`quad_ctrl.sim.vehicle.mjcf_files.read_mjcf`, assets not read).
+    """
+    from quad_ctrl.sim.vehicle.mjcf_files import read_mjcf
 
-    feed(path, 0)
-    return h.hexdigest()
+    return read_mjcf(path, assets=False).sha256
 
 
 @dataclass(frozen=True)

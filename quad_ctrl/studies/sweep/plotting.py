@@ -69,7 +69,7 @@ def figures(out_dir: Path, sweep: Sweep) -> list[str]:
             for a, b in itertools.pairwise(edges):
                 m = sel & (x >= a) & (x <= b)
                 if m.any():
-                    centers.append(0.5 * (a + b))
+                    centers.append(0.5 * a + 0.5 * b)  # no overflow at +-1.8e308
                     rates.append(success[m].mean())
             ax.plot(centers, rates, label=lab, **figstyle.controller_style(k))
             curves[lab] = (np.array(centers), np.array(rates))

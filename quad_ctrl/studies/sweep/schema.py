@@ -159,6 +159,7 @@ def load_sweep(path: str | Path) -> Sweep:
     base = load_scenario(base_path)
     for lab in sf.controllers or ():
         base.controller(lab)
+    _check_delay_parameters(sf, base, src)
     total = total_runs(sf)  # counted from the grid sizes, before anything is materialised
     if total > MAX_RUNS:
         grids = [len(q.values or ()) for q in sf.parameters if q.dist == "grid"]
@@ -182,6 +183,31 @@ def load_sweep(path: str | Path) -> Sweep:
 
     check_model(base if sf.duration is None else _with_duration(base, sf.duration, src))
     return sweep
+
+
+#: keys the loop applies in whole physics steps (a draw between two steps is refused)
+WHOLE_STEP_KEYS = ("rotors.delay", "sensors.delay")
+
+
+def _check_delay_parameters(sf: SweepFile, base: Scenario, src: str) -> None:
+    """A swept delay must be a grid (or choice) of whole physics steps of the base scenario."""
+    from quad_ctrl.scenario.schema_common import whole_steps_error
+
+    h = base.file.physics.timestep
+    for i, q in enumerate(sf.parameters):
+        if q.key not in WHOLE_STEP_KEYS:
+            continue
+        where = f"{src}: parameters[{i}] ({q.key})"
+        if q.dist not in ("grid", "choice"):
+            raise ConfigError(
+                f"{where}: dist = {q.dist!r} draws delays between whole physics steps "
+                f"(physics.timestep = {h:.12g} s), which the loop cannot apply; give "
+                "dist = 'grid' with values that are whole multiples of the timestep"
+            )
+        for v in q.values or ():
+            msg = whole_steps_error(v, h)
+            if msg is not None:
+                raise ConfigError(f"{where}: values: {msg}")
 
 
 def _with_duration(base: Scenario, duration: float, src: str) -> Scenario:

@@ -1,0 +1,188 @@
+"""What validate accepts, the run can compute: refusals name the key and the value."""
+
+import json
+import subprocess
+import sys
+
+import matplotlib
+import numpy as np
+import pytest
+from conftest import PAPER, SCENARIOS
+
+from quad_ctrl.errors import ConfigError, OutputError
+from quad_ctrl.scenario import parse_scenario
+from quad_ctrl.scenario.schema_common import whole_steps_error
+from quad_ctrl.sim.dryrun import preflight
+
+ROTOR_FAULT = (SCENARIOS / "rotor_fault.toml").read_text()
+
+
+def _refused(text, *needles):
+    with pytest.raises(ConfigError) as exc:
+        parse_scenario(text, "s.toml")
+    msg = str(exc.value)
+    for n in needles:
+        assert n in msg, msg
+    return msg
+
+
+def test_a_gain_that_is_not_a_number_is_refused_naming_key_and_value():
+    text = PAPER.read_text().replace("a = 2.1708", 'a = "x"', 1)
+    _refused(text, "controllers.hinf.a", "'x'")
+
+
+def test_a_bandwidth_whose_gains_overflow_is_refused_naming_it():
+    text = ROTOR_FAULT.replace("bandwidth = 7.0", "bandwidth = 1e300", 1)
+    _refused(text, "controllers.hinf.bandwidth", "1e+300", "overflow")
+
+
+@pytest.mark.parametrize(
+    ("key", "old", "new", "nearest"),
+    [
+        ("rotors.delay", "delay = 0.002 ", "delay = 0.0025 ", ("0.002 s", "0.003 s")),
+        ("rotors.delay", "delay = 0.002 ", "delay = 0.0004 ", ("0 s", "0.001 s")),
+    ],
+)
+def test_a_delay_between_physics_steps_is_refused_with_the_nearest_valid_values(
+    key, old, new, nearest
+):
+    assert old in ROTOR_FAULT
+    _refused(ROTOR_FAULT.replace(old, new, 1), key, new.split("=")[1].strip(), *nearest)
+
+
+def test_a_sensor_delay_between_physics_steps_is_refused():
+    text = PAPER.read_text().replace('latency = "none"', 'latency = "none"\ndelay = 0.0025', 1)
+    _refused(text, "sensors.delay", "0.0025", "0.002 s", "0.003 s")
+
+
+def test_whole_step_delays_pass_within_a_relative_tolerance():
+    assert whole_steps_error(0.003, 0.001) is None  # 2.9999999999999996 steps in binary
+    assert whole_steps_error(0.0, 0.001) is None
+    assert whole_steps_error(0.002 * (1 + 1e-12), 0.001) is None
+    assert whole_steps_error(0.002 * (1 + 1e-6), 0.001) is not None
+    sc = parse_scenario(ROTOR_FAULT.replace("delay = 0.002 ", "delay = 0.003 ", 1), "s.toml")
+    assert sc.file.rotors.delay == 0.003
+
+
+def _sweep(tmp_path, param):
+    base = tmp_path / "rf.toml"
+    base.write_text(ROTOR_FAULT.replace("duration = 6.0", "duration = 2.1"))
+    p = tmp_path / "sw.toml"
+    p.write_text(
+        f'name = "d"\nbase = "rf.toml"\nseed = 0\nruns = 2\ncontrollers = ["hinf"]\n'
+        f"[[parameters]]\n{param}\n"
+    )
+    return p
+
+
+def test_a_swept_delay_must_be_a_grid_of_whole_steps(tmp_path):
+    from quad_ctrl.studies.sweep.schema import load_sweep
+
+    with pytest.raises(ConfigError, match=r"rotors\.delay.*uniform"):
+        load_sweep(_sweep(tmp_path, 'key = "rotors.delay"\ndist = "uniform"\nlow = 0\nhigh = 0.01'))
+    with pytest.raises(ConfigError, match=r"0\.0015 s is 1\.5 physics steps"):
+        load_sweep(
+            _sweep(tmp_path, 'key = "sensors.delay"\ndist = "grid"\nvalues = [0.001, 0.0015]')
+        )
+    sw = load_sweep(
+        _sweep(tmp_path, 'key = "rotors.delay"\ndist = "grid"\nvalues = [0.0, 0.001, 0.003]')
+    )
+    assert sw.file.parameters[0].values == (0.0, 0.001, 0.003)
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in SCENARIOS.glob("*.toml")))
+def test_every_shipped_scenario_sets_up_without_stepping(name):
+    sc = parse_scenario((SCENARIOS / f"{name}.toml").read_text(), str(SCENARIOS / f"{name}.toml"))
+    authority = preflight(sc, [c.label for c in sc.controllers], set_up=True)
+    if sc.file.vehicle.actuation == "rotors":
+        assert authority is not None
+        assert all(a["authority"] > 0 for a in authority["axes"].values())
+    else:
+        assert authority is None
+
+
+def test_a_zero_time_step_in_the_file_is_refused(tmp_path):
+    from conftest import ROOT
+
+    from quad_ctrl.sim.vehicle import inspect_vehicle
+
+    text = (ROOT / "models" / "quadrotor" / "quadrotor.xml").read_text()
+    p = tmp_path / "q.xml"
+    p.write_text(text.replace('timestep="0.001"', 'timestep="0"', 1))
+    with pytest.raises(ConfigError, match="timestep"):
+        inspect_vehicle(str(p))
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
+@pytest.mark.parametrize(
+    "values",
+    [[-1e308, 1e308], [1e308] * 5, [np.nan, np.inf, -np.inf], [5e-324, 0.0], [], [3.0] * 4],
+)
+def test_figure_ranges_stay_finite_on_degenerate_data(tmp_path, values):
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from quad_ctrl.outputs import figstyle
+
+    y = np.array(values, dtype=float)
+    lo, hi = figstyle.bulk_limits([y])
+    edges, _, _ = figstyle.shared_bin_edges([y])
+    assert np.isfinite([lo, hi]).all() and hi > lo
+    assert np.isfinite(edges).all() and np.all(np.diff(edges) > 0)
+    fig, ax = plt.subplots()
+    t = np.arange(y.size, dtype=float)
+    ax.plot(t, y)
+    figstyle.bulk_ylim_with_inset(ax, [(t, y, {})])
+    ok = figstyle.finite_values([y])
+    counts, _ = np.histogram(np.clip(ok, edges[0], edges[-1]), bins=edges)
+    ax.stairs(counts, edges)
+    fig.savefig(tmp_path / "f.png")
+    plt.close(fig)
+    assert counts.sum() == np.isfinite(y).sum()
+
+
+def test_a_deeply_nested_summary_is_refused_by_plot(tmp_path):
+    from quad_ctrl.outputs.plots import load_run_dir
+
+    (tmp_path / "summary.json").write_text('{"runs":' + "[" * 100000 + "]" * 100000 + "}")
+    with pytest.raises(OutputError, match="nested too deep"):
+        load_run_dir(tmp_path)
+
+
+@pytest.mark.slow
+def test_validate_refuses_with_exit_2_and_no_traceback(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(ROTOR_FAULT.replace("delay = 0.002 ", "delay = 0.0025 ", 1))
+    try:
+        r = subprocess.run(
+            [sys.executable, "-m", "quad_ctrl.cli", "validate", str(bad)],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+    except subprocess.TimeoutExpired as exc:
+        pytest.fail(f"validate did not finish: {exc.stdout!r} {exc.stderr!r}")
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr and "rotors.delay" in r.stderr
+    assert json.dumps(r.stderr)  # printable
+
+
+def test_a_bandwidth_whose_gains_underflow_is_refused_naming_it():
+    text = ROTOR_FAULT.replace("bandwidth = 10.0", "bandwidth = 1e-300", 1)
+    _refused(text, "controllers.pid.bandwidth", "underflow")
+
+
+def test_a_gain_check_that_overflows_is_a_refusal_naming_the_controller():
+    # hinf's own check a c > b^2 J_max squares b: 1e308^2 is beyond floating point
+    text = PAPER.read_text().replace("b = 2.0", "b = 1e308", 1)
+    _refused(text, "controllers.hinf")
+
+
+def test_a_time_step_whose_ratio_overflows_is_refused_naming_control_period():
+    text = PAPER.read_text().replace("timestep = 0.001 ", "timestep = 1e-320 ", 1)
+    _refused(text, "control.period")
+
+
+def test_a_plant_inertia_beyond_mujocos_range_is_refused_naming_the_key():
+    text = PAPER.read_text().replace("inertia_scale = 1.4", "inertia_scale = 1e300", 1)
+    _refused(text, "plant.inertia_scale", "mjMAXVAL")
