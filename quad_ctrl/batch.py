@@ -42,6 +42,7 @@ def run_many(
     batch: bool = True,
     force_python: bool = False,
     poll: Callable[[], None] | None = None,
+    max_memory: int | None = None,
 ) -> list[dict[str, Any]]:
     """Metrics, termination and final attitude of each run of controller ``label``, in order.
 
@@ -52,6 +53,7 @@ def run_many(
         batch: False runs every run alone (B = 1), for comparisons.
         force_python: run the law through its numpy ``compute``.
         poll: called between windows of physics steps (signals).
+        max_memory: ``--max-memory`` [bytes], the budget of compiled-law state (run_loop).
     """
     outs = run_loop(
         [(sc, label) for sc in scenarios],
@@ -59,5 +61,6 @@ def run_many(
         batch=batch,
         force_python=force_python,
         poll=poll,
+        max_memory=max_memory,
     )
     return [outcome_row(o) for o in outs]

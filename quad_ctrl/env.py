@@ -21,6 +21,13 @@
 * the episode ends at the time limit (discount 1: truncated) or when the body rate leaves the
   scenario's envelope ``limits.omega_max`` (discount 0: terminated, like a run's
   ``out_of_envelope``).
+
+What it refuses (ValueError, nothing changed, the environment stays usable): an action of any
+shape but the action spec's (no broadcasting of a scalar, no ``(1, 3)``), a non-numeric or
+non-finite action, and construction arguments outside their range, named with the value
+(``time_limit`` a number of seconds >= one control period, or ``inf`` for none; ``seed`` an
+int or None; the task's keywords). After ``close()`` every ``reset``/``step`` raises
+RuntimeError.
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ from __future__ import annotations
 import collections
 import copy
 import dataclasses
+import os
 from typing import Any
 
 import mujoco
@@ -37,14 +45,50 @@ from dm_control.rl import control
 from dm_control.suite import base
 from dm_control.utils import rewards
 from dm_env import specs
+from numpy.typing import NDArray
 
 from quad_ctrl.model import QuadModel
+from quad_ctrl.resources import MAX_PHYSICS_STEPS
 from quad_ctrl.rotations import geodesic_angle
 from quad_ctrl.scenario import Scenario, load_scenario
 from quad_ctrl.sim.session import Session
 from quad_ctrl.sim.setup import plant_models
 
-__all__ = ["AttitudeTask", "QuadPhysics", "load"]
+__all__ = ["AttitudeTask", "QuadEnvironment", "QuadPhysics", "check_action", "load"]
+
+
+def _number(name: str, value: Any, *, low: float = 0.0, inf: bool = False, unit: str = "") -> float:
+    """``value`` as a float >= ``low`` (finite unless ``inf``); ValueError naming it."""
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_)
+    )
+    v = float(value) if ok else float("nan")
+    if not ok or np.isnan(v) or v < low or (v == float("inf") and not inf):
+        rng = f">= {low:g}{unit}" + (" (inf: none)" if inf else ", finite")
+        raise ValueError(f"{name}: must be a number {rng}, got {value!r}")
+    return v
+
+
+def check_action(action: Any, shape: tuple[int, ...], what: str) -> NDArray[np.float64]:
+    """``action`` as a float64 array of exactly ``shape``, finite; ValueError otherwise.
+
+    No broadcasting: a scalar or an array of shape (1, 3) is refused for shape (3,).
+    """
+    try:
+        raw = np.asarray(action)
+        if raw.dtype.kind not in "iuf":  # no strings, None, objects, booleans, complex
+            raise TypeError(raw.dtype)
+        a = np.array(raw, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(
+            f"{what}: action must be {len(shape)}-D numbers of shape {shape}, got "
+            f"{type(action).__name__} {str(action)[:60]!r}"
+        ) from None
+    if a.shape != shape:
+        raise ValueError(f"{what}: action must have shape {shape}, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{what}: action must be finite, got {a.tolist()}")
+    return a
 
 
 class QuadPhysics(Physics):
@@ -81,16 +125,22 @@ class AttitudeTask(base.Task):
         inertia_scale_range: tuple[float, float] = (1.0, 1.0),
         random: Any = None,
     ) -> None:
-        lo, hi = (float(v) for v in inertia_scale_range)
+        try:
+            lo, hi = (_number("inertia_scale_range", v) for v in inertia_scale_range)
+        except (TypeError, ValueError):
+            lo, hi = 0.0, -1.0
         if not (0 < lo <= hi < float("inf")):  # refused here, not at the first reset
             raise ValueError(
-                f"inertia_scale_range must be (low, high) with 0 < low <= high, finite; got "
-                f"{tuple(inertia_scale_range)}"
+                "inertia_scale_range: must be (low, high) with 0 < low <= high, finite; got "
+                f"{inertia_scale_range!r}"
             )
-        for name, v in (("max_initial_angle", max_initial_angle),
-                        ("max_initial_rate", max_initial_rate)):  # fmt: skip
-            if not 0 <= float(v) < float("inf"):
-                raise ValueError(f"{name} must be finite and >= 0, got {v}")
+        max_initial_angle = _number("max_initial_angle", max_initial_angle, unit=" rad")
+        if max_initial_angle > np.pi:
+            raise ValueError(
+                f"max_initial_angle: must be at most pi [rad] (a cone about the identity), "
+                f"got {max_initial_angle!r}"
+            )
+        max_initial_rate = _number("max_initial_rate", max_initial_rate, unit=" rad/s")
         super().__init__(random=random)
         self.scenario = scenario
         self.max_initial_angle = max_initial_angle
@@ -162,11 +212,9 @@ class AttitudeTask(base.Task):
 
     def before_step(self, action: np.ndarray, physics: QuadPhysics) -> None:
         """Give the action to the loop as the command of this control step."""
-        a = np.asarray(action, dtype=float)
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"non-finite action {a.tolist()}")
-        assert physics.session is not None
         spec = self.action_spec(physics)
+        a = check_action(action, spec.shape, spec.name)
+        assert physics.session is not None
         if isinstance(spec, specs.BoundedArray):
             a = np.clip(a, spec.minimum, spec.maximum)
         if self.rotors:
@@ -202,16 +250,79 @@ class AttitudeTask(base.Task):
         return float(att * (0.8 + 0.2 * rate))
 
 
+#: the keywords of :class:`AttitudeTask` that :func:`load` passes on
+_TASK_KEYS = ("inertia_scale_range", "max_initial_angle", "max_initial_rate")
+
+
+class QuadEnvironment(control.Environment):
+    """dm_control's Environment, checking actions up front and refusing use after close()."""
+
+    _closed = False
+
+    def _require_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("the environment is closed: make a new one with quad_ctrl.env.load")
+
+    def reset(self) -> Any:
+        """Start an episode (RuntimeError once closed)."""
+        self._require_open()
+        return super().reset()
+
+    def step(self, action: Any) -> Any:
+        """One control period; ValueError (nothing changed) for a bad action."""
+        self._require_open()
+        spec = self.action_spec()
+        check_action(action, spec.shape, spec.name)  # also when the step only resets
+        return super().step(action)
+
+    def close(self) -> None:
+        """Free the session; later reset/step raise RuntimeError (safe to call twice)."""
+        self._closed = True
+        self.physics.session = None
+        super().close()
+
+
 def load(
-    scenario: str = "paper",
+    scenario: str | os.PathLike[str] = "paper",
     *,
     seed: int | None = None,
     time_limit: float | None = None,
     **task_kwargs: Any,
-) -> control.Environment:
-    """A dm_control Environment for a scenario (file or shipped name)."""
+) -> QuadEnvironment:
+    """A dm_control Environment for a scenario (file or shipped name).
+
+    Args:
+        scenario: a shipped scenario name or a scenario file.
+        seed: seed of the task's random state (an int), or None.
+        time_limit: episode length [s], at least one control period (``inf``: no limit;
+            default: the scenario's duration).
+        **task_kwargs: :class:`AttitudeTask`'s keywords.
+
+    Raises:
+        ConfigError: the scenario is invalid. ValueError: an argument is out of range.
+    """
+    if seed is not None and (
+        isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer))
+    ):
+        raise ValueError(f"seed: must be an int or None, got {seed!r}")
+    if not isinstance(scenario, (str, os.PathLike)) or not str(scenario):
+        raise ValueError(
+            f"scenario: must be a shipped scenario name or a scenario file, got {scenario!r}"
+        )
+    unknown = sorted(set(task_kwargs) - set(_TASK_KEYS))
+    if unknown:
+        raise TypeError(f"unknown argument {unknown[0]!r}; valid: {', '.join(_TASK_KEYS)}")
     sc = load_scenario(scenario)  # a path, or a shipped name (the CLI's rule)
     sf = sc.file
+    if time_limit is not None:
+        time_limit = _number(
+            "time_limit", time_limit, low=sf.control.period, inf=True, unit=" s (a control period)"
+        )
+        if time_limit != float("inf") and time_limit / sf.physics.timestep > MAX_PHYSICS_STEPS:
+            raise ValueError(
+                f"time_limit: {time_limit!r} s is over {MAX_PHYSICS_STEPS:.0e} physics steps of "
+                f"{sf.physics.timestep} s (the cap of a run)"
+            )
     # the loop's own model of the plant (it steps rotor lag, delays and noise itself)
     model = copy.copy(plant_models([sc], batched=False)[0][0])
     if sf.vehicle.actuation == "torque" and sf.vehicle.torque_limit is not None:
@@ -222,7 +333,7 @@ def load(
     mujoco.mj_saveModel(model, None, buf)  # the compiled (MjSpec-edited) model, as MJB
     physics = QuadPhysics.from_byte_string(buf.tobytes())
     task = AttitudeTask(sc, random=seed, **task_kwargs)
-    return control.Environment(
+    return QuadEnvironment(
         physics,
         task,
         time_limit=time_limit if time_limit is not None else sf.duration,

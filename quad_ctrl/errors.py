@@ -9,6 +9,7 @@ __all__ = [
     "FolderLocked",
     "MixerError",
     "OutputError",
+    "PluginError",
     "QuadCtrlError",
     "ResourceLimitError",
     "UnknownPluginError",
@@ -52,6 +53,14 @@ class UnknownPluginError(ConfigError, KeyError):
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0]) if self.args else ""
+
+
+class PluginError(ConfigError):
+    """A plugin's own code raised (not a validation error) while its entry was checked (exit 2).
+
+    The message names the scenario key, the plugin and the exception; in a sweep it makes that
+    run ``controller_error`` instead of ending the sweep.
+    """
 
 
 class OutputError(QuadCtrlError):

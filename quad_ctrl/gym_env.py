@@ -14,13 +14,18 @@ the same physics, task, reward, randomisation and time limit.
   asks: torque in [-1, 1] per axis, a fraction of ``vehicle.torque_limit`` [N m]; rotor thrust in
   [0, 1], ``low + a (high - low)`` of the rotors' thrust range [N]. ``info["action_physical"]``
   and :meth:`AttitudeEnv.physical_action` give the action in N m or N. Actions outside the
-  space are clipped into it.
+  space are clipped into it; an action of another shape (a scalar, ``(1, 3)``) or a
+  non-finite one raises ValueError, and the environment stays usable.
 * ``terminated``: the body rate left the envelope ``limits.omega_max`` (the dm_control
   environment's discount 0); ``truncated``: the time limit (discount 1).
 * seeding: ``reset(seed=s)`` seeds the task's random state with ``s``, so its episode equals
   the first episode of ``quad_ctrl.env.load(scenario, seed=s)``; ``reset()`` draws the next one.
 * ``render_mode="rgb_array"``: the track camera with the video's overlays (test stand,
   disturbance arrow, reference axes); needs an OpenGL context (``MUJOCO_GL=egl``).
+
+* construction arguments are checked as :func:`quad_ctrl.env.load` checks them (ValueError
+  naming the argument and value); ``width``/``height`` are ints 1-4096 [px].
+* after :meth:`AttitudeEnv.close`, ``reset``/``step``/``render`` raise RuntimeError.
 
 Needs Gymnasium, the ``rl`` extra: ``pip install "quad_ctrl[rl]"``.
 """
@@ -40,7 +45,7 @@ import numpy as np
 from dm_env import specs
 from numpy.typing import NDArray
 
-from quad_ctrl.env import load
+from quad_ctrl.env import check_action, load
 
 __all__ = ["ENV_ID", "AttitudeEnv"]
 
@@ -81,6 +86,9 @@ class AttitudeEnv(gymnasium.Env):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r}: valid: None, 'rgb_array'")
+        for name, v in (("width", width), ("height", height)):
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 1 <= v <= 4096:
+                raise ValueError(f"{name}: must be an int 1-4096 [px], got {v!r}")
         self._env = load(scenario, seed=None, time_limit=time_limit, **task_kwargs)
         task = self._env.task
         sf = task.scenario.file
@@ -111,6 +119,7 @@ class AttitudeEnv(gymnasium.Env):
         self._size = (int(height), int(width))
         self._renderer: Any = None
         self._done = True
+        self._closed = False
 
     @property
     def dm_env(self) -> Any:
@@ -124,7 +133,7 @@ class AttitudeEnv(gymnasium.Env):
             action: a normalised action (clipped into the action space first).
         """
         space = self.action_space
-        a = np.clip(np.asarray(action, dtype=np.float64), space.low, space.high)
+        a = np.clip(check_action(action, space.shape, "AttitudeEnv"), space.low, space.high)
         if self.rotors:
             return self._low + a * (self._high - self._low)
         return a * self._high
@@ -149,6 +158,7 @@ class AttitudeEnv(gymnasium.Env):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, NDArray[np.float64]], dict[str, Any]]:
         """Start an episode; with ``seed``, the task's random state is seeded with it first."""
+        self._require_open()
         super().reset(seed=seed)
         if seed is not None:
             self._env.task.random.seed(seed)
@@ -159,7 +169,14 @@ class AttitudeEnv(gymnasium.Env):
     def step(
         self, action: NDArray[Any]
     ) -> tuple[dict[str, NDArray[np.float64]], float, bool, bool, dict[str, Any]]:
-        """One control period of the scenario with the (normalised) action."""
+        """One control period of the scenario with the (normalised) action.
+
+        Raises:
+            ValueError: the action's shape is not the action space's, or it is not finite
+                (nothing is stepped; the episode goes on).
+            RuntimeError: no episode is running, or the environment is closed.
+        """
+        self._require_open()
         if self._done:
             raise RuntimeError("the episode is over (or never started): call reset() first")
         u = self.physical_action(action)
@@ -171,6 +188,7 @@ class AttitudeEnv(gymnasium.Env):
 
     def render(self) -> NDArray[np.uint8] | None:
         """An RGB image (H, W, 3) of the vehicle with the overlays, or None without a mode."""
+        self._require_open()
         if self.render_mode is None:
             return None
         import mujoco
@@ -199,11 +217,19 @@ class AttitudeEnv(gymnasium.Env):
         )
         return r.render()
 
+    def _require_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("the environment is closed: make a new one")
+
     def close(self) -> None:
-        """Free the renderer (safe to call twice)."""
+        """Free the renderer and the episode; later use raises RuntimeError (safe twice)."""
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        if not self._closed:
+            self._closed = True
+            self._done = True
+            self._env.close()
 
 
 if ENV_ID not in gymnasium.registry:

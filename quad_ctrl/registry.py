@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import importlib.metadata
 from collections.abc import Callable, Iterator
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
-from quad_ctrl.errors import UnknownPluginError
+from quad_ctrl.errors import UnknownPluginError, escape_text
 
 __all__ = ["Registry"]
 
@@ -21,9 +21,16 @@ class Registry(Generic[T]):
         entry_point_group: importlib entry-point group scanned once, lazily, for plugins.
     """
 
-    def __init__(self, kind: str, entry_point_group: str | None = None) -> None:
+    def __init__(
+        self,
+        kind: str,
+        entry_point_group: str | None = None,
+        check: Callable[[Any], None] | None = None,
+    ) -> None:
         self.kind = kind
         self.entry_point_group = entry_point_group
+        #: raises (TypeError) for an entry point's object that cannot be a plugin of this kind
+        self.check = check
         self._items: dict[str, T] = {}
         self._origin: dict[str, str] = {}
         self._loaded_entry_points = entry_point_group is None
@@ -60,12 +67,17 @@ class Registry(Generic[T]):
         except Exception as exc:  # a broken installed distribution's metadata
             self._report("*", self.entry_point_group, "?", exc)
             return
+        from quad_ctrl.plugin_guard import quiet_stdout
+
         for ep in eps:
             if ep.name in self._items:
                 continue  # a plugin may not shadow a built-in; built-ins win
             dist = ep.dist.name if ep.dist else "?"
             try:
-                obj = ep.load()
+                with quiet_stdout():  # a plugin printing on import cannot corrupt stdout JSON
+                    obj = ep.load()
+                    if self.check is not None:
+                        self.check(obj)
                 self.add(ep.name, obj, origin=f"entry point {ep.value} ({dist})")
             except (Exception, SystemExit) as exc:  # its import raised: skipped, reported once
                 self._report(ep.name, ep.value, dist, exc)
@@ -73,8 +85,6 @@ class Registry(Generic[T]):
     def _report(self, name: str, value: str, dist: str, exc: BaseException) -> None:
         """Record and print (once, on stderr, escaped) a plugin that could not be loaded."""
         import sys
-
-        from quad_ctrl.errors import escape_text
 
         error = escape_text(f"{type(exc).__name__}: {exc}")
         self.errors.append(
@@ -93,9 +103,16 @@ class Registry(Generic[T]):
         try:
             return self._items[name]
         except KeyError:
-            raise UnknownPluginError(
-                f"unknown {self.kind} {name!r}; valid: {', '.join(sorted(self._items))}"
-            ) from None
+            valid = ", ".join(sorted(self._items))
+            for e in self.errors:
+                if e["name"] == name:  # an installed plugin that could not be loaded
+                    raise UnknownPluginError(
+                        f"{self.kind} plugin {name!r} (entry point "
+                        f"{escape_text(e['entry_point'])}, distribution "
+                        f"{escape_text(e['distribution'])}) failed to load: "
+                        f"{e['error']}; valid: {valid}"
+                    ) from None
+            raise UnknownPluginError(f"unknown {self.kind} {name!r}; valid: {valid}") from None
 
     def origin(self, name: str) -> str:
         """Where ``name`` came from (``quad_ctrl`` or an entry point)."""

@@ -121,3 +121,77 @@ def test_torque_limit_is_refused_for_rotors(tmp_path):
     p.write_text(PAPER.read_text().replace("torque_limit = 50.0", "torque_limit = -1.0"))
     with pytest.raises(ConfigError, match=r"vehicle\.torque_limit"):
         load_scenario(p)
+
+
+@pytest.mark.parametrize(
+    ("action", "fragment"),
+    [
+        (0.1, r"must have shape \(3,\), got shape \(\)"),  # a scalar is not broadcast
+        (np.zeros((1, 3)), r"must have shape \(3,\), got shape \(1, 3\)"),
+        (np.zeros(4), r"must have shape \(3,\), got shape \(4,\)"),
+        ([np.nan, 0.0, 0.0], r"must be finite, got \[nan, 0\.0, 0\.0\]"),
+        ([0.0, np.inf, 0.0], r"must be finite"),
+        ("abc", r"must be 1-D numbers of shape \(3,\), got str"),
+        ([None, 0.0, 0.0], r"must be 1-D numbers"),
+    ],
+)
+def test_an_action_of_another_shape_or_non_finite_is_refused_and_the_env_goes_on(action, fragment):
+    env = load("paper", seed=0, time_limit=0.01)
+    ts = env.reset()
+    t0 = float(env.physics.data.time)
+    with pytest.raises(ValueError, match=r"body_torque: action " + fragment):
+        env.step(action)
+    assert float(env.physics.data.time) == t0  # nothing was stepped
+    steps = 0
+    while not ts.last():  # the episode goes on to its time limit: 10 control periods
+        ts = env.step(np.zeros(3))
+        steps += 1
+    assert steps == 10 and ts.discount == 1.0
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "fragment"),
+    [
+        ({"time_limit": float("nan")}, r"time_limit: must be a number >= 0\.001 s"),
+        ({"time_limit": 0}, r"time_limit: .* got 0$"),
+        ({"time_limit": -1}, r"time_limit: .* got -1$"),
+        ({"time_limit": 0.0005}, r"time_limit: .* got 0\.0005$"),  # below one control period
+        ({"time_limit": "1"}, r"time_limit: .* got '1'$"),
+        ({"time_limit": True}, r"time_limit: .* got True$"),
+        ({"time_limit": 1e9}, r"time_limit: 1000000000\.0 s is over 1e\+08 physics steps"),
+        ({"seed": 1.5}, r"seed: must be an int or None, got 1\.5"),
+        ({"seed": True}, r"seed: must be an int or None, got True"),
+        ({"max_initial_angle": float("nan")}, r"max_initial_angle: must be a number >= 0 rad"),
+        ({"max_initial_angle": 4.0}, r"max_initial_angle: must be at most pi"),
+        ({"max_initial_rate": -1.0}, r"max_initial_rate: must be a number >= 0 rad/s"),
+        ({"inertia_scale_range": (1.2, 0.8)}, r"inertia_scale_range: must be \(low, high\)"),
+        ({"inertia_scale_range": "ab"}, r"inertia_scale_range: must be \(low, high\)"),
+        ({"scenario": 5}, r"scenario: must be a shipped scenario name or a scenario file, got 5"),
+        ({"scenario": ""}, r"scenario: must be .* got ''"),
+    ],
+)
+def test_construction_arguments_are_checked_naming_the_argument_and_value(kwargs, fragment):
+    # the paper's control period is 0.001 s
+    with pytest.raises(ValueError, match=fragment):
+        load(**{"scenario": "paper", **kwargs})
+
+
+def test_an_unknown_argument_lists_the_valid_ones_and_no_limit_is_inf():
+    with pytest.raises(TypeError, match=r"unknown argument 'max_angle'; valid: inertia_scale"):
+        load("paper", max_angle=0.1)
+    env = load("paper", seed=0, time_limit=float("inf"))  # dm_control's "no time limit"
+    ts = env.reset()
+    for _ in range(3):
+        ts = env.step(np.zeros(3))
+    assert not ts.last()
+
+
+def test_a_closed_environment_refuses_further_use():
+    env = load("paper", seed=0, time_limit=0.01)
+    env.reset()
+    env.step(np.zeros(3))
+    env.close()
+    env.close()  # twice is fine
+    for call in (env.reset, lambda: env.step(np.zeros(3))):
+        with pytest.raises(RuntimeError, match="the environment is closed"):
+            call()

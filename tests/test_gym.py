@@ -165,3 +165,55 @@ def test_missing_gymnasium_gives_a_clear_message(monkeypatch):
         importlib.import_module("quad_ctrl.gym_env")
     monkeypatch.undo()
     assert importlib.import_module("quad_ctrl.gym_env").ENV_ID == ENV_ID
+
+
+@pytest.mark.parametrize(
+    ("action", "fragment"),
+    [
+        (0.1, r"must have shape \(3,\), got shape \(\)"),  # a scalar is not broadcast
+        (np.zeros((1, 3), dtype=np.float32), r"must have shape \(3,\), got shape \(1, 3\)"),
+        ([np.nan, 0.0, 0.0], r"must be finite"),
+        ([0.0, 0.0, -np.inf], r"must be finite"),
+    ],
+)
+def test_an_action_of_another_shape_or_non_finite_is_refused_and_the_env_goes_on(action, fragment):
+    env = AttitudeEnv("paper", time_limit=0.005)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"AttitudeEnv: action " + fragment):
+        env.step(action)
+    assert env.dm_env.physics.data.time == 0.0  # nothing was stepped
+    steps, truncated = 0, False
+    while not truncated:
+        _, _, terminated, truncated, _ = env.step(np.zeros(3, dtype=np.float32))
+        steps += 1
+        assert not terminated
+    assert steps == 5  # the 5 control periods of the time limit, none lost
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "fragment"),
+    [
+        ({"time_limit": float("nan")}, r"time_limit: must be a number >= 0\.001 s"),
+        ({"time_limit": 0}, r"time_limit: .* got 0$"),
+        ({"time_limit": -1}, r"time_limit: .* got -1$"),
+        ({"width": 0}, r"width: must be an int 1-4096 \[px\], got 0"),
+        ({"height": 2.5}, r"height: must be an int 1-4096 \[px\], got 2\.5"),
+        ({"max_initial_rate": float("inf")}, r"max_initial_rate: must be a number >= 0 rad/s"),
+    ],
+)
+def test_construction_arguments_are_checked_naming_the_argument_and_value(kwargs, fragment):
+    with pytest.raises(ValueError, match=fragment):
+        AttitudeEnv("paper", **kwargs)
+
+
+def test_a_closed_environment_refuses_further_use():
+    env = AttitudeEnv("paper", time_limit=0.01)
+    env.reset(seed=0)
+    env.step(np.zeros(3, dtype=np.float32))
+    env.close()
+    env.close()  # twice is fine
+    for call in (env.reset, lambda: env.step(np.zeros(3, dtype=np.float32)), env.render):
+        with pytest.raises(RuntimeError, match="the environment is closed"):
+            call()
+    with pytest.raises(RuntimeError, match="the environment is closed"):
+        env.dm_env.reset()  # the dm_env inside is closed too

@@ -10,7 +10,7 @@ import threading
 import time
 
 import pytest
-from conftest import PAPER
+from conftest import PAPER, ROOT
 
 from quad_ctrl.cli import main
 
@@ -47,7 +47,7 @@ def test_a_plugin_whose_import_raises_is_reported_and_skipped(tmp_path):
         [sys.executable, "-c", script],
         capture_output=True,
         text=True,
-        env={**os.environ, "PYTHONPATH": str(site), "MUJOCO_GL": "egl"},
+        env={**os.environ, "PYTHONPATH": f"{site}{os.pathsep}{ROOT}", "MUJOCO_GL": "egl"},
         timeout=600,
     )
     assert r.returncode == 0, r.stderr

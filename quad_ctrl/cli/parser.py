@@ -102,6 +102,14 @@ def _parser() -> argparse.ArgumentParser:
         help="Dask scheduler: tcp://HOST:PORT, tls://HOST:PORT or 'local' (10 s to connect)",
     )
     sw.add_argument(
+        "--worker-wait",
+        type=_bounded("--worker-wait", 1, 3600),
+        default=30.0,
+        metavar="SECONDS",
+        help="with --scheduler: seconds to wait while the scheduler has no worker (none joined, "
+        "or all died) before giving up with exit 2, 1-3600 (default: 30)",
+    )
+    sw.add_argument(
         "--max-memory",
         type=_byte_size,
         metavar="SIZE",

@@ -90,7 +90,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         results = {}
         for lab in labels:
             signals.raise_if_requested()
-            results[lab] = Simulation(sc, sc.controller(lab)).run()
+            results[lab] = Simulation(sc, sc.controller(lab), max_memory=args.max_memory).run()
         signals.raise_if_requested()
         acceptance = {lab: evaluate(sc, r) for lab, r in results.items()}
         written = write_csvs(out, results)

@@ -27,25 +27,32 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     n_runs = total_runs(sweep.file)
     labels = list(sweep.file.controllers or [c.label for c in sweep.base.controllers])
     check_sweep(sweep, n_runs, len(labels), max_memory=args.max_memory)
-    if args.scheduler:
+    if args.scheduler is not None:  # '' is refused, not taken for "run here"
         from quad_ctrl.studies.sweep import require_cluster
 
         require_cluster(args.scheduler)  # before any folder is made
     out_path = args.out or Path("runs") / "sweeps" / sweep.file.name
     with OutputDir(out_path, force=args.force, resume=args.resume, command="sweep") as out:
         out.claim(["runs.parquet", "summary.json", "runs.csv", "figures/metrics.png"])
-        if args.scheduler:
+        if args.scheduler is not None:
             from quad_ctrl.studies.sweep import open_scheduler
 
             client, cluster = open_scheduler(args.scheduler)
             try:
-                timing = run_sweep(sweep, out, resume=args.resume, scheduler=client)
+                timing = run_sweep(
+                    sweep,
+                    out,
+                    resume=args.resume,
+                    scheduler=client,
+                    max_memory=args.max_memory,
+                    worker_wait=args.worker_wait,
+                )
             finally:
                 client.close()
                 if cluster is not None:
                     cluster.close()
         else:
-            timing = run_sweep(sweep, out, resume=args.resume)
+            timing = run_sweep(sweep, out, resume=args.resume, max_memory=args.max_memory)
         written, stats = collect(sweep, out, csv=args.csv)
         if all(st["valid_runs"] == 0 for st in stats.values()):
             raise ConfigError(

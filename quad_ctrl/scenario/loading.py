@@ -14,8 +14,9 @@ from pydantic import ValidationError
 
 from quad_ctrl.controllers import CONTROLLERS
 from quad_ctrl.disturbances import DISTURBANCES
-from quad_ctrl.errors import ConfigError, UnknownPluginError
+from quad_ctrl.errors import ConfigError, PluginError, UnknownPluginError, escape_text
 from quad_ctrl.paths import resolve_scenario, shipped_scenarios
+from quad_ctrl.plugin_guard import error_text, quiet_stdout
 from quad_ctrl.scenario.messages import _short, _tuplify, _where, validation_messages
 from quad_ctrl.scenario.model import ControllerSpec, DisturbanceSpec, Scenario
 from quad_ctrl.scenario.resolve import (
@@ -97,6 +98,7 @@ def scenario_from_data(
     # the tables are checked also when the top level failed, so that every error is listed
     tables = top.controllers if top is not None else data.get("controllers")
     ctrls = []
+    plugin_errors: list[str] = []  # a plugin's Params raised (not a validation error)
     for label, table in tables.items() if isinstance(tables, dict) else ():
         if not isinstance(table, dict):
             continue  # reported by the top level
@@ -127,9 +129,17 @@ def scenario_from_data(
             errors += exc.messages
             continue
         try:
-            params = cls.Params.model_validate(body)
+            with quiet_stdout():  # a plugin's validators are plugin code
+                params = cls.Params.model_validate(body)
         except ValidationError as exc:
             errors += validation_messages(exc, source, text, ("controllers", label), data=body)
+            continue
+        except Exception as exc:  # the plugin's own bug, named: not a traceback
+            plugin_errors.append(
+                f"{_where(source, text, ('controllers', label))}: controllers.{label}: "
+                f"controller {name!r} ({escape_text(CONTROLLERS.origin(name))}) raised in its "
+                f"Params: {error_text(exc)}"
+            )
             continue
         ctrls.append(ControllerSpec(label, name, cls, params, tuning))
     d_tables = top.disturbances if top is not None else data.get("disturbances", ())
@@ -152,9 +162,17 @@ def scenario_from_data(
             )
             continue
         try:
-            params = cls.Params.model_validate(dict(table))
+            with quiet_stdout():
+                params = cls.Params.model_validate(dict(table))
         except ValidationError as exc:
             errors += validation_messages(exc, source, text, ("disturbances", i), data=dict(table))
+            continue
+        except Exception as exc:  # the plugin's own bug, named
+            plugin_errors.append(
+                f"{_where(source, text, ('disturbances', 'type'))}: disturbances[{i}]: disturbance "
+                f"{kind!r} ({escape_text(DISTURBANCES.origin(kind))}) raised in its Params: "
+                f"{error_text(exc)}"
+            )
             continue
         if params.t_end is not None and params.t_end <= params.t_start:
             errors.append(
@@ -168,6 +186,9 @@ def scenario_from_data(
             errors += exc.messages
             continue
         dists.append(DisturbanceSpec(kind, cls, params, relative))
+    if plugin_errors and not errors and top is not None:
+        raise PluginError.from_messages(plugin_errors)
+    errors += plugin_errors
     if errors or top is None:
         raise ConfigError.from_messages(errors or [f"{source}: invalid scenario"])
     return Scenario(

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -107,10 +109,43 @@ class Scenario:
         """
         from quad_ctrl.disturbances import wrench_tracks
 
-        dists = [d.cls(d.params) for d in self.disturbances]
-        for d in dists:
-            d.reset(rng)
-        return wrench_tracks(dists, t)
+        with self._guard_plugins("evaluated"):
+            return wrench_tracks(self.disturbance_models(rng), t)
+
+    def disturbance_models(self, rng: Any) -> list[Any]:
+        """The disturbance models, built and reset from ``rng`` in file order.
+
+        A disturbance plugin whose code raises is refused naming it
+        (:class:`~quad_ctrl.errors.PluginError`, exit 2), not a traceback.
+        """
+        with self._guard_plugins("built or reset"):
+            dists = [d.cls(d.params) for d in self.disturbances]
+            for d in dists:
+                d.reset(rng)
+        return dists
+
+    @contextlib.contextmanager
+    def _guard_plugins(self, what: str) -> Iterator[None]:
+        """Stdout to stderr; an error of a disturbance plugin's code becomes a PluginError."""
+        from quad_ctrl.disturbances import DISTURBANCES
+        from quad_ctrl.errors import PluginError
+        from quad_ctrl.plugin_guard import error_text, quiet_stdout
+
+        try:
+            with quiet_stdout():
+                yield
+        except (Exception, SystemExit) as exc:
+            if isinstance(exc, PluginError):
+                raise
+            foreign = sorted(
+                {d.name for d in self.disturbances if DISTURBANCES.origin(d.name) != "quad_ctrl"}
+            )
+            if not foreign:
+                raise  # quad_ctrl's own models: not a plugin's error
+            raise PluginError(
+                f"{self.source}: disturbances: plugin disturbance(s) "
+                f"{', '.join(map(repr, foreign))} raised when {what}: {error_text(exc)}"
+            ) from exc
 
     def to_json(self) -> dict[str, Any]:
         """The parsed scenario as JSON-ready data (for summary.json)."""

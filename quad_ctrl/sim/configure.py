@@ -173,9 +173,7 @@ def configure_vehicle(g: Any, k: int, mem: Member) -> None:
     vf[L.VF_SITE_R : L.VF_SITE_R + 9] = site_r.ravel()
     # disturbances, then the per-run gyro bias, from the scenario's generator (file order)
     rng = np.random.default_rng(sf.seed)
-    dists = [d.cls(d.params) for d in sc.disturbances]
-    for dist in dists:
-        dist.reset(rng)
+    sc.disturbance_models(rng)  # the generator's draws (a plugin's error: named, refused)
     bias = np.asarray(s.gyro_bias, dtype=float)
     if s.gyro_bias_std > 0:
         bias = bias + rng.normal(0.0, s.gyro_bias_std, 3)

@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from quad_ctrl.controllers import Command, Controller, Observation
 from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.model import QuadModel
+from quad_ctrl.plugin_guard import PluginCallError, error_text, law_budget_bytes, quiet_stdout
 from quad_ctrl.scenario import Scenario
 from quad_ctrl.sim import drivers
 from quad_ctrl.sim import layout as L
@@ -38,9 +39,11 @@ from quad_ctrl.sim.outcome import (
     describe,
     metrics_from_acc,
 )
+from quad_ctrl.sim.prestart import failed_before_start, new_controller
 from quad_ctrl.sim.setup import (
     Member,
     initial_state,
+    law_bytes,
     member,
     plant_models,
     structure,
@@ -53,34 +56,6 @@ __all__ = ["TERMINATIONS", "Outcome", "initial_state", "run_loop"]
 F64 = NDArray[np.float64]
 
 
-def _failed_before_start(m: Member) -> Outcome:
-    """The outcome of a run whose controller could not even be built (a plugin's error)."""
-    acc = np.zeros(L.AC_LEN)
-    sf = m.scenario.file
-    spec = m.scenario.controller(m.label)
-    return Outcome(
-        label=m.label,
-        controller=spec.name,
-        termination="controller_error",
-        termination_time=0.0,
-        message=f"controller {m.label!r} raised before the run: {m.error}",
-        metrics=metrics_from_acc(acc, sf.control.period, sf.metrics.settling_band, False, False),
-        peak_error_after=float("nan"),
-        altitude_peak_error=float("nan"),
-        altitude_min=None,
-        quat_final_wxyz=np.full(4, np.nan),
-        log=None,
-        plant_inertia=np.full(3, np.nan),
-        controller_inertia=None,
-        has_observer=bool(spec.cls.has_observer),
-        rotors=sf.vehicle.actuation == "rotors",
-    )
-
-
-class _PythonLawError(Exception):
-    """A Python controller raised inside a batch (the batch is rerun run by run)."""
-
-
 def run_loop(
     runs: Sequence[tuple[Scenario, str]],
     *,
@@ -89,6 +64,7 @@ def run_loop(
     force_python: bool = False,
     batch: bool = True,
     poll: Callable[[], None] | None = None,
+    max_memory: int | None = None,
 ) -> list[Outcome]:
     """Simulate each (scenario, controller label) run; outcomes in the order given.
 
@@ -101,29 +77,53 @@ def run_loop(
         poll: called between windows of physics steps; default
             :func:`quad_ctrl.signals.raise_if_requested` (a pending SIGINT/SIGTERM ends the
             run there, as :class:`~quad_ctrl.signals.Interrupted`).
+        max_memory: ``--max-memory`` [bytes] (None: the default cap); a quarter of it is the
+            budget of a batch's compiled-law parameters and state
+            (:func:`quad_ctrl.plugin_guard.law_budget_bytes`): a law over it for one vehicle
+            ends that run as ``controller_error``, and larger batches are split.
+
+    A controller's code runs with stdout sent to stderr (:func:`~quad_ctrl.plugin_guard.
+    quiet_stdout`), and whatever it raises (construction, ``reset``, ``compute``, its
+    compiled law) ends only the run concerned, as ``controller_error`` with the reason: a
+    batch in which it raised is run again run by run, so the failing runs alone fail.
     """
     if poll is None:
         from quad_ctrl import signals
 
         poll = signals.raise_if_requested
-    members = [member(sc, lab, force_python) for sc, lab in runs]
-    groups: dict[Any, list[int]] = {}
-    out: list[Outcome | None] = [None] * len(members)
-    for idx, m in enumerate(members):
-        if m.error is not None:
-            out[idx] = _failed_before_start(m)
-            continue
-        key = structure(m) if batch else ("alone", idx)
-        groups.setdefault(key, []).append(idx)
-    for idxs in groups.values():
-        try:
-            res = _Group([members[j] for j in idxs], record, nthread, poll).run()
-        except _PythonLawError:
-            # attribute the error: the same runs one at a time
-            res = [_Group([members[j]], record, nthread, poll).run()[0] for j in idxs]
-        for j, r in zip(idxs, res, strict=True):
-            out[j] = r
+    budget = law_budget_bytes(max_memory)
+    out: list[Outcome | None] = [None] * len(runs)
+    with quiet_stdout():
+        members = [member(sc, lab, force_python, budget) for sc, lab in runs]
+        groups: dict[Any, list[int]] = {}
+        for idx, m in enumerate(members):
+            if m.error is not None:
+                out[idx] = failed_before_start(m)
+                continue
+            key = structure(m) if batch else ("alone", idx)
+            groups.setdefault(key, []).append(idx)
+        for idxs in groups.values():
+            law = members[idxs[0]].law
+            size = len(idxs) if law is None else max(1, budget // law_bytes(law))
+            for c0 in range(0, len(idxs), size):  # a batch's law state within the budget
+                part = idxs[c0 : c0 + size]
+                res = _run_group([members[j] for j in part], record, nthread, poll)
+                for j, r in zip(part, res, strict=True):
+                    out[j] = r
     return [r for r in out if r is not None]
+
+
+def _run_group(
+    ms: list[Member], record: bool, nthread: int, poll: Callable[[], None] | None
+) -> list[Outcome]:
+    """The outcomes of one group; if its controller raised, the same runs one at a time."""
+    try:
+        return _Group(ms, record, nthread, poll).run()
+    except PluginCallError as exc:
+        if len(ms) == 1:  # raised while the run was set up (reset): it failed before starting
+            return [failed_before_start(ms[0], str(exc))]
+    # attribute the error: the same runs one at a time
+    return [_run_group([m], record, nthread, poll)[0] for m in ms]
 
 
 # --------------------------------------------------------------------------------------------
@@ -181,8 +181,7 @@ class _Group:
         if agent is not None:
             pass
         elif self.external and n == 1:  # a numpy controller (a batch: one per shard)
-            self.pyctrl: Controller | None = spec0.cls(spec0.params, dt=self.period, batch_size=n)
-            self.pyctrl.reset()
+            self.pyctrl: Controller | None = new_controller(spec0, self.period, n)
         else:
             self.pyctrl = None
         self.law_update = drivers.no_law if law is None else law.update
@@ -213,8 +212,7 @@ class _Group:
             stage_state(self, self.shards)
             if self.external:
                 for sh in self.shards:
-                    sh.pyctrl = spec0.cls(spec0.params, dt=self.period, batch_size=sh.k1 - sh.k0)
-                    sh.pyctrl.reset()
+                    sh.pyctrl = new_controller(spec0, self.period, sh.k1 - sh.k0)
         allocate(self, record)
         for k, mem in enumerate(members):
             configure_vehicle(self, k, mem)
@@ -255,7 +253,7 @@ class _Group:
     ) -> None:
         """One ``compute`` for vehicles k0 .. k1 - 1 (a shard, or the run) into ``out``.
 
-        Raises _PythonLawError if the controller fails.
+        Raises PluginCallError if the controller fails.
         """
         k1 = self.B if k1 is None else k1
         ctrl = self.pyctrl if ctrl is None else ctrl
@@ -279,7 +277,7 @@ class _Group:
                 raise TypeError(f"compute returned {type(cmd).__name__}, not a Command")
             command_into(cmd, self.out[k0:k1], n)
         except (Exception, SystemExit) as exc:  # a plugin's bug ends its run, named
-            raise _PythonLawError(f"{type(exc).__name__}: {exc}") from exc
+            raise PluginCallError(f"in compute(): {error_text(exc)}") from exc
 
     # -- the loop -------------------------------------------------------------------------------
     def run(self) -> list[Outcome]:
@@ -328,14 +326,24 @@ class _Group:
             d = self.data
             resume = False
             while True:
-                code, i = drivers.drive_single(
-                    law, self.model._address, d._address, i, i_end, resume, self.time, a
-                )
+                try:
+                    code, i = drivers.drive_single(
+                        law, self.model._address, d._address, i, i_end, resume, self.time, a
+                    )
+                except Exception as exc:
+                    if self.external:
+                        raise  # no controller code ran in the driver
+                    # the compiled law raised (or cannot be compiled into the driver)
+                    error = f"in its compiled law: {error_text(exc)}"
+                    step = round(float(self.time[0]) / self.h)
+                    self.status[0] = (L.CONTROLLER_ERROR, step, 0)
+                    code = L.CONTROLLER_ERROR
+                    break
                 if code != L.NEED_COMMAND:
                     break
                 try:
                     self._python_command(i)
-                except _PythonLawError as exc:
+                except PluginCallError as exc:
                     error = str(exc)
                     self.status[0] = (L.CONTROLLER_ERROR, i, 0)
                     code = L.CONTROLLER_ERROR
@@ -361,7 +369,6 @@ class _Group:
             message = f"controller {mem.label!r} raised at t = {t_stop:.6g} s: {error}"
         acc = self.acc[k]
         rows = int(acc[L.AC_ROWS])
-        ci = mem.controller.nominal_inertia() if mem.controller is not None else None
         return Outcome(
             label=mem.label,
             controller=mem.scenario.controller(mem.label).name
@@ -387,7 +394,7 @@ class _Group:
             else np.full(4, np.nan),
             log=self.log[k, :rows].copy() if self.log.shape[1] else None,
             plant_inertia=self.inertias[k].copy(),
-            controller_inertia=None if ci is None else np.asarray(ci, dtype=float),
+            controller_inertia=None if mem.inertia is None else mem.inertia.copy(),
             has_observer=self.has_observer,
             rotors=self.rotors,
             wall_time_s=wall,

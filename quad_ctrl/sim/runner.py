@@ -182,18 +182,29 @@ class Simulation:
         scenario: the validated scenario.
         spec: the controller entry to run.
         force_python: run the law through its numpy ``compute`` even if it has a compiled form.
+        max_memory: ``--max-memory`` [bytes] (None: the default cap), which sets the budget of
+            a compiled law's state (:func:`quad_ctrl.plugin_guard.law_budget_bytes`).
     """
 
     def __init__(
-        self, scenario: Scenario, spec: ControllerSpec, *, force_python: bool = False
+        self,
+        scenario: Scenario,
+        spec: ControllerSpec,
+        *,
+        force_python: bool = False,
+        max_memory: int | None = None,
     ) -> None:
         self.scenario, self.spec, self.force_python = scenario, spec, force_python
+        self.max_memory = max_memory
         self.n_steps = scenario.n_steps
 
     def run(self) -> RunResult:
         """Simulate and return the typed result."""
         o = run_loop(
-            [(self.scenario, self.spec.label)], record=True, force_python=self.force_python
+            [(self.scenario, self.spec.label)],
+            record=True,
+            force_python=self.force_python,
+            max_memory=self.max_memory,
         )[0]
         return result_from_outcome(o)
 

@@ -14,12 +14,19 @@ from quad_ctrl import rotations
 from quad_ctrl.controllers import Controller
 from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.model import QuadModel, build_model
+from quad_ctrl.plugin_guard import (
+    check_compiled_law,
+    error_text,
+    law_budget_bytes,
+    quiet_stdout,
+)
 from quad_ctrl.scenario import Scenario
 
 __all__ = [
     "Member",
     "base_model",
     "initial_state",
+    "law_bytes",
     "member",
     "model_kwargs",
     "plant_models",
@@ -55,6 +62,7 @@ class Member:
     controller: Controller | None  # a B = 1 instance (a Session's agent has none)
     law: KA.CompiledLaw | None
     error: str | None = None  # the plugin failed before its run (the run is controller_error)
+    inertia: F64 | None = None  # the controller's nominal_inertia() [kg m^2], if it has one
 
 
 def model_kwargs(sc: Scenario) -> dict[str, Any]:
@@ -102,17 +110,46 @@ def structure(m: Member) -> tuple[Any, ...]:
     )
 
 
-def member(sc: Scenario, label: str, force_python: bool) -> Member:
-    """The run of controller ``label`` of ``sc`` (its compiled form unless ``force_python``)."""
+def law_bytes(law: KA.CompiledLaw) -> int:
+    """Bytes a compiled law's parameters and state take per vehicle in the loop's arrays."""
+    return 8 * (int(law.params.shape[0]) + max(int(law.state_size), 1))
+
+
+def member(sc: Scenario, label: str, force_python: bool, budget: int | None = None) -> Member:
+    """The run of controller ``label`` of ``sc`` (its compiled form unless ``force_python``).
+
+    ``budget`` [bytes] caps a compiled law's parameters and state per batch
+    (:func:`quad_ctrl.plugin_guard.law_budget_bytes`, default: that of the default cap); a law
+    needing more for one vehicle is refused here, naming the controller (``controller_error``).
+    """
+    budget = law_budget_bytes(None) if budget is None else budget
     spec = sc.controller(label)
     try:  # a plugin's bug here ends its run as controller_error, named, not the process
-        inst = spec.cls(spec.params, dt=sc.file.control.period, batch_size=1)
-        law = None if force_python else inst.compiled()
+        with quiet_stdout():
+            inst = spec.cls(spec.params, dt=sc.file.control.period, batch_size=1)
+            law = None if force_python else inst.compiled()
+            ci = inst.nominal_inertia()
+        if ci is not None:
+            ci = np.array(ci, dtype=float)
+            if ci.shape != (3,) or not np.all(np.isfinite(ci)):
+                raise ValueError(
+                    "nominal_inertia() must return None or 3 finite moments [kg m^2], got "
+                    f"{ci.tolist()!r:.60}"
+                )
         if law is not None and not isinstance(law, KA.CompiledLaw):
             raise TypeError(f"compiled() must return a CompiledLaw or None, got {law!r:.60}")
+        if law is not None:
+            check_compiled_law(law)
+            if law_bytes(law) > budget:
+                raise MemoryError(
+                    f"its compiled law declares state_size = {law.state_size} and "
+                    f"{law.params.shape[0]} parameters, {law_bytes(law) / 2**20:.4g} MiB per "
+                    f"vehicle, over the controller-state budget of {budget / 2**20:.4g} MiB "
+                    "per batch (a quarter of --max-memory)"
+                )
     except (Exception, SystemExit) as exc:
-        return Member(sc, label, None, None, error=f"{type(exc).__name__}: {exc}")
-    return Member(sc, label, inst, law)
+        return Member(sc, label, None, None, error=error_text(exc))
+    return Member(sc, label, inst, law, inertia=ci)
 
 
 def _base_kwargs(sc: Scenario) -> dict[str, Any]:

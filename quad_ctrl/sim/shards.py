@@ -26,6 +26,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from quad_ctrl.plugin_guard import PluginCallError, error_text
 from quad_ctrl.sim import drivers
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.cbatch import CBatch
@@ -147,12 +148,20 @@ def run_window(
         tbuf = sh.batch.component(mujoco.mjtState.mjSTATE_TIME)
         i, resume = i0, False
         while True:
-            code, i, failed = drivers.drive_batch(law, sh.batch.address, i, i_end, resume, tbuf, a)
+            try:
+                code, i, failed = drivers.drive_batch(
+                    law, sh.batch.address, i, i_end, resume, tbuf, a
+                )
+            except Exception as exc:
+                if g.external:
+                    raise  # no controller code ran in the driver
+                # the compiled law raised: the loop runs this batch again run by run
+                raise PluginCallError(f"in its compiled law: {error_text(exc)}") from exc
             if failed:
                 sh.batch.check(failed, "mjb_step")  # MuJoCo raised an error: named, raised
             if code != L.NEED_COMMAND:
                 return int(code)
-            g._python_command(i, sh.k0, sh.k1, sh.pyctrl)  # raises _PythonLawError
+            g._python_command(i, sh.k0, sh.k1, sh.pyctrl)  # raises PluginCallError
             resume = True
 
     if pool is None:

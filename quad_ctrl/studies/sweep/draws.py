@@ -10,13 +10,20 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from quad_ctrl.errors import ConfigError
+from quad_ctrl.errors import ConfigError, PluginError
 from quad_ctrl.scenario import Scenario, scenario_from_data
 
 if TYPE_CHECKING:
     from quad_ctrl.studies.sweep.schema import Sweep
 
-__all__ = ["draw", "scenario_for"]
+__all__ = ["PluginFault", "draw", "scenario_for"]
+
+
+class PluginFault(str):
+    """:func:`scenario_for`'s message when a plugin's own code raised in its ``Params``.
+
+    The run is then ``controller_error`` (the plugin's bug), not ``invalid_parameters``.
+    """
 
 
 _PART = re.compile(r"([A-Za-z_]\w*)(?:\[(\d+)\])?")
@@ -110,5 +117,7 @@ def scenario_for(sweep: Sweep, params: dict[str, float]) -> Scenario | str:
         ]
     try:
         return scenario_from_data(raw, f"{sweep.source}[run]")
+    except PluginError as exc:
+        return PluginFault(str(exc).split(": ", 1)[-1])
     except ConfigError as exc:
         return str(exc).split(": ", 1)[-1]

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
+import sys
 import time
+from collections.abc import Iterator
 from typing import Any
 
 import pyarrow as pa
@@ -22,7 +24,8 @@ from quad_ctrl.studies.sweep.chunks import (
     _sweep_jobs,
     sweep_identity,
 )
-from quad_ctrl.studies.sweep.draws import draw, scenario_for
+from quad_ctrl.studies.sweep.draws import PluginFault, draw, scenario_for
+from quad_ctrl.studies.sweep.scheduler import WORKER_POLL_S, WORKER_WAIT_S, WorkerWatch
 from quad_ctrl.studies.sweep.schema import METRICS, Sweep, total_runs
 
 __all__ = ["run_sweep"]
@@ -38,7 +41,7 @@ def _success(rule: str, band: float, row: dict[str, Any]) -> bool:
 
 def run_sweep(
     sweep: Sweep, out: Any, *, resume: bool = False, progress: bool = True, nthread: int = 0,
-    scheduler: Any = None,
+    scheduler: Any = None, max_memory: int | None = None, worker_wait: float = WORKER_WAIT_S,
 ) -> dict[str, Any]:  # fmt: skip
     """Run (or finish) the sweep into the folder's ``.chunks``; returns timing information.
 
@@ -52,21 +55,26 @@ def run_sweep(
         progress: show a progress bar.
         nthread: MuJoCo threads per batch (0: one).
         scheduler: a Dask client, or None to run in this process.
+        worker_wait: seconds the sweep waits while the scheduler has no worker (none joined,
+            or all died) before it ends with ConfigError (exit 2); it says so at once.
+        max_memory: ``--max-memory`` [bytes]: a quarter of it is each batch's budget of
+            compiled-law state (:func:`quad_ctrl.plugin_guard.law_budget_bytes`).
     """
     from quad_ctrl.outputs import OutputDir
 
     if isinstance(out, OutputDir):
-        return _run_sweep(sweep, out, resume, progress, nthread, scheduler)
+        return _run_sweep(sweep, out, resume, progress, nthread, scheduler, max_memory, worker_wait)
     with OutputDir(out, resume=resume, command="sweep") as od:
-        info = _run_sweep(sweep, od, resume, progress, nthread, scheduler)
+        info = _run_sweep(sweep, od, resume, progress, nthread, scheduler, max_memory, worker_wait)
         n = total_runs(sweep.file)
         od.commit(keep=[_chunk_key(lab, c0) for lab, c0 in _sweep_jobs(sweep, n)])
     return info
 
 
 def _run_sweep(
-    sweep: Sweep, od: Any, resume: bool, progress: bool, nthread: int, scheduler: Any
-) -> dict[str, Any]:
+    sweep: Sweep, od: Any, resume: bool, progress: bool, nthread: int, scheduler: Any,
+    max_memory: int | None, worker_wait: float,
+) -> dict[str, Any]:  # fmt: skip
     sf = sweep.file
     params = draw(sweep)
     n = len(params)
@@ -119,24 +127,23 @@ def _run_sweep(
             for lab, c0 in todo:
                 signals.raise_if_requested()
                 idxs = list(range(c0, min(n, c0 + sf.chunk)))
-                save(lab, c0, _run_chunk(sweep, lab, idxs, params, band, nthread))
+                save(lab, c0, _run_chunk(sweep, lab, idxs, params, band, nthread, max_memory))
                 steps += sweep.base.n_steps * len(idxs)
         else:
-            from distributed import as_completed
-
             futures = {}
             for lab, c0 in todo:
                 idxs = list(range(c0, min(n, c0 + sf.chunk)))
-                fut = scheduler.submit(_run_chunk, sweep, lab, idxs, params, band, 1, pure=False)
+                fut = scheduler.submit(
+                    _run_chunk, sweep, lab, idxs, params, band, 1, max_memory, pure=False
+                )
                 futures[fut] = (lab, c0, len(idxs))
-            for fut in as_completed(futures):
-                signals.raise_if_requested()
+            for fut in _completed(scheduler, list(futures), worker_wait):
                 lab, c0, k = futures[fut]
-                save(lab, c0, fut.result())
+                save(lab, c0, _chunk_result(fut, lab, c0))
                 steps += sweep.base.n_steps * k
         signals.raise_if_requested()
     finally:
-        bar.__exit__(None, None, None)
+        bar.__exit__(*sys.exc_info())  # "done" only when no error is on its way out
     wall = time.perf_counter() - t0
     return {
         "wall_s": wall,
@@ -144,6 +151,37 @@ def _run_sweep(
         "chunks_run": len(todo),
         "chunks_total": len(jobs),
     }
+
+
+def _completed(client: Any, futures: list[Any], worker_wait: float) -> Iterator[Any]:
+    """The futures as they finish, polling signals and the workers (:class:`WorkerWatch`)."""
+    from distributed import wait
+
+    address = str(getattr(client.scheduler, "address", "?"))
+    watch = WorkerWatch(client, address, worker_wait)
+    pending = set(futures)
+    with client.as_current():
+        while pending:
+            signals.raise_if_requested()
+            watch.check(len(pending))
+            try:
+                done, pending = wait(list(pending), WORKER_POLL_S, "FIRST_COMPLETED")
+            except TimeoutError:
+                continue
+            signals.raise_if_requested()
+            yield from (f for f in futures if f in done)  # in submission order
+
+
+def _chunk_result(fut: Any, label: str, c0: int) -> pa.Table:
+    """A finished chunk's table; ConfigError (exit 2) naming it if its task failed on Dask."""
+    try:
+        return fut.result()
+    except Exception as exc:  # KilledWorker (its workers died), a worker's own error
+        text = str(exc).splitlines()[0] if str(exc) else ""
+        raise ConfigError(
+            f"--scheduler: the chunk of controller {escape_text(label)} from run {c0} failed on "
+            f"the Dask cluster: {type(exc).__name__}: {escape_text(text)[:300]}"
+        ) from None
 
 
 def _model_swept(sweep: Sweep) -> bool:
@@ -159,6 +197,7 @@ def _run_chunk(
     params: list[dict[str, float]],
     band: float,
     nthread: int,
+    max_memory: int | None = None,
 ) -> pa.Table:
     scenarios: list[Scenario] = []
     valid: list[int] = []
@@ -182,7 +221,13 @@ def _run_chunk(
         dict(
             zip(
                 valid,
-                run_many(scenarios, label, nthread=nthread, poll=signals.raise_if_requested),
+                run_many(
+                    scenarios,
+                    label,
+                    nthread=nthread,
+                    poll=signals.raise_if_requested,
+                    max_memory=max_memory,
+                ),
                 strict=True,
             )
         )
@@ -201,11 +246,12 @@ def _run_chunk(
                 row[m] = r.get(m)
             row["termination"] = r["termination"]
             row["termination_time"] = r["termination_time"]
-            row["message"] = ""
+            row["message"] = "" if r["termination"] == "completed" else r["message"]
         else:
             for m in METRICS:
                 row[m] = None
-            row["termination"] = "invalid_parameters"
+            fault = isinstance(invalid[i], PluginFault)  # the plugin's Params raised
+            row["termination"] = "controller_error" if fault else "invalid_parameters"
             row["termination_time"] = None
             row["message"] = invalid[i]
         row["success"] = _success(sweep.file.success.rule, band, row)

@@ -1,17 +1,37 @@
-"""Dask schedulers for sweeps: the address check, a probe with a hard timeout, the client."""
+"""Dask schedulers for sweeps: the address check, a probe with a hard timeout, the client.
+
+While a sweep runs on a scheduler, :class:`WorkerWatch` counts its workers about once a
+second: with none (none ever joined, or all of them died) it says so on stderr at once, and
+when none has joined for ``--worker-wait`` seconds the sweep ends with exit 2 (chunks already
+written stay in the folder).
+"""
 
 from __future__ import annotations
 
 import re
+import sys
+import time
+from collections.abc import Callable
 from typing import Any
 
 from quad_ctrl.errors import ConfigError, escape_text
 
-__all__ = ["SCHEDULER_TIMEOUT_S", "open_scheduler", "require_cluster"]
+__all__ = [
+    "SCHEDULER_TIMEOUT_S",
+    "WORKER_POLL_S",
+    "WORKER_WAIT_S",
+    "WorkerWatch",
+    "open_scheduler",
+    "require_cluster",
+]
 
 
 #: seconds allowed to reach a scheduler and read its identity (a hard limit)
 SCHEDULER_TIMEOUT_S = 10.0
+#: default seconds a sweep waits for a Dask worker when the scheduler has none (--worker-wait)
+WORKER_WAIT_S = 30.0
+#: seconds between two counts of the scheduler's workers while chunks are pending
+WORKER_POLL_S = 0.5
 _ADDRESS = re.compile(r"^(tcp|tls)://(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9.-]{1,253}):(\d{1,5})$")
 
 
@@ -23,6 +43,11 @@ def require_cluster(address: str) -> tuple[str, str, int] | None:
     for ``local``.
     """
     shown = escape_text(address)
+    if not address:
+        raise ConfigError(
+            "--scheduler '': empty address; expected 'local', tcp://HOST:PORT or tls://HOST:PORT "
+            "(leave the flag out to run in this process)"
+        )
     try:
         import distributed  # noqa: F401
     except ImportError:
@@ -122,3 +147,65 @@ def open_scheduler(address: str) -> tuple[Any, Any]:
         raise ConfigError(
             f"--scheduler {escape_text(address)}: cannot connect: {escape_text(exc)}"
         ) from None
+
+
+def _stderr(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+class WorkerWatch:
+    """Watches a Dask client's workers while a sweep's chunks are pending.
+
+    Args:
+        client: the Dask client.
+        address: the ``--scheduler`` address (for messages).
+        wait_s: seconds without any worker before the sweep is given up (``--worker-wait``).
+        say: where notes go (default: one line on stderr each).
+        clock: a monotonic clock [s].
+    """
+
+    def __init__(
+        self,
+        client: Any,
+        address: str,
+        wait_s: float = WORKER_WAIT_S,
+        *,
+        say: Callable[[str], None] = _stderr,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        self.client, self.address, self.wait_s = client, escape_text(address), float(wait_s)
+        self.say, self.clock = say, clock
+        self.since: float | None = None  # when the scheduler was first seen without workers
+
+    def workers(self) -> int:
+        """Workers the scheduler knows now (ConfigError if it cannot be asked)."""
+        try:
+            info = self.client.scheduler_info(n_workers=-1)
+        except Exception as exc:  # the scheduler went away
+            raise ConfigError(
+                f"--scheduler {self.address}: lost the Dask scheduler: "
+                f"{escape_text(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)}"
+            ) from None
+        return len(info.get("workers", {})) if isinstance(info, dict) else 0
+
+    def check(self, pending: int) -> None:
+        """Note a scheduler without workers; ConfigError (exit 2) after ``wait_s`` of it."""
+        if self.workers() > 0:
+            if self.since is not None:
+                self.say(f"quad-ctrl: a Dask worker joined {self.address}; the sweep goes on")
+            self.since = None
+            return
+        now = self.clock()
+        if self.since is None:
+            self.since = now
+            self.say(
+                f"quad-ctrl: warning: the Dask scheduler {self.address} has no workers "
+                f"({pending} chunk(s) waiting); waiting up to {self.wait_s:g} s "
+                "(--worker-wait) for one to join"
+            )
+        elif now - self.since >= self.wait_s:
+            raise ConfigError(
+                f"--scheduler {self.address}: no Dask worker for {self.wait_s:g} s "
+                f"(--worker-wait) with {pending} chunk(s) left; start workers "
+                f"(dask worker {self.address}) and run the sweep again with --resume"
+            )
