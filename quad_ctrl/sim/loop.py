@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 from quad_ctrl.controllers import Command, Controller, Observation
 from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.model import QuadModel
+from quad_ctrl.plugin_guard import PluginCallError, error_text, law_budget_bytes, quiet_stdout
 from quad_ctrl.scenario import Scenario
 from quad_ctrl.sim import drivers, mjbinding, mjtrap
 from quad_ctrl.sim import layout as L
@@ -40,17 +41,21 @@ from quad_ctrl.sim.outcome import (
     ended_before_start,
     metrics_from_acc,
 )
-from quad_ctrl.sim.setup import Member, initial_state, member, plant_models, structure
+from quad_ctrl.sim.prestart import failed_before_start, new_controller
+from quad_ctrl.sim.setup import (
+    Member,
+    initial_state,
+    law_bytes,
+    member,
+    plant_models,
+    structure,
+)
 from quad_ctrl.sim.shards import Shard, commit_state, make_shards, run_window, stage_state
 from quad_ctrl.sim.tracks import fill_window
 
 __all__ = ["TERMINATIONS", "Outcome", "initial_state", "run_loop"]
 
 F64 = NDArray[np.float64]
-
-
-class _PythonLawError(Exception):
-    """A Python controller raised inside a batch (the batch is rerun run by run)."""
 
 
 def run_loop(
@@ -61,6 +66,7 @@ def run_loop(
     force_python: bool = False,
     batch: bool = True,
     poll: Callable[[], None] | None = None,
+    max_memory: int | None = None,
 ) -> list[Outcome]:
     """Simulate each (scenario, controller label) run; outcomes in the order given.
 
@@ -73,46 +79,59 @@ def run_loop(
         poll: called between windows of physics steps; default
             :func:`quad_ctrl.signals.raise_if_requested` (a pending SIGINT/SIGTERM ends the
             run there, as :class:`~quad_ctrl.signals.Interrupted`).
+        max_memory: ``--max-memory`` [bytes] (None: the default cap); a quarter of it is the
+            budget of a batch's compiled-law parameters and state
+            (:func:`quad_ctrl.plugin_guard.law_budget_bytes`): a law over it for one vehicle
+            ends that run as ``controller_error``, and larger batches are split.
+
+    A controller's code runs with stdout sent to stderr (:func:`~quad_ctrl.plugin_guard.
+    quiet_stdout`), and whatever it raises (construction, ``reset``, ``compute``, its
+    compiled law) ends only the run concerned, as ``controller_error`` with the reason: a
+    batch in which it raised is run again run by run, so the failing runs alone fail.
     """
     if poll is None:
         from quad_ctrl import signals
 
         poll = signals.raise_if_requested
-    members = [member(sc, lab, force_python) for sc, lab in runs]
-    groups: dict[Any, list[int]] = {}
-    out: list[Outcome | None] = [None] * len(members)
-    for idx, m in enumerate(members):
-        if m.error is not None:
-            out[idx] = ended_before_start(
-                m, "controller_error", f"controller {m.label!r} raised before the run: {m.error}"
-            )
-            continue
-        key = structure(m) if batch else ("alone", idx)
-        groups.setdefault(key, []).append(idx)
-
-    def alone(m: Member) -> Outcome:
-        try:
-            return _Group([m], record, nthread, poll).run()[0]
-        except (mujoco.FatalError, EngineError, ValueError) as exc:  # set-up: model, reset, forward
-            if not is_engine_error(exc):
-                raise
-            return ended_before_start(m, "mujoco_error", f"MuJoCo raised at set-up: {exc}")
-
-    for idxs in groups.values():
-        if len(idxs) == 1:
-            res = [alone(members[idxs[0]])]
-        else:
-            try:
-                res = _Group([members[j] for j in idxs], record, nthread, poll).run()
-            except (_PythonLawError, mujoco.FatalError, EngineError, ValueError) as exc:
-                if not isinstance(exc, _PythonLawError) and not is_engine_error(exc):
-                    raise
-                # attribute the error (a Python law's, or MuJoCo's at set-up of the batch): the
-                # same runs one at a time, through the Python binding's mujoco.FatalError
-                res = [alone(members[j]) for j in idxs]
-        for j, r in zip(idxs, res, strict=True):
-            out[j] = r
+    budget = law_budget_bytes(max_memory)
+    out: list[Outcome | None] = [None] * len(runs)
+    with quiet_stdout():
+        members = [member(sc, lab, force_python, budget) for sc, lab in runs]
+        groups: dict[Any, list[int]] = {}
+        for idx, m in enumerate(members):
+            if m.error is not None:
+                out[idx] = failed_before_start(m)
+                continue
+            key = structure(m) if batch else ("alone", idx)
+            groups.setdefault(key, []).append(idx)
+        for idxs in groups.values():
+            law = members[idxs[0]].law
+            size = len(idxs) if law is None else max(1, budget // law_bytes(law))
+            for c0 in range(0, len(idxs), size):  # a batch's law state within the budget
+                part = idxs[c0 : c0 + size]
+                res = _run_group([members[j] for j in part], record, nthread, poll)
+                for j, r in zip(part, res, strict=True):
+                    out[j] = r
     return [r for r in out if r is not None]
+
+
+def _run_group(
+    ms: list[Member], record: bool, nthread: int, poll: Callable[[], None] | None
+) -> list[Outcome]:
+    """The outcomes of one group; if its controller raised, the same runs one at a time."""
+    try:
+        return _Group(ms, record, nthread, poll).run()
+    except PluginCallError as exc:
+        if len(ms) == 1:  # raised while the run was set up (reset): it failed before starting
+            return [failed_before_start(ms[0], str(exc))]
+    except (mujoco.FatalError, EngineError, ValueError) as exc:  # set-up: model, reset, forward
+        if not is_engine_error(exc):
+            raise
+        if len(ms) == 1:
+            return [ended_before_start(ms[0], "mujoco_error", f"MuJoCo raised at set-up: {exc}")]
+    # attribute the error (a controller's, or MuJoCo's at set-up of the batch): the same runs
+    # one at a time (MuJoCo's through the Python binding's mujoco.FatalError)
+    return [_run_group([m], record, nthread, poll)[0] for m in ms]
 
 
 # --------------------------------------------------------------------------------------------
@@ -173,11 +192,13 @@ class _Group:
         if agent is not None:
             pass
         elif self.external and n == 1:  # a numpy controller (a batch: one per shard)
-            self.pyctrl: Controller | None = spec0.cls(spec0.params, dt=self.period, batch_size=n)
-            self.pyctrl.reset()
+            self.pyctrl: Controller | None = new_controller(spec0, self.period, n)
         else:
             self.pyctrl = None
-        self.law_update = drivers.law_pointer(drivers.no_law if law is None else law.update)
+        try:  # the law compiled for the drivers' row types (a plugin's may refuse them)
+            self.law_update = drivers.law_pointer(drivers.no_law if law is None else law.update)
+        except Exception as exc:
+            raise PluginCallError(f"in its compiled law: {error_text(exc)}") from exc
         self.shards: list[Shard] | None = None
         m = self.model
         if n == 1:
@@ -205,8 +226,7 @@ class _Group:
             stage_state(self, self.shards)
             if self.external:
                 for sh in self.shards:
-                    sh.pyctrl = spec0.cls(spec0.params, dt=self.period, batch_size=sh.k1 - sh.k0)
-                    sh.pyctrl.reset()
+                    sh.pyctrl = new_controller(spec0, self.period, sh.k1 - sh.k0)
         allocate(self, record)
         for k, mem in enumerate(members):
             configure_vehicle(self, k, mem)
@@ -247,7 +267,7 @@ class _Group:
     ) -> None:
         """One ``compute`` for vehicles k0 .. k1 - 1 (a shard, or the run) into ``out``.
 
-        Raises _PythonLawError if the controller fails.
+        Raises PluginCallError if the controller fails.
         """
         k1 = self.B if k1 is None else k1
         ctrl = self.pyctrl if ctrl is None else ctrl
@@ -271,7 +291,7 @@ class _Group:
                 raise TypeError(f"compute returned {type(cmd).__name__}, not a Command")
             command_into(cmd, self.out[k0:k1], n)
         except (Exception, SystemExit) as exc:  # a plugin's bug ends its run, named
-            raise _PythonLawError(f"{type(exc).__name__}: {exc}") from exc
+            raise PluginCallError(f"in compute(): {error_text(exc)}") from exc
 
     # -- the loop -------------------------------------------------------------------------------
     def run(self) -> list[Outcome]:
@@ -320,17 +340,27 @@ class _Group:
             d = self.data
             resume = False
             while True:
-                code, i = drivers.drive_single(
-                    law, drivers.step_fn(), self.model._address, d._address, i, i_end, resume,
-                    self.time, self.errbuf, a,
-                )  # fmt: skip
+                try:
+                    code, i = drivers.drive_single(
+                        law, drivers.step_fn(), self.model._address, d._address, i, i_end,
+                        resume, self.time, self.errbuf, a,
+                    )  # fmt: skip
+                except Exception as exc:
+                    if self.external:
+                        raise  # no controller code ran in the driver
+                    # the compiled law raised (or cannot be compiled into the driver)
+                    error = f"in its compiled law: {error_text(exc)}"
+                    step = round(float(self.time[0]) / self.h)
+                    self.status[0] = (L.CONTROLLER_ERROR, step, 0)
+                    code = L.CONTROLLER_ERROR
+                    break
                 if code == L.MUJOCO_ERROR:
                     self.engine_failed()
                 if code != L.NEED_COMMAND:
                     break
                 try:
                     self._python_command(i)
-                except _PythonLawError as exc:
+                except PluginCallError as exc:
                     error = str(exc)
                     self.status[0] = (L.CONTROLLER_ERROR, i, 0)
                     code = L.CONTROLLER_ERROR
@@ -366,7 +396,6 @@ class _Group:
             message = f"MuJoCo raised at t = {t_stop:.6g} s: {self.engine_errors.get(k, '')}"
         acc = self.acc[k]
         rows = int(acc[L.AC_ROWS])
-        ci = mem.controller.nominal_inertia() if mem.controller is not None else None
         return Outcome(
             label=mem.label,
             controller=mem.scenario.controller(mem.label).name
@@ -394,7 +423,7 @@ class _Group:
             else np.full(4, np.nan),
             log=self.log[k, :rows].copy() if self.log.shape[1] else None,
             plant_inertia=self.inertias[k].copy(),
-            controller_inertia=None if ci is None else np.asarray(ci, dtype=float),
+            controller_inertia=None if mem.inertia is None else mem.inertia.copy(),
             has_observer=self.has_observer,
             rotors=self.rotors,
             wall_time_s=wall,

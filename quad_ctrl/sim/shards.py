@@ -26,6 +26,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from quad_ctrl.plugin_guard import PluginCallError, error_text
 from quad_ctrl.sim import drivers
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.cbatch import CBatch
@@ -168,16 +169,22 @@ def run_window(
         tbuf, bstat = b.component(mujoco.mjtState.mjSTATE_TIME), b.status()
         i, resume = i0, False
         while True:
-            code, i, failed = drivers.drive_batch(
-                law, mjb, b.address, i, i_end, resume, tbuf, bstat, a
-            )
+            try:
+                code, i, failed = drivers.drive_batch(
+                    law, mjb, b.address, i, i_end, resume, tbuf, bstat, a
+                )
+            except Exception as exc:
+                if g.external:
+                    raise  # no controller code ran in the driver
+                # the compiled law raised: the loop runs this batch again run by run
+                raise PluginCallError(f"in its compiled law: {error_text(exc)}") from exc
             if failed:  # MuJoCo raised in step i of some live vehicles: they end, the rest go on
                 mark_engine_errors(g, sh, i)
                 i, resume = i + 1, False
                 continue
             if code != L.NEED_COMMAND:
                 return int(code)
-            g._python_command(i, sh.k0, sh.k1, sh.pyctrl)  # raises _PythonLawError
+            g._python_command(i, sh.k0, sh.k1, sh.pyctrl)  # raises PluginCallError
             resume = True
 
     if pool is None:
