@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import copy
 import gc
-import math
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
@@ -37,19 +36,11 @@ from quad_ctrl.sim.outcome import (
     TERMINATIONS,
     Outcome,
     command_into,
-    describe,
     ended_before_start,
-    metrics_from_acc,
+    group_outcome,
 )
 from quad_ctrl.sim.prestart import failed_before_start, new_controller
-from quad_ctrl.sim.setup import (
-    Member,
-    initial_state,
-    law_bytes,
-    member,
-    plant_models,
-    structure,
-)
+from quad_ctrl.sim.setup import Member, initial_state, law_bytes, member, plant_models, structure
 from quad_ctrl.sim.shards import Shard, commit_state, make_shards, run_window, stage_state
 from quad_ctrl.sim.tracks import fill_window
 
@@ -327,7 +318,7 @@ class _Group:
             if pool is not None:
                 pool.shutdown(wait=True)
         wall = time.perf_counter() - t0
-        return [self._outcome(k, wall, error) for k in range(self.B)]
+        return [group_outcome(self, k, wall, error) for k in range(self.B)]
 
     def _window(self, law: Any, i: int, pool: ThreadPoolExecutor | None) -> tuple[int, bool, str]:
         """One window of steps from i: (next step, every vehicle ended, controller error)."""
@@ -381,50 +372,3 @@ class _Group:
         """
         self.engine_errors[0] = mjtrap.message(self.errbuf)
         mujoco.mj_resetData(self.model, self.data)
-
-    def _outcome(self, k: int, wall: float, error: str) -> Outcome:
-        mem = self.members[k]
-        code, step, detail = (int(v) for v in self.status[k])
-        if code == L.OK:  # ran out of steps without the final check (cannot happen)
-            code = L.COMPLETED
-        t_stop = step * self.h
-        name = TERMINATIONS.get(code, "unknown")
-        message = describe(code, detail, t_stop, mem.label)
-        if code == L.CONTROLLER_ERROR:
-            message = f"controller {mem.label!r} raised at t = {t_stop:.6g} s: {error}"
-        elif code == L.MUJOCO_ERROR:
-            message = f"MuJoCo raised at t = {t_stop:.6g} s: {self.engine_errors.get(k, '')}"
-        acc = self.acc[k]
-        rows = int(acc[L.AC_ROWS])
-        return Outcome(
-            label=mem.label,
-            controller=mem.scenario.controller(mem.label).name
-            if mem.controller is not None
-            else mem.label,
-            termination=name,
-            termination_time=None if code == L.COMPLETED else t_stop,
-            message=message,
-            metrics=metrics_from_acc(
-                acc,
-                self.period,
-                float(self.vf[k, L.VF_BAND]),
-                self.has_observer,
-                self.rotors,
-                step=int(self.vi[k, L.VI_STEP]) != 0,
-                position=int(self.vi[k, L.VI_POSREF]) != 0,
-                settling=self.settling[k],
-                position_step=int(self.vi[k, L.VI_STEP]) == 2,
-            ),
-            peak_error_after=float(acc[L.AC_PEAK_AFTER]),
-            altitude_peak_error=float(acc[L.AC_ALT_PEAK]),
-            altitude_min=float(acc[L.AC_ALT_MIN]) if math.isfinite(acc[L.AC_ALT_MIN]) else None,
-            quat_final_wxyz=acc[L.AC_QUAT_FINAL : L.AC_QUAT_FINAL + 4].copy()
-            if rows
-            else np.full(4, np.nan),
-            log=self.log[k, :rows].copy() if self.log.shape[1] else None,
-            plant_inertia=self.inertias[k].copy(),
-            controller_inertia=None if mem.inertia is None else mem.inertia.copy(),
-            has_observer=self.has_observer,
-            rotors=self.rotors,
-            wall_time_s=wall,
-        )

@@ -21,6 +21,7 @@ __all__ = [
     "command_into",
     "describe",
     "ended_before_start",
+    "group_outcome",
     "metrics_from_acc",
 ]
 
@@ -241,3 +242,59 @@ def describe(status: int, detail: int, t: float, label: str) -> str:
     if status == L.DISTURBANCE_NONFINITE:
         return f"disturbance is non-finite (axis {'xyz'[detail]}) at t = {t:.6g} s"
     return f"status {status} at t = {t:.6g} s"
+
+
+def group_outcome(g: Any, k: int, wall: float, error: str) -> Outcome:
+    """The outcome of vehicle k of a loop group ``g`` (:class:`quad_ctrl.sim.loop._Group`).
+
+    Args:
+        g: the group after its last window.
+        k: the vehicle.
+        wall: the group's wall time [s].
+        error: a controller's error text (``controller_error``).
+    """
+    mem = g.members[k]
+    code, step, detail = (int(v) for v in g.status[k])
+    if code == L.OK:  # ran out of steps without the final check (cannot happen)
+        code = L.COMPLETED
+    t_stop = step * g.h
+    name = TERMINATIONS.get(code, "unknown")
+    message = describe(code, detail, t_stop, mem.label)
+    if code == L.CONTROLLER_ERROR:
+        message = f"controller {mem.label!r} raised at t = {t_stop:.6g} s: {error}"
+    elif code == L.MUJOCO_ERROR:
+        message = f"MuJoCo raised at t = {t_stop:.6g} s: {g.engine_errors.get(k, '')}"
+    acc = g.acc[k]
+    rows = int(acc[L.AC_ROWS])
+    return Outcome(
+        label=mem.label,
+        controller=mem.scenario.controller(mem.label).name
+        if mem.controller is not None
+        else mem.label,
+        termination=name,
+        termination_time=None if code == L.COMPLETED else t_stop,
+        message=message,
+        metrics=metrics_from_acc(
+            acc,
+            g.period,
+            float(g.vf[k, L.VF_BAND]),
+            g.has_observer,
+            g.rotors,
+            step=int(g.vi[k, L.VI_STEP]) != 0,
+            position=int(g.vi[k, L.VI_POSREF]) != 0,
+            settling=g.settling[k],
+            position_step=int(g.vi[k, L.VI_STEP]) == 2,
+        ),
+        peak_error_after=float(acc[L.AC_PEAK_AFTER]),
+        altitude_peak_error=float(acc[L.AC_ALT_PEAK]),
+        altitude_min=float(acc[L.AC_ALT_MIN]) if math.isfinite(acc[L.AC_ALT_MIN]) else None,
+        quat_final_wxyz=acc[L.AC_QUAT_FINAL : L.AC_QUAT_FINAL + 4].copy()
+        if rows
+        else np.full(4, np.nan),
+        log=g.log[k, :rows].copy() if g.log.shape[1] else None,
+        plant_inertia=g.inertias[k].copy(),
+        controller_inertia=None if mem.inertia is None else mem.inertia.copy(),
+        has_observer=g.has_observer,
+        rotors=g.rotors,
+        wall_time_s=wall,
+    )
