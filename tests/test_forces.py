@@ -44,9 +44,11 @@ def _make(kind, **params):
     return d
 
 
-def _simulate(tracks: WrenchTracks, n, v0=(0.0, 0.0, 0.0)):
-    """mj_step with the tracks applied as a world wrench at the CoM (xfrc_applied), the drag
-    evaluated from the state at every physics step. Returns (v_world (n+1, 3), h_world)."""
+def _simulate(tracks: WrenchTracks, n, v0=(0.0, 0.0, 0.0), drag_coeff=(0.0, 0.0, 0.0)):
+    """mj_step with the tracks applied as a world wrench at the CoM (xfrc_applied), the linear
+    drag D = diag(drag_coeff) evaluated from the state at every physics step (as the loop does
+    with the vehicle's D). Returns (v_world (n+1, 3), h_world)."""
+    coeff = np.asarray(drag_coeff, dtype=float)
     m = mujoco.MjModel.from_xml_string(XML)
     d = mujoco.MjData(m)
     d.qpos[3:7] = Q0
@@ -61,8 +63,7 @@ def _simulate(tracks: WrenchTracks, n, v0=(0.0, 0.0, 0.0)):
         hs.append(r @ (J * d.qvel[3:6]))  # free joint: angular velocity in the body frame
         if i == n:
             break
-        gust_drag_force(d.qvel[:3].copy(), tracks.wind_world[i], d.xquat[b].copy(),
-                        tracks.drag_coeff_body, drag)  # fmt: skip
+        gust_drag_force(d.qvel[:3].copy(), tracks.wind_world[i], d.xquat[b].copy(), coeff, drag)
         d.xfrc_applied[b, :3] = tracks.force_world[i] + r @ tracks.force_body[i] + drag
         d.xfrc_applied[b, 3:] = tracks.torque_world[i] + r @ tracks.torque_body[i]
         mujoco.mj_step(m, d)
@@ -76,7 +77,7 @@ def test_body_force_at_a_point_gives_force_and_moment_in_the_body_frame():
     tr = wrench_tracks([dist], np.arange(n + 1) * H)
     np.testing.assert_allclose(tr.force_body, np.tile(f_b, (n + 1, 1)), atol=0)
     np.testing.assert_allclose(tr.torque_body, np.tile(np.cross(r_b, f_b), (n + 1, 1)), atol=1e-17)
-    assert not np.any(tr.force_world) and not np.any(tr.torque_world) and not tr.has_drag
+    assert not np.any(tr.force_world) and not np.any(tr.torque_world)
     v, h = _simulate(tr, n)
     t = n * H
     # from rest: m v = R0 f_b t and h_world = R0 (r x f_b) t while the body has barely turned
@@ -125,12 +126,12 @@ def test_gust_drag_is_the_linear_drag_in_body_axes():
 def test_drag_in_still_air_decays_the_velocity_at_c_over_m():
     """Before the gust the air is still: v(t) = v0 exp(-c t / m); the loop's per-step
     evaluation gives exactly v0 (1 - c h / m)^n."""
-    gust = _make("gust", frame="world", speed=5.0, t_start=100.0, drag_coeff=[0.4, 0.4, 0.4])
+    gust = _make("gust", frame="world", speed=5.0, t_start=100.0)
     n = 500
     tr = wrench_tracks([gust], np.arange(n + 1) * H)
-    assert tr.has_drag and not np.any(tr.wind_world)
+    assert not np.any(tr.wind_world)
     v0 = np.array([1.0, -0.5, 0.3])
-    v, _ = _simulate(tr, n, v0=v0)
+    v, _ = _simulate(tr, n, v0=v0, drag_coeff=(0.4, 0.4, 0.4))
     k = np.arange(n + 1)[:, None]
     np.testing.assert_allclose(v, v0 * (1 - 0.4 * H / MASS) ** k, rtol=1e-9)
     np.testing.assert_allclose(v[-1], v0 * math.exp(-0.4 * n * H / MASS), rtol=2e-4)
@@ -138,7 +139,7 @@ def test_drag_in_still_air_decays_the_velocity_at_c_over_m():
 
 def test_gust_drag_pushes_a_tilted_yawed_body_downwind():
     gust = _make("gust", frame="world", speed=6.0, direction=[1.0, 1.0, 0.0], duration=0.4,
-                 drag_coeff=[0.3, 0.2, 0.1], t_start=0.05)  # fmt: skip
+                 t_start=0.05)  # fmt: skip
     n = 600
     t = np.arange(n + 1) * H
     tr = wrench_tracks([gust], t)
@@ -149,8 +150,8 @@ def test_gust_drag_pushes_a_tilted_yawed_body_downwind():
     _, world = sum_by_frame([gust], t)
     np.testing.assert_array_equal(tr.torque_world, world)
     no_torque = WrenchTracks(tr.torque_body * 0, tr.torque_world * 0, tr.force_body,
-                             tr.force_world, tr.wind_world, tr.drag_coeff_body)  # fmt: skip
-    v, _ = _simulate(no_torque, n)
+                             tr.force_world, tr.wind_world)  # fmt: skip
+    v, _ = _simulate(no_torque, n, drag_coeff=(0.3, 0.2, 0.1))
     # reference: v_{k+1} = v_k + h R0 D R0^T (w_k - v_k) / m (no moment: R stays R0)
     dmat = R0 @ np.diag([0.3, 0.2, 0.1]) @ R0.T
     ref = np.zeros((n + 1, 3))

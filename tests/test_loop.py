@@ -95,10 +95,12 @@ def test_batch_equals_single_for_a_numpy_plugin_called_once_per_step_for_the_bat
             assert c[key] == pytest.approx(b[key], rel=1e-9, abs=1e-12)
 
 
-def _figure_eight(duration=1.5):
+def _figure_eight(duration=1.5, drag=None):
     sc = load_scenario(SCENARIOS / "figure_eight.toml")
     raw = copy.deepcopy(sc.raw)
     raw["duration"] = duration
+    if drag is not None:
+        raw["vehicle"] = {**raw["vehicle"], "drag": drag}
     return scenario_from_data(raw, sc.source)
 
 
@@ -115,8 +117,10 @@ def test_compiled_form_equals_numpy_form_of_every_builtin(label, where):
 
 def test_the_rate_feed_forward_is_what_tracks_a_turning_reference():
     # geometric (Lee et al. 2010 with Omega_d, Omega_d') against the paper's hinf law, which
-    # has none: same vehicle, same outer loop, same gains' bandwidth
-    sc = _figure_eight(duration=6.0)
+    # has none: same vehicle, same outer loop, same gains' bandwidth. In vacuum: with the
+    # vehicle's drag on, the position loop's lag behind the uncompensated drag (~4 cm for both
+    # laws) hides the attitude loop's share of the position error
+    sc = _figure_eight(duration=6.0, drag="off")
     geo, hinf = run(sc, "geometric").metrics, run(sc, "hinf").metrics
     assert geo.tracking_rms_att < 0.5 * hinf.tracking_rms_att
     assert geo.tracking_rms_pos < 0.5 * hinf.tracking_rms_pos
@@ -293,7 +297,8 @@ def test_a_plugin_whose_compiled_form_is_broken_ends_as_controller_error(bad, mo
 
 def test_the_loop_applies_disturbance_forces_in_their_frames_at_the_centre_of_mass():
     # free body, no rotors, no control torque, tilted and yawed: a world force cancels gravity
-    # and a body-frame force accelerates the vehicle along R f / m exactly (constant attitude)
+    # and a body-frame force accelerates the vehicle along R f / m exactly (constant attitude),
+    # in vacuum (drag = "off"; the drag's own test: tests/test_aero.py)
     from quad_ctrl.rotations import euler_zyx_to_quat, quat_to_matrix
 
     m, g = 0.74, 9.81
@@ -310,6 +315,7 @@ period = 0.001
 [vehicle]
 mount = "free"
 actuation = "torque"
+drag = "off"
 [initial]
 euler_zyx = {list(euler)}
 [[disturbances]]

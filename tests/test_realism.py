@@ -228,7 +228,8 @@ def test_loop_rotor_delay_is_whole_steps_before_the_lag():
     np.testing.assert_allclose(b.rotor_thrust_actual[:2, 0], hover)
 
 
-def _noisy_stand(estimator, k_acc, k_att, bias=(0.02, -0.02, 0.01)):
+def _noisy_stand(estimator, k_acc, k_att, bias=(0.02, -0.02, 0.01), k_bias=None):
+    kb = "" if k_bias is None else f"k_bias = {k_bias}"
     text = f"""
 seed = 5
 duration = 20.0
@@ -249,6 +250,7 @@ accel_noise_std = 0.05
 estimator = "{estimator}"
 k_acc = {k_acc}
 k_att = {k_att}
+{kb}
 [[disturbances]]
 type = "sinusoid"
 frame = "body"
@@ -267,7 +269,7 @@ def test_complementary_filter_beats_the_raw_sensor_and_tracks_attitude():
     from quad_ctrl.rotations import geodesic_angle
 
     raw = _noisy_stand("none", 0.0, 0.0)
-    cf = _noisy_stand("complementary", 1.0, 0.5)
+    cf = _noisy_stand("complementary", 1.0, 0.5, k_bias=0.0)  # no bias estimate
     late = raw.t > 10.0
     e_meas = geodesic_angle(raw.quat_meas_wxyz[late], raw.quat_wxyz[late])
     e_est = geodesic_angle(cf.quat_est_wxyz[late], cf.quat_wxyz[late])
@@ -279,6 +281,11 @@ def test_complementary_filter_beats_the_raw_sensor_and_tracks_attitude():
     # corrected by k_acc + k_att = 1.5, yaw by k_att = 0.5
     offset = np.linalg.norm([0.02 / 1.5, 0.02 / 1.5, 0.01 / 0.5])
     assert np.mean(e_est) == pytest.approx(offset, rel=0.15)
+    # ... which the default gyro-bias estimate (Mahony's integral, k_bias = 0.5 1/s) removes:
+    # measured 0.0010 rad, the noise floor, against the 0.027 rad offset
+    cfb = _noisy_stand("complementary", 1.0, 0.5)
+    eb = geodesic_angle(cfb.quat_est_wxyz[late], cfb.quat_wxyz[late])
+    assert np.mean(eb) < 0.1 * offset
     # without bias the filter error is far smaller
     cf0 = _noisy_stand("complementary", 1.0, 0.5, bias=(0.0, 0.0, 0.0))
     e0 = geodesic_angle(cf0.quat_est_wxyz[late], cf0.quat_wxyz[late])

@@ -24,9 +24,9 @@ PUBLISHED = {
     # MuJoCo Menagerie's Skydio X2: 4 x 0.25 kg rotors + 0.325 kg body; gear 0.0201; 0..13 N
     "x2_class": {"mass": 1.325, "inertia": (0.0366517, 0.0254117, 0.060528), "k": 0.0201,
                  "fmax": 13.0},
-    # Foerster 2015 (Crazyflie 2.0 system identification)
+    # Foerster 2015 (Crazyflie 2.0 system identification); k = kM / kF = 7.94e-12 / 3.16e-10
     "micro": {"mass": 0.027, "inertia": (1.6571710e-5, 1.6655602e-5, 2.9261652e-5),
-              "k": 0.005964552, "fmax": 0.091492681 + 0.067673604},
+              "k": 0.025127, "fmax": 0.091492681 + 0.067673604},
 }  # fmt: skip
 TAU_MJCF = {"quadrotor": 0.02, "x2_class": 0.03, "micro": 0.01875}
 
@@ -356,7 +356,10 @@ def test_cli_run_on_a_users_file_and_with_vehicle_override(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "quad-ctrl: warning: vehicle" in r.stderr and "hull.obj is missing" in r.stderr
     s = json.loads((tmp_path / "out1" / "summary.json").read_text())
-    assert set(s["vehicle"]) == {"model", "sha256", "mass", "inertia", "added"}
+    assert set(s["vehicle"]) == {"model", "sha256", "mass", "inertia", "added", "drag"}
+    # a file with no drag declared and no fluid: vacuum, said in the summary (no notice on the
+    # stand, where the linear drag does not act)
+    assert s["vehicle"]["drag"]["mode"] == "off" and "quad-ctrl: note" not in r.stderr
     assert s["vehicle"]["model"] == str(p) and s["vehicle"]["mass"] == pytest.approx(1.325)
     assert s["vehicle"]["sha256"] == hashlib.sha256(p.read_bytes()).hexdigest()
     tun = s["scenario"]["parsed"]["controllers"]["hinf"]

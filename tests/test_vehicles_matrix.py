@@ -36,12 +36,12 @@ PD = ("hinf", "geometric", "lqr")
 #   the step while the vehicle turns and releases it as overshoot (integral zero at 0.2 wn);
 #   the same on every vehicle, as the tuning makes the loops alike.
 # * rotor_fault on the micro, PD laws: the lost rotor's torque exceeds what the PD stiffness
-#   holds within the envelope: the vehicle flips (hinf, geometric: out_of_envelope).
+#   holds within the envelope: the vehicle flips (hinf, lqr: out_of_envelope; geometric ends
+#   the run upside down within the envelope).
 _PD_FINAL = {c: ["max_final_error"] for c in PD}
 EXPECTED_FAILURES: dict[tuple[str, str], dict[str, list[str]]] = {
     **{("step_reference", v): {"pid": ["max_overshoot"]} for v in VEHICLES},
     ("gust", "quadrotor"): {c: ["max_att_err"] for c in ("hinf", "pid", "geometric", "lqr")},
-    ("gust", "x2_class"): {"lqr": ["max_att_err"]},
     ("gust", "micro"): {c: ["max_att_err"] for c in ("hinf", "composite", "pid", "geometric",
                                                      "lqr")},
     ("payload", "quadrotor"): _PD_FINAL,
@@ -57,7 +57,7 @@ EXPECTED_FAILURES: dict[tuple[str, str], dict[str, list[str]]] = {
         "pid": ["max_att_err", "max_final_error"],
     },
 }  # fmt: skip
-DIVERGES = {("rotor_fault", "micro", "hinf"), ("rotor_fault", "micro", "geometric")}
+DIVERGES = {("rotor_fault", "micro", "hinf"), ("rotor_fault", "micro", "lqr")}
 
 
 def _outcomes(sc):
@@ -70,8 +70,16 @@ def _outcomes(sc):
             err_msg="the loop did not build scenario.vehicle_info (build_model(vehicle=...))",
         )  # fmt: skip
         acc = evaluate(sc, r)
-        out[label] = (r.termination, sorted(k for k, c in acc.items() if not c["pass"]), acc)
+        out[label] = (r.termination, sorted(k for k, c in acc.items() if not c["pass"]), acc, r)
     return out
+
+
+def _peak_tilt_error(r):
+    """Largest angle [rad] between the body z axis and the reference's (roll/pitch only)."""
+    from quad_ctrl.rotations import quat_conj, quat_mul, quat_to_matrix
+
+    z = quat_to_matrix(quat_mul(quat_conj(r.quat_ref_wxyz), r.quat_wxyz))[:, :, 2]
+    return float(np.arccos(np.clip(z[:, 2], -1.0, 1.0)).max())
 
 
 @pytest.mark.slow
@@ -80,7 +88,7 @@ def _outcomes(sc):
 def test_scenario_flies_on_vehicle(scenario, vehicle):
     sc = load_scenario(scenario, vehicle=vehicle)
     expected = EXPECTED_FAILURES.get((scenario, vehicle), {})
-    for label, (termination, fails, _) in _outcomes(sc).items():
+    for label, (termination, fails, _, _) in _outcomes(sc).items():
         want_term = "out_of_envelope" if (scenario, vehicle, label) in DIVERGES else "completed"
         assert termination == want_term, (scenario, vehicle, label, termination)
         assert fails == sorted(expected.get(label, [])), (scenario, vehicle, label, fails)
@@ -89,7 +97,8 @@ def test_scenario_flies_on_vehicle(scenario, vehicle):
 @pytest.mark.slow
 def test_micro_at_the_authority_scaled_bandwidth_repeats_the_quadrotor():
     # the physical reason of the micro's failures: scale every bandwidth by sqrt((A/J)_micro /
-    # (A/J)_quadrotor) in roll and the per-axis laws' roll/pitch errors match the quadrotor's
+    # (A/J)_quadrotor) in roll and the per-axis laws' peak roll/pitch (tilt) errors match the
+    # quadrotor's
     from quad_ctrl.vehicle import inspect_vehicle
 
     q, mi = inspect_vehicle("quadrotor"), inspect_vehicle("micro")
@@ -103,8 +112,10 @@ def test_micro_at_the_authority_scaled_bandwidth_repeats_the_quadrotor():
         table["bandwidth"] *= f
     micro = _outcomes(scenario_from_data(raw, str(path), vehicle="micro"))
     quad = _outcomes(load_scenario("rotor_fault"))
+    # roll and pitch: the yaw part differs, the micro's yaw coefficient per arm (0.0251 m /
+    # 0.0325 m) being 4.6x the quadrotor's (0.02 / 0.12): measured tilt 0.283 / 0.276 (pid),
+    # 0.339 / 0.339 (lqr); whole attitude error 0.297 / 0.276 (pid)
     for label in ("pid", "lqr"):
-        peak_m = micro[label][2]["max_att_err"]["value"]
-        peak_q = quad[label][2]["max_att_err"]["value"]
-        assert peak_m == pytest.approx(peak_q, rel=0.05), label
+        tilt_m, tilt_q = _peak_tilt_error(micro[label][3]), _peak_tilt_error(quad[label][3])
+        assert tilt_m == pytest.approx(tilt_q, rel=0.05), label
     assert micro["composite"][1] == []  # the composite passes again, as on the quadrotor

@@ -186,7 +186,9 @@ def test_gust_coefficients_come_from_the_vehicle(vehicle, k_flap):
     sc = _sc(vehicle, g + "[controllers.hinf]\nbandwidth = 7.0\ndamping = 0.9")
     p = sc.disturbances[0].params
     assert p.k_flap == pytest.approx(k_flap)
-    np.testing.assert_allclose(p.drag_coeff, inspect_vehicle(vehicle).drag_coefficient)
+    # the gust carries no drag of its own: the run flies the vehicle's declared D
+    assert p.drag_coeff is None
+    np.testing.assert_allclose(sc.drag.coeff_body, inspect_vehicle(vehicle).drag_coefficient)
     sc = _sc(vehicle, g + "k_flap = 0.01\n[controllers.hinf]\nbandwidth = 7.0\ndamping = 0.9")
     assert sc.disturbances[0].params.k_flap == 0.01
 

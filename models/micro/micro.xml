@@ -38,8 +38,9 @@
   </default>
 
   <custom>
-    <!-- gust coefficients (README): flapping moment per airspeed [N m/(m/s)], linear rotor
-         drag per airspeed along body x, y, z [N/(m/s)] -->
+    <!-- aerodynamic coefficients (README): gust flapping moment per air-relative speed
+         [N m/(m/s)]; the vehicle's linear drag D along body x, y, z [N s/m] (Foerster 2015's
+         rotor drag at hover rotor speed), applied in free flight ([vehicle] drag) -->
     <numeric name="quad_ctrl_k_flap" data="0.000324"/>
     <numeric name="quad_ctrl_drag_coefficient" data="0.0083 0.0083 0.0094"/>
   </custom>
@@ -92,11 +93,12 @@
 
   <actuator>
     <!-- thrust along body +z at the rotor site plus the yaw reaction torque +-k per newton,
-         k = 0.005964552 m (Foerster's torque-to-thrust ratio) -->
-    <general name="rotor1" class="rotor" site="rotor1" gear="0 0 1 0 0 -0.005964552"/>
-    <general name="rotor2" class="rotor" site="rotor2" gear="0 0 1 0 0 0.005964552"/>
-    <general name="rotor3" class="rotor" site="rotor3" gear="0 0 1 0 0 -0.005964552"/>
-    <general name="rotor4" class="rotor" site="rotor4" gear="0 0 1 0 0 0.005964552"/>
+         k = kM / kF = 7.94e-12 / 3.16e-10 = 0.025127 m (Foerster 2015's identified torque and
+         thrust coefficients, N m/rpm^2 and N/rpm^2; README) -->
+    <general name="rotor1" class="rotor" site="rotor1" gear="0 0 1 0 0 -0.025127"/>
+    <general name="rotor2" class="rotor" site="rotor2" gear="0 0 1 0 0 0.025127"/>
+    <general name="rotor3" class="rotor" site="rotor3" gear="0 0 1 0 0 -0.025127"/>
+    <general name="rotor4" class="rotor" site="rotor4" gear="0 0 1 0 0 0.025127"/>
   </actuator>
 
   <sensor>

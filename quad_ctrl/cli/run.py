@@ -38,6 +38,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     sc = load_scenario(args.scenario, vehicle=args.vehicle)
     for warning in sc.vehicle_info.warnings if sc.vehicle_info is not None else ():
         print(f"quad-ctrl: warning: vehicle {sc.vehicle_info.model}: {warning}", file=sys.stderr)
+    if sc.drag.notice is not None:  # which drag the run flies, when the file had a say (once)
+        print(f"quad-ctrl: note: {sc.drag.notice}", file=sys.stderr)
     if args.seed is not None:
         sc = dataclasses.replace(sc, file=sc.file.model_copy(update={"seed": args.seed}))
     labels = args.controller or [c.label for c in sc.controllers]

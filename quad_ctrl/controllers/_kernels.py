@@ -292,15 +292,21 @@ def cf_update(
     dt: float,
     k_acc: float,
     k_head: float,
+    bias: np.ndarray,
+    k_bias: float,
 ) -> None:
     """Explicit complementary filter on SO(3) (Mahony et al. 2008), in place on ``q_est``.
 
     omega_c = k_acc (a_m x v_hat) + 2 k_att sgn(w) vec(q_est^-1 q_meas), where v_hat =
     R_est^T e_z is the predicted direction of the specific force when it is gravity (at rest, on
     the test stand), a_m the normalised accelerometer reading, and q_meas the attitude sensor
-    (a motion-capture or vision aid); q_est <- q_est * exp((gyro + omega_c) dt / 2).
-    Gains [1/s]; 0 disables an aid. In free flight a multirotor's accelerometer measures thrust,
-    not gravity, so its tilt aid misleads: use k_acc = 0 there.
+    (a motion-capture or vision aid); q_est <- q_est * exp((gyro - b_hat + omega_c) dt / 2).
+    The gyro-bias estimate ``bias`` (b_hat [rad/s], in place) is Mahony's integral term,
+    b_hat' = -k_bias omega_c (explicit Euler over dt): the constant attitude error |b| / k of a
+    biased gyro goes to zero. For small errors each axis is s^2 + k s + k k_bias (k the axis's
+    aid gain): critically damped at k_bias = k / 4. Gains [1/s]; 0 disables an aid (k_bias = 0:
+    no bias estimate). In free flight a multirotor's accelerometer measures thrust, not
+    gravity, so its tilt aid misleads: use k_acc = 0 there.
     """
     r = stack_empty2(3, 3)
     quat_to_mat(q_est, r)
@@ -321,8 +327,15 @@ def cf_update(
         wc0 += 2.0 * k_head * sg * qe[1]
         wc1 += 2.0 * k_head * sg * qe[2]
         wc2 += 2.0 * k_head * sg * qe[3]
+    b0, b1, b2 = bias[0], bias[1], bias[2]
+    if k_bias > 0.0:
+        bias[0] = b0 - k_bias * wc0 * dt
+        bias[1] = b1 - k_bias * wc1 * dt
+        bias[2] = b2 - k_bias * wc2 * dt
     dq = stack_empty(4)
-    rotvec_to_quat((gyro[0] + wc0) * dt, (gyro[1] + wc1) * dt, (gyro[2] + wc2) * dt, dq)
+    rotvec_to_quat(
+        (gyro[0] - b0 + wc0) * dt, (gyro[1] - b1 + wc1) * dt, (gyro[2] - b2 + wc2) * dt, dq
+    )
     out = stack_empty(4)
     quat_mul_into(q_est, dq, out)
     n = math.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2 + out[3] ** 2)

@@ -33,7 +33,7 @@ disturbance parameter classes validate them (the classes receive final raw gains
 
 * **Relative disturbances and payloads.** ``scale_to = "authority"`` on a ``[[disturbances]]``
   entry makes its amplitudes fractions of the vehicle's per-axis torque authority at hover;
-  a gust without ``k_flap`` (or ``drag_coeff``) takes the vehicle's;
+  a gust without ``k_flap`` takes the vehicle's (its drag is the vehicle's own);
   ``plant.payload_mass_fraction`` is a fraction of the vehicle's mass.
 """
 

@@ -31,8 +31,8 @@ def sum_by_frame(
     """Sum of all disturbance torques at times ``t``: (body-frame (N, 3), world-frame (N, 3)).
 
     Torques only [N m], as the loop has used them so far (forces, the moments of off-centre
-    forces and the gust's drag are left out): kept for its current callers. The full wrench is
-    :func:`wrench_tracks`.
+    forces, the drag and the state part of the gust's flapping are left out): kept for its
+    current callers. The full wrench is :func:`wrench_tracks`.
     """
     body = np.zeros((t.shape[0], 3))
     world = np.zeros((t.shape[0], 3))
@@ -52,13 +52,12 @@ class WrenchTracks:
         force_body: (N, 3) body-frame force [N].
         force_world: (N, 3) world-frame force [N].
         wind_world: (N, 3) wind velocity of the gust entries (summed) [m/s].
-        drag_coeff_body: (3,) linear drag per body axis [N s/m] for :func:`gust_drag_force`
-            (the per-axis maximum over the gust entries; zeros without a gust: no drag).
 
     The loop applies, at physics step i with attitude R and CoM velocity v (world):
-    force_world[i] + R force_body[i] + gust_drag_force(v, wind_world[i], q, drag_coeff_body)
-    and torque_world[i] + R torque_body[i] (e.g. MuJoCo's ``xfrc_applied``, a world-frame
-    wrench at the CoM).
+    force_world[i] + R force_body[i] + gust_drag_force(v, wind_world[i], q, D) with D the
+    vehicle's drag (``Scenario.drag.coeff_body``; zeros on the stand or with drag off), and
+    torque_world[i] + k_flap (e_z x -v) + R torque_body[i] (e.g. MuJoCo's ``xfrc_applied``, a
+    world-frame wrench at the CoM); k_flap the gusts' (0 without one).
     """
 
     torque_body: NDArray[np.float64]
@@ -66,19 +65,12 @@ class WrenchTracks:
     force_body: NDArray[np.float64]
     force_world: NDArray[np.float64]
     wind_world: NDArray[np.float64]
-    drag_coeff_body: NDArray[np.float64]
-
-    @property
-    def has_drag(self) -> bool:
-        """Whether any drag coefficient is nonzero."""
-        return bool(np.any(self.drag_coeff_body > 0.0))
 
 
 def wrench_tracks(disturbances: Sequence[Disturbance], t: NDArray[np.float64]) -> WrenchTracks:
-    """Sum of all disturbances at times ``t`` [s] as torques, forces and the drag's inputs."""
+    """Sum of all disturbances at times ``t`` [s] as torques, forces and the wind."""
     n = t.shape[0]
     tb, tw, fb, fw, wind = (np.zeros((n, 3)) for _ in range(5))
-    drag = np.zeros(3)
     for dist in disturbances:
         body = dist.frame == "body"
         (tb if body else tw)[:] += dist.torque(t)
@@ -90,5 +82,4 @@ def wrench_tracks(disturbances: Sequence[Disturbance], t: NDArray[np.float64]) -
                 tb += np.cross(r, f)
         if isinstance(dist, Gust):
             wind += dist.wind_world(t)
-            drag = np.maximum(drag, dist.drag_coefficients())
-    return WrenchTracks(tb, tw, fb, fw, wind, drag)
+    return WrenchTracks(tb, tw, fb, fw, wind)

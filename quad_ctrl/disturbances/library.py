@@ -138,10 +138,9 @@ class BandLimited(Disturbance):
         return out * np.sqrt(2.0 / n) * np.asarray(self.params.std)
 
 
-#: the shipped quadrotor's gust coefficients (models/quadrotor), used when a gust is evaluated
-#: without a scenario's vehicle (a scenario fills in its vehicle's; quad_ctrl.tuning)
+#: the shipped quadrotor's flapping coefficient (models/quadrotor), used when a gust is
+#: evaluated without a scenario's vehicle (a scenario fills in its vehicle's; quad_ctrl.tuning)
 QUADROTOR_K_FLAP = 0.02
-QUADROTOR_DRAG_COEFF = (0.3, 0.3, 0.15)
 
 
 class GustParams(DisturbanceParams):
@@ -157,8 +156,9 @@ class GustParams(DisturbanceParams):
     )
     drag_coeff: Vec3 | None = Field(
         default=None,
-        description="linear drag per body axis, force per air-relative speed [N s/m]; default: "
-        "the vehicle's (quad_ctrl_drag_coefficient; the quadrotor's (0.3, 0.3, 0.15))",
+        description="deprecated: the drag is the vehicle's ([vehicle] drag, its MJCF's "
+        "quad_ctrl_drag_coefficient); given, it replaces the vehicle's D for the whole run "
+        "(per-axis maximum over gust entries) [N s/m]",
     )
 
     @model_validator(mode="after")
@@ -177,19 +177,16 @@ class GustParams(DisturbanceParams):
 class Gust(Disturbance):
     """Discrete gust v(t) = V/2 (1 - cos(2 pi tau / T)) (the 1-cos shape of MIL-F-8785C).
 
-    Aerodynamic mapping (stated, linear): the blade-flapping hub moment of rotors in an edgewise
-    airflow, M = k_flap (e_z x v), which tilts the vehicle downwind; evaluated about the hover
-    attitude (e_z = world z) and applied in the world frame. k_flap ~ 0.02 N m/(m/s) for four
-    7-8 inch rotors (the order of published flapping-moment identifications for this size).
-
-    Drag (state-dependent, evaluated by the loop at the physics rate with
-    :func:`gust_drag_force`): the linear rotor drag f = R D R^T (w - v) at the centre of mass,
-    D = diag(drag_coeff) in body axes, w the wind (:meth:`wind_world`), v the vehicle's
-    velocity. The vehicle flies through air for the whole run, so the drag acts from t = 0 on
-    (in still air before the gust, after it and after t_end); the wind blows while the entry is
-    on. Default D = (0.3, 0.3, 0.15) N s/m: about 0.4 (m/s^2)/(m/s) in x and y for the 0.74 kg
-    vehicle, the order of the linear rotor-drag coefficients identified for quadrotors of
-    this size (Faessler, Franchi and Scaramuzza 2018).
+    The wind w(t) (:meth:`wind_world`) is the air's velocity: the vehicle's drag
+    (``[vehicle] drag``, :mod:`quad_ctrl.sim.vehicle.aero`) acts on the air-relative velocity
+    w - v, and so does the blade-flapping hub moment of rotors in an edgewise airflow,
+    M = k_flap (e_z x (w - v)), which tilts the vehicle downwind (away from its motion through
+    still air); evaluated about the hover attitude (e_z = world z), in the world frame.
+    k_flap ~ 0.02 N m/(m/s) for four 7-8 inch rotors (the order of published flapping-moment
+    identifications for this size). The wind part k_flap (e_z x w) is this disturbance's
+    torque (:meth:`profile`); the loop adds the vehicle's part -k_flap (e_z x v) from the state
+    at every physics step of free flight, from t = 0 on (the vehicle flies through air for the
+    whole run), with the largest k_flap of the gust entries.
     """
 
     Params = GustParams
@@ -205,9 +202,8 @@ class Gust(Disturbance):
         return shape[:, None] * d
 
     def profile(self, tau: F64) -> F64:
-        """k_flap (e_z x v)."""
-        k = self.params.k_flap if self.params.k_flap is not None else QUADROTOR_K_FLAP
-        return k * np.cross(np.array([0.0, 0.0, 1.0]), self.airspeed(tau))
+        """The wind part of the flapping moment, k_flap (e_z x w)."""
+        return gust_k_flap(self.params) * np.cross(np.array([0.0, 0.0, 1.0]), self.airspeed(tau))
 
     def wind_world(self, t: F64) -> F64:
         """Wind velocity (N, 3) [m/s], world frame, at absolute times ``t``; zero when off."""
@@ -218,10 +214,10 @@ class Gust(Disturbance):
             out[on] = self.airspeed(t[on] - self.params.t_start)
         return out
 
-    def drag_coefficients(self) -> F64:
-        """Linear drag per body axis (3,) [N s/m] (the parameter vector of the drag kernel)."""
-        d = self.params.drag_coeff
-        return np.asarray(d if d is not None else QUADROTOR_DRAG_COEFF, dtype=np.float64)
+
+def gust_k_flap(params: GustParams) -> float:
+    """The flapping coefficient a gust entry flies with [N m/(m/s)] (given, or the quadrotor's)."""
+    return float(params.k_flap) if params.k_flap is not None else QUADROTOR_K_FLAP
 
 
 @kernel
@@ -233,6 +229,9 @@ def gust_drag_force(
     out_force_world: np.ndarray,
 ) -> None:
     """Linear drag force f = R D R^T (w - v) [N], world frame, at the centre of mass.
+
+    The vehicle's drag (:mod:`quad_ctrl.sim.vehicle.aero`; the name is kept from when only a
+    gust carried it); w the gusts' wind (zero without one).
 
     Args:
         vel_world: (3,) vehicle CoM velocity [m/s].

@@ -1,8 +1,9 @@
 """Disturbances stated relative to the vehicle, made numbers when a scenario is loaded.
 
 ``scale_to = "authority"`` on a ``[[disturbances]]`` entry makes its amplitudes fractions of the
-vehicle's per-axis torque authority at hover; a gust without ``k_flap`` (or ``drag_coeff``)
-takes the vehicle's. Controller gains stated relative to the vehicle:
+vehicle's per-axis torque authority at hover; a gust without ``k_flap`` takes the vehicle's
+(its drag is the vehicle's: :mod:`quad_ctrl.sim.vehicle.aero`). Controller gains stated
+relative to the vehicle:
 :mod:`quad_ctrl.controllers.tuning` (which re-exports these names, as ``quad_ctrl.tuning`` did).
 """
 
@@ -70,20 +71,15 @@ def resolve_disturbance(
             update[f] = tuple(float(x) for x in v * auth)
             record[f] = [float(x) for x in v]
         record = {"scale_to": "authority", "authority_hover": auth.tolist(), "fractions": record}
-    if kind == "gust":
-        for f in ("k_flap", "drag_coeff"):
-            if f in type(params).model_fields and getattr(params, f) is None:
-                if vehicle is None:
-                    continue
-                val = vehicle.k_flap if f == "k_flap" else vehicle.drag_coefficient
-                numeric = "quad_ctrl_k_flap" if f == "k_flap" else "quad_ctrl_drag_coefficient"
-                if val is None:
-                    raise ConfigError(
-                        f"{where(f)}: vehicle {vehicle.model} states no {f} (custom numeric "
-                        f"{numeric!r} in its MJCF): give it here"
-                    )
-                update[f] = float(val) if f == "k_flap" else tuple(float(x) for x in val)
-                record[f] = {"value": _jsonable(update[f]), "from": "vehicle"}
+    if kind == "gust" and getattr(params, "k_flap", None) is None and vehicle is not None:
+        # the gust's drag is the vehicle's own (quad_ctrl.sim.vehicle.aero), not filled here
+        if vehicle.k_flap is None:
+            raise ConfigError(
+                f"{where('k_flap')}: vehicle {vehicle.model} states no k_flap (custom numeric "
+                "'quad_ctrl_k_flap' in its MJCF): give it here"
+            )
+        update["k_flap"] = float(vehicle.k_flap)
+        record["k_flap"] = {"value": update["k_flap"], "from": "vehicle"}
     if not update:
         return params, None
     return params.model_copy(update=update), record

@@ -56,9 +56,30 @@ class Scenario:
     raw: dict[str, Any] = field(default_factory=dict)
     vehicle_info: Any = None
 
+    def __post_init__(self) -> None:
+        self.drag  # noqa: B018  (a drag the vehicle cannot fly is refused at load)
+
+    @property
+    def drag(self) -> Any:
+        """The run's aerodynamic drag (:class:`quad_ctrl.sim.vehicle.aero.DragModel`)."""
+        from quad_ctrl.sim.vehicle.aero import resolve_drag
+
+        gusts = [
+            getattr(d.params, "drag_coeff", None) for d in self.disturbances if d.name == "gust"
+        ]
+        return resolve_drag(
+            getattr(self.file.vehicle, "drag", None),
+            self.vehicle_info,
+            gusts,
+            self.source,
+            self.file.vehicle.mount,
+        )
+
     def vehicle_summary(self) -> dict[str, Any] | None:
-        """``summary.json``'s ``vehicle``: {model, sha256, mass, inertia, added}."""
-        return None if self.vehicle_info is None else self.vehicle_info.summary()
+        """``summary.json``'s ``vehicle``: {model, sha256, mass, inertia, added, drag}."""
+        if self.vehicle_info is None:
+            return None
+        return {**self.vehicle_info.summary(), "drag": self.drag.summary()}
 
     @property
     def name(self) -> str:

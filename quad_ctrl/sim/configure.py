@@ -14,9 +14,11 @@ from numpy.typing import NDArray
 from quad_ctrl import rotations
 from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers import kernel_api as KA
+from quad_ctrl.disturbances.library import GustParams, gust_k_flap
 from quad_ctrl.mixer import Mixer
 from quad_ctrl.model import QuadModel
 from quad_ctrl.scenario import Scenario
+from quad_ctrl.scenario.schema_vehicle import NOISE_SENSORS
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.setup import Member, initial_state
 
@@ -134,7 +136,8 @@ def configure_vehicle(g: Any, k: int, mem: Member) -> None:
     vi[L.VI_NFAULT] = len(sf.faults)
     vi[L.VI_EXTERNAL] = 1 if g.external else 0
     s = sf.sensors
-    vi[L.VI_NOISE] = 1 if (s.gyro_noise_std or s.attitude_noise_std or s.accel_noise_std) else 0
+    std = {name: s.noise_std(name, g.period) for name in NOISE_SENSORS}  # per sample
+    vi[L.VI_NOISE] = 1 if any(v > 0.0 for v in std.values()) else 0
     thrust = sf.vehicle.collective_thrust
     vf[L.VF_H], vf[L.VF_DT] = g.h, g.period
     vf[L.VF_OMEGA_MAX] = sf.limits.omega_max
@@ -147,13 +150,14 @@ def configure_vehicle(g: Any, k: int, mem: Member) -> None:
         vf[L.VF_Z_REF], vf[L.VF_KP_Z], vf[L.VF_KD_Z], vf[L.VF_KI_Z] = a.z_ref, a.kp, a.kd, a.ki
     else:
         vf[L.VF_Z_REF] = float(m.key("hover").qpos[2]) if q.mount == "free" else 0.0
-    vf[L.VF_K_ACC], vf[L.VF_K_ATT] = s.k_acc, s.k_att
+    vf[L.VF_K_ACC], vf[L.VF_K_ATT], vf[L.VF_K_BIAS] = s.k_acc, s.k_att, s.k_bias
     tau = sf.rotors.time_constant
     if tau is None:
         tau = float(QuadModel.from_model(m).rotor_time_constant_mjcf) if g.rotors else 0.0
     vf[L.VF_LAG_E] = math.exp(-g.h / tau) if tau > 0 else 0.0
-    vf[L.VF_GYRO_STD], vf[L.VF_ATT_STD] = s.gyro_noise_std, s.attitude_noise_std
-    vf[L.VF_ACCEL_STD] = s.accel_noise_std
+    vf[L.VF_GYRO_STD], vf[L.VF_ATT_STD] = std["gyro"], std["attitude"]
+    vf[L.VF_ACCEL_STD] = std["accel"]
+    vf[L.VF_POS_STD], vf[L.VF_VEL_STD] = std["pos"], std["vel"]
     vf[L.VF_K_RATE : L.VF_K_RATE + 3] = sf.rate_loop.k_rate
     vf[L.VF_J_RATE : L.VF_J_RATE + 3] = sf.rate_loop.inertia
     vf[L.VF_BAND] = sf.metrics.settling_band
@@ -223,7 +227,7 @@ def site_position(g: Any, k: int, r_world_body: F64) -> F64:
 
 
 def configure_outer(g: Any, k: int, mem: Member, q0: F64) -> None:
-    """Outer loop, gust drag, position/velocity noise and the step of the metrics."""
+    """Outer loop, drag and flapping coefficients, and the step of the metrics."""
     from quad_ctrl.position import altitude_gains, position_gains
     from quad_ctrl.references import step_spec
     from quad_ctrl.scenario import POSITION_REFERENCES
@@ -240,14 +244,13 @@ def configure_outer(g: Any, k: int, mem: Member, q0: F64) -> None:
         vf[L.VF_OUTER_GAINS : L.VF_OUTER_GAINS + 8] = position_gains(sf.position, mass)
     elif sf.altitude is not None:
         vf[L.VF_OUTER_GAINS : L.VF_OUTER_GAINS + 8] = altitude_gains(sf.altitude, mass)
-    s = sf.sensors
-    vf[L.VF_POS_STD] = getattr(s, "pos_noise_std", 0.0)
-    vf[L.VF_VEL_STD] = getattr(s, "vel_noise_std", 0.0)
-    if vf[L.VF_POS_STD] > 0 or vf[L.VF_VEL_STD] > 0:
-        vi[L.VI_NOISE] = 1
-    w = sc.wrench_tracks(np.zeros(1), np.random.default_rng(sf.seed))
-    vf[L.VF_DRAG : L.VF_DRAG + 3] = w.drag_coeff_body
-    vi[L.VI_DRAG] = 1 if np.any(w.drag_coeff_body > 0) else 0
+    # aerodynamics: the vehicle's drag (one path, quad_ctrl.sim.vehicle.aero) and the gusts'
+    # flapping moment per air-relative speed (the largest k_flap over the gust entries)
+    drag = sc.drag
+    vf[L.VF_DRAG : L.VF_DRAG + 3] = drag.coeff_body
+    vi[L.VI_DRAG] = 1 if drag.applied_by_loop else 0
+    flaps = [gust_k_flap(d.params) for d in sc.disturbances if isinstance(d.params, GustParams)]
+    vf[L.VF_K_FLAP] = max([*flaps, 0.0])
     step = step_spec(sc, g.pos0[k])
     g.acc[k, [L.AC_PROG_PREV, L.AC_T_PREV, L.AC_T10, L.AC_T90]] = np.nan
     g.acc[k, L.AC_PROG_MAX] = -np.inf

@@ -150,13 +150,20 @@ def pre_step(
     nsub = vi[k, L.VI_NSUB]
     sdelay = vi[k, L.VI_SDELAY]
     ns = sring.shape[1]
-    if i == 0:  # the history starts from the initial state
-        sample_sensors(k, qpos, qvel, adr, vf, vs, falloc, xfrc, sring[k, 0])
+    va = adr[L.AD_QVEL_ROT]
+    if i == 0:  # the history starts from the initial state (at rest before it: no transient)
+        for j in range(3):
+            vs[k, L.VS_VEL_PREV + j] = qvel[k, j] if adr[L.AD_FREE] != 0 else 0.0
+            vs[k, L.VS_OMEGA_PREV + j] = qvel[k, va + j]
+        sample_sensors(k, qpos, qvel, adr, vf, vs, sring[k, 0])
         for s in range(1, ns):
             for j in range(sring.shape[2]):
                 sring[k, s, j] = sring[k, 0, j]
     elif (i + sdelay) % nsub == 0:  # this state is read at a later (or this) control step
-        sample_sensors(k, qpos, qvel, adr, vf, vs, falloc, xfrc, sring[k, i % ns])
+        sample_sensors(k, qpos, qvel, adr, vf, vs, sring[k, i % ns])
+    for j in range(3):  # the velocities of this step, for the next step's accelerometer
+        vs[k, L.VS_VEL_PREV + j] = qvel[k, j] if adr[L.AD_FREE] != 0 else 0.0
+        vs[k, L.VS_OMEGA_PREV + j] = qvel[k, va + j]
     if i % nsub != 0:
         return L.OK
     measure(k, i, vi, vf, meas, sring, rng)
@@ -234,14 +241,21 @@ def post_step(
     r = stack_empty2(3, 3)
     K.quat_to_mat(qpos[k, qa : qa + 4], r)
     drag = stack_zeros(3)
-    if vi[k, L.VI_DRAG] != 0 and adr[L.AD_FREE] != 0:
-        # state-dependent: the gust's linear rotor drag from the air-relative velocity
-        gust_drag_force_r(
-            qvel[k, 0:3], tr[L.TR_WIND : L.TR_WIND + 3], r, vf[k, L.VF_DRAG : L.VF_DRAG + 3], drag
-        )
+    flap = stack_zeros(3)
+    if adr[L.AD_FREE] != 0:
+        v = qvel[k, 0:3]
+        if vi[k, L.VI_DRAG] != 0:
+            # the vehicle's linear drag on the air-relative velocity (the gusts' wind - v)
+            gust_drag_force_r(
+                v, tr[L.TR_WIND : L.TR_WIND + 3], r, vf[k, L.VF_DRAG : L.VF_DRAG + 3], drag
+            )
+        # flapping k e_z x (w - v): the track holds k e_z x w, the vehicle's motion adds this
+        kf = vf[k, L.VF_K_FLAP]
+        flap[0], flap[1] = kf * v[1], -kf * v[0]
     for j in range(3):
+        vs[k, L.VS_FLAP_WORLD + j] = flap[j]
         qfrc[k, va + j] = tr[L.TR_TORQUE_BODY + j]
-        xfrc[k, 6 * b + 3 + j] = tr[L.TR_TORQUE_WORLD + j]
+        xfrc[k, 6 * b + 3 + j] = tr[L.TR_TORQUE_WORLD + j] + flap[j]
         xfrc[k, 6 * b + j] = (
             tr[L.TR_FORCE_WORLD + j]
             + r[j, 0] * tr[L.TR_FORCE_BODY]

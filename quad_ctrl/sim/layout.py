@@ -51,7 +51,7 @@ VI_NFAULT = 8  # number of scheduled rotor faults
 VI_EXTERNAL = 9  # 1: the law is a Python compute (filled between driver calls)
 VI_NOISE = 10  # 1: sensor noise on
 VI_POSREF = 11  # 1: a position reference flown by the position loop ([position])
-VI_DRAG = 12  # 1: the gust's drag force is evaluated from the state every physics step
+VI_DRAG = 12  # 1: the vehicle's linear drag is evaluated from the state every physics step
 VI_STEP = 13  # streamed step metrics: 0 none, 1 attitude step, 2 position step
 VI_TRACK = 14  # the vehicle's slot of ``track`` (runs with the same disturbances share one)
 VI_REF = 15  # the vehicle's slot of ``ref`` (runs with the same reference share one)
@@ -91,7 +91,7 @@ VF_STAND_POS = 48  # (3) world position of the test stand's pivot (the centre of
 VF_OUTER_GAINS = 51  # (8) gains of the position loop or the altitude hold (quad_ctrl.position)
 VF_POS_STD = 59  # white noise std of the position [m] and velocity [m/s] sensors
 VF_VEL_STD = 60
-VF_DRAG = 61  # (3) linear drag per body axis [N s/m]
+VF_DRAG = 61  # (3) the vehicle's linear drag D per body axis [N s/m] (quad_ctrl.sim.vehicle.aero)
 VF_STEP_T = 64  # step time [s]
 VF_STEP_Q_BEFORE = 65  # (4) pre-step attitude reference (attitude step)
 VF_STEP_AXIS = 69  # (3) step axis, body frame of the pre-step reference
@@ -100,7 +100,9 @@ VF_STEP_P0 = 73  # (3) start (position step) [m]
 VF_STEP_P1 = 76  # (3) target (position step) [m]
 VF_COM_BODY = 79  # (3) centre of mass in the body frame [m]
 VF_SITE_R = 82  # (9) R_body_site, row-major (constant: computed once at set-up)
-VF_LEN = 91
+VF_K_FLAP = 91  # gust flapping moment per air-relative speed [N m/(m/s)] (0: no gust entry)
+VF_K_BIAS = 92  # complementary filter's gyro-bias integral gain [1/s]
+VF_LEN = 93
 
 # --- vs: per-vehicle loop state ---------------------------------------------------------------
 VS_TAU_PREV = 0  # (3) body torque applied over the previous control period (given to the law)
@@ -113,7 +115,10 @@ VS_SAT = 17  # 1 if the mixer saturated at the last control step
 VS_FAULT_NEXT = 18  # index of the next scheduled fault
 VS_OUTER_INT = 19  # (3) integral state of the position loop / altitude hold
 VS_OUTER_THRUST = 22  # collective of the outer loop at the last control step [N]
-VS_LEN = 23
+VS_VEL_PREV = 23  # (3) world velocity of the body origin at the previous physics step [m/s]
+VS_OMEGA_PREV = 26  # (3) body rate at the previous physics step [rad/s]
+VS_FLAP_WORLD = 29  # (3) state part of the flapping moment over this step, world [N m]
+VS_LEN = 32
 
 # --- meas: what the controller saw (last control step) ----------------------------------------
 MS_GYRO = 0  # (3) gyro with noise and bias [rad/s]
@@ -123,7 +128,8 @@ MS_QMEAS = 10  # (4) attitude sensor with noise
 MS_QEST = 14  # (4) estimator output (= sensor without an estimator)
 MS_POS = 18  # (3) position sensor, world [m]
 MS_VEL = 21  # (3) velocity sensor, world [m/s]
-MS_LEN = 24
+MS_BIAS = 24  # (3) the complementary filter's gyro-bias estimate [rad/s]
+MS_LEN = 27
 
 # --- sring: raw readings of one physics step's state ------------------------------------------
 SR_GYRO = 0  # (3) [rad/s]

@@ -119,10 +119,10 @@ def record(
     for j in range(3):
         d[j] = (
             tr[L.TR_TORQUE_BODY + j]
-            + r[0, j] * tr[L.TR_TORQUE_WORLD]
-            + r[1, j] * tr[L.TR_TORQUE_WORLD + 1]
-            + r[2, j] * tr[L.TR_TORQUE_WORLD + 2]
-        )
+            + r[0, j] * (tr[L.TR_TORQUE_WORLD] + vs[k, L.VS_FLAP_WORLD])
+            + r[1, j] * (tr[L.TR_TORQUE_WORLD + 1] + vs[k, L.VS_FLAP_WORLD + 1])
+            + r[2, j] * (tr[L.TR_TORQUE_WORLD + 2] + vs[k, L.VS_FLAP_WORLD + 2])
+        )  # the flapping moment's state part included (quad_ctrl.sim.kernel)
     # the imu site (the point the outer loop and the references describe) and the centre of mass
     origin = stack_empty(3)  # of the body frame; on the stand, pivot - R c
     for j in range(3):

@@ -25,17 +25,22 @@ def sample_sensors(
     adr: np.ndarray,
     vf: np.ndarray,
     vs: np.ndarray,
-    falloc: np.ndarray,
-    xfrc: np.ndarray,
     out: np.ndarray,
 ) -> None:
     """Raw readings of the imu site for the current state into ``out`` (SR layout).
 
     gyro = R_sb^T omega_body, attitude q_body q_sb, position p + R r_s, velocity
-    v + R (omega x r_s) (free joint; fixed on the stand). The accelerometer is the specific
-    force at the centre of mass under the wrench held over the previous step: on the stand
-    R^T (0, 0, g) (the pivot holds the centre of mass still); in free flight the rotor forces
-    plus the disturbance force over the mass (contacts are not included).
+    v + R (omega x r_s) (free joint; fixed on the stand).
+
+    The accelerometer is the specific force at the imu site over the previous physics step,
+    from the motion the engine produced (so every non-gravitational force is in it: rotors,
+    disturbances, drag of either kind, contacts), in body axes:
+    f = R^T (a_o + g e_z) + alpha x r + omega x (omega x r), with a_o = (v - v_prev) / h the
+    body origin's acceleration (zero on the stand, whose pivot is still), alpha =
+    (omega - omega_prev) / h, and r the lever arm from that point to the site (r_s from the
+    body origin in free flight, r_s - c from the pivot at the centre of mass c on the stand);
+    then rotated into the site frame. At the first step the previous velocities are the
+    initial ones (no acceleration before the run).
     """
     qa = adr[L.AD_QPOS_QUAT]
     va = adr[L.AD_QVEL_ROT]
@@ -52,6 +57,9 @@ def sample_sensors(
     for j in range(4):
         out[L.SR_QUAT + j] = qs[j]
     sp = vf[k, L.VF_SITE_POS : L.VF_SITE_POS + 3]
+    h = vf[k, L.VF_H]
+    lever = stack_empty(3)  # from the point whose acceleration is a_o to the site, body [m]
+    a_o = stack_zeros(3)  # that point's acceleration, world [m/s^2]
     if adr[L.AD_FREE] != 0:
         c0 = w[1] * sp[2] - w[2] * sp[1]
         c1 = w[2] * sp[0] - w[0] * sp[2]
@@ -59,26 +67,31 @@ def sample_sensors(
         for j in range(3):
             out[L.SR_POS + j] = qpos[k, j] + r[j, 0] * sp[0] + r[j, 1] * sp[1] + r[j, 2] * sp[2]
             out[L.SR_VEL + j] = qvel[k, j] + r[j, 0] * c0 + r[j, 1] * c1 + r[j, 2] * c2
-        fb = stack_zeros(3)
-        for j in range(3):
-            for m in range(4):
-                fb[j] += falloc[k, j, m] * vs[k, L.VS_F_ACT + m] * vs[k, L.VS_EFF + m]
-            for m in range(3):  # the disturbance force held over the previous step
-                fb[j] += r[m, j] * xfrc[k, 6 * adr[L.AD_BODY] + m]
-        mass = vf[k, L.VF_MASS_PLANT]
-        for j in range(3):
-            out[L.SR_ACCEL + j] = fb[j] / mass
+            lever[j] = sp[j]
+            a_o[j] = (qvel[k, j] - vs[k, L.VS_VEL_PREV + j]) / h
     else:
         for j in range(3):
             out[L.SR_POS + j] = vf[k, L.VF_STAND_POS + j]
             for m in range(3):  # pivot + R (r_site - c)
                 out[L.SR_POS + j] += r[j, m] * (sp[m] - vf[k, L.VF_COM_BODY + m])
             out[L.SR_VEL + j] = 0.0
-            out[L.SR_ACCEL + j] = r[2, j] * vf[k, L.VF_G]
-    # the accelerometer reads in the site frame
-    a0, a1, a2 = out[L.SR_ACCEL], out[L.SR_ACCEL + 1], out[L.SR_ACCEL + 2]
+            lever[j] = sp[j] - vf[k, L.VF_COM_BODY + j]
+    a_o[2] += vf[k, L.VF_G]  # specific force: minus gravity (0, 0, -g)
+    al = stack_empty(3)
     for j in range(3):
-        out[L.SR_ACCEL + j] = rs[0, j] * a0 + rs[1, j] * a1 + rs[2, j] * a2
+        al[j] = (w[j] - vs[k, L.VS_OMEGA_PREV + j]) / h
+    wr0 = w[1] * lever[2] - w[2] * lever[1]  # omega x r
+    wr1 = w[2] * lever[0] - w[0] * lever[2]
+    wr2 = w[0] * lever[1] - w[1] * lever[0]
+    f = stack_empty(3)
+    f[0] = al[1] * lever[2] - al[2] * lever[1] + w[1] * wr2 - w[2] * wr1
+    f[1] = al[2] * lever[0] - al[0] * lever[2] + w[2] * wr0 - w[0] * wr2
+    f[2] = al[0] * lever[1] - al[1] * lever[0] + w[0] * wr1 - w[1] * wr0
+    for j in range(3):
+        f[j] += r[0, j] * a_o[0] + r[1, j] * a_o[1] + r[2, j] * a_o[2]
+    # the accelerometer reads in the site frame
+    for j in range(3):
+        out[L.SR_ACCEL + j] = rs[0, j] * f[0] + rs[1, j] * f[1] + rs[2, j] * f[2]
 
 
 @kernel
@@ -94,8 +107,10 @@ def measure(
     """What the controller sees at control step i: readings vi[L.VI_SDELAY] steps old + noise.
 
     Gyro with white noise and bias, accelerometer with white noise, the attitude sensor rotated
-    by a white rotation vector, position and velocity as read; with L.VI_EST the complementary
-    filter (:func:`~quad_ctrl.controllers._kernels.cf_update`) gives the attitude.
+    by a white rotation vector, position and velocity as read, each noise std per sample (drawn
+    once per control period); with L.VI_EST the complementary filter
+    (:func:`~quad_ctrl.controllers._kernels.cf_update`, with its gyro-bias estimate in
+    ``meas[L.MS_BIAS]``) gives the attitude.
     """
     ns = sring.shape[1]
     slot = (i - vi[k, L.VI_SDELAY]) % ns
@@ -128,6 +143,8 @@ def measure(
         if i == 0:
             for j in range(4):
                 meas[k, L.MS_QEST + j] = qm[j]
+            for j in range(3):
+                meas[k, L.MS_BIAS + j] = 0.0
         else:
             K.cf_update(
                 meas[k, L.MS_QEST : L.MS_QEST + 4],
@@ -137,6 +154,8 @@ def measure(
                 vf[k, L.VF_DT],
                 vf[k, L.VF_K_ACC],
                 vf[k, L.VF_K_ATT],
+                meas[k, L.MS_BIAS : L.MS_BIAS + 3],
+                vf[k, L.VF_K_BIAS],
             )
         for j in range(4):
             meas[k, L.MS_QUAT + j] = meas[k, L.MS_QEST + j]

@@ -69,6 +69,7 @@ def model_kwargs(sc: Scenario) -> dict[str, Any]:
         sensor_delay=0.0,
         payload_mass=sf.plant.payload_mass,
         payload_offset=sf.plant.payload_offset,
+        fluid=sc.drag.fluid,
     )
     if sf.plant.inertia is not None:
         kw["inertia"] = sf.plant.inertia

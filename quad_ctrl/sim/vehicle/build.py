@@ -49,6 +49,7 @@ def build_model(
     sensor_delay: float = 0.0,
     payload_mass: float = 0.0,
     payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    fluid: bool = True,
 ) -> mujoco.MjModel:
     """Compile a vehicle with the requested mount, plant inertia, rotor dynamics and payload.
 
@@ -72,6 +73,9 @@ def build_model(
             MuJoCo sensor ``delay`` with an ``nsample`` history).
         payload_mass: a point payload [kg] added as a welded child body ``payload``.
         payload_offset: its position in the body frame, from the vehicle's CoM [m].
+        fluid: keep the file's fluid model (``<option density= viscosity=>``); False sets
+            both to 0 (``[vehicle] drag`` other than ``"mjcf_fluid"``,
+            :mod:`quad_ctrl.sim.vehicle.aero`).
 
     Returns:
         The compiled model, canonical names, metadata in custom text ``quad_ctrl``.
@@ -93,6 +97,7 @@ def build_model(
         sensor_delay,
         payload_mass,
         payload_offset,
+        fluid,
     )
 
 
@@ -114,6 +119,7 @@ def _build(
     sensor_delay: float,
     payload_mass: float,
     payload_offset: Any,
+    fluid: bool = True,
 ) -> mujoco.MjModel:
     if mount not in ("stand", "free"):
         raise ValueError(f"unknown mount {mount!r}; valid: free, stand")
@@ -217,6 +223,9 @@ def _build(
         spec.option.timestep = timestep
     if integrator is not None:
         spec.option.integrator = _INTEGRATORS[integrator]
+    if not fluid:  # one drag path: the loop's linear drag or none, not MuJoCo's fluid as well
+        spec.option.density = 0.0
+        spec.option.viscosity = 0.0
     h = spec.option.timestep
     for name in ROTORS:
         act = spec.actuator(name)

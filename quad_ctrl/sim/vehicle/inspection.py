@@ -47,22 +47,21 @@ def inspect_vehicle(
 def _inspect(label: str, path: str, names_json: str, sha: str, mount: str) -> VehicleInfo:
     names = json.loads(names_json)
     ck = _check_file(label, Path(path), sha, names_json)
-    q = QuadModel.from_model(
-        _build(
-            mount,
-            _Resolved(label, Path(path)),
-            names,
-            None,
-            None,
-            None,
-            None,
-            None,
-            0.0,
-            0.0,
-            0.0,
-            (0.0, 0.0, 0.0),
-        )
+    m = _build(
+        mount,
+        _Resolved(label, Path(path)),
+        names,
+        None,
+        None,
+        None,
+        None,
+        None,
+        0.0,
+        0.0,
+        0.0,
+        (0.0, 0.0, 0.0),
     )
+    q = QuadModel.from_model(m)
     auth = q.authority()
     assert q.com_body is not None
     assert q.thrust_max is not None
@@ -92,4 +91,6 @@ def _inspect(label: str, path: str, names_json: str, sha: str, mount: str) -> Ve
         added=q.added,
         warnings=ck.warnings,
         shipped=label in SHIPPED_VEHICLES,
+        fluid_density=float(m.opt.density),
+        fluid_viscosity=float(m.opt.viscosity),
     )

@@ -252,6 +252,8 @@ class VehicleInfo:
         k_flap [N m/(m/s)], drag_coefficient [N/(m/s)]: gust coefficients (None: unstated).
         added, warnings: what building adds and warns of.
         shipped: True for a shipped vehicle.
+        fluid_density [kg/m^3], fluid_viscosity [Pa s]: the file's ``<option>`` fluid (used as
+            the drag only with ``[vehicle] drag = "mjcf_fluid"``).
     """
 
     model: str
@@ -271,6 +273,8 @@ class VehicleInfo:
     added: tuple[str, ...]
     warnings: tuple[str, ...]
     shipped: bool
+    fluid_density: float = 0.0
+    fluid_viscosity: float = 0.0
 
     def __hash__(self) -> int:
         return hash(

@@ -26,7 +26,15 @@ __all__ = [
 ]
 
 #: sensor keys zeroed for the L2-gain runs (noise and bias are not the disturbance input)
-NOISE_KEYS = ("gyro_noise_std", "gyro_bias_std", "attitude_noise_std", "accel_noise_std")
+NOISE_KEYS = (
+    "gyro_noise_std",
+    "gyro_bias_std",
+    "attitude_noise_std",
+    "accel_noise_std",
+    "gyro_noise_density",
+    "attitude_noise_density",
+    "accel_noise_density",
+)
 
 
 @dataclass(frozen=True)
