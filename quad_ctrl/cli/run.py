@@ -29,7 +29,7 @@ def _target_file(option: str, value: str, suffixes: tuple[str, ...]) -> Path:
 
 
 def print_vehicle_notes(sc: object) -> None:
-    """The vehicle's warnings, and for a file not shipped its rotor layout as read (stderr)."""
+    """The vehicle's warnings, its rotor layout as read (a file not shipped) and drag notice."""
     info = getattr(sc, "vehicle_info", None)
     if info is None:
         return
@@ -37,6 +37,9 @@ def print_vehicle_notes(sc: object) -> None:
         print(f"quad-ctrl: warning: vehicle {info.model}: {warning}", file=sys.stderr)
     if not info.shipped:
         print(f"quad-ctrl: vehicle {info.model}: {info.layout_text()}", file=sys.stderr)
+    drag = getattr(sc, "drag", None)
+    if drag is not None and drag.notice is not None:  # which drag the run flies, when the
+        print(f"quad-ctrl: note: {drag.notice}", file=sys.stderr)  # file had a say (once)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

@@ -255,6 +255,8 @@ class VehicleInfo:
         rotor_layout: per rotor (quad_ctrl's index 1..4): the file's actuator name, the site
             position in the body frame [m], the spin ("CCW"/"CW" seen from above: a negative
             yaw coefficient is a CCW rotor) and the signed yaw coefficient [m].
+        fluid_density [kg/m^3], fluid_viscosity [Pa s]: the file's ``<option>`` fluid (used as
+            the drag only with ``[vehicle] drag = "mjcf_fluid"``).
     """
 
     model: str
@@ -275,6 +277,8 @@ class VehicleInfo:
     warnings: tuple[str, ...]
     shipped: bool
     rotor_layout: tuple[dict[str, Any], ...] = ()
+    fluid_density: float = 0.0
+    fluid_viscosity: float = 0.0
 
     def __hash__(self) -> int:
         return hash(
