@@ -356,7 +356,15 @@ def test_cli_run_on_a_users_file_and_with_vehicle_override(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "quad-ctrl: warning: vehicle" in r.stderr and "hull.obj is missing" in r.stderr
     s = json.loads((tmp_path / "out1" / "summary.json").read_text())
-    assert set(s["vehicle"]) == {"model", "sha256", "mass", "inertia", "added", "rotor_layout", "drag"}
+    assert set(s["vehicle"]) == {
+        "model",
+        "sha256",
+        "mass",
+        "inertia",
+        "added",
+        "rotor_layout",
+        "drag",
+    }
     # the rotor layout as read: which actuator got which index (also printed once)
     layout = s["vehicle"]["rotor_layout"]
     assert [r["actuator"] for r in layout] == NAMES["rotors"]

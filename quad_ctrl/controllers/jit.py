@@ -90,11 +90,27 @@ if os.environ.get("NUMBA_CACHE_LOCATOR_CLASSES") is None:
 
 
 def kernel(fn: Callable[..., Any] | None = None, **options: Any) -> Any:
-    """``numba.njit(cache=True, _nrt=False, **options)``: the decorator of the loop's kernels."""
+    """``numba.njit(cache=True, _nrt=False, **options)``: the decorator of the loop's kernels.
+
+    A compilation for a function-object argument (a dispatcher, e.g. a plugin's law handed to
+    a driver) is never written to the disk cache: its type is new in every process, so each
+    process would add an entry that no later one can use.
+    """
     opts = {"cache": True, "_nrt": False, **options}
     if fn is None:
-        return numba.njit(**opts)
-    return numba.njit(**opts)(fn)
+        return lambda f: kernel(f, **options)
+    disp = numba.njit(**opts)(fn)
+    cache = getattr(disp, "_cache", None)
+    if cache is not None and hasattr(cache, "save_overload"):
+        save = cache.save_overload
+
+        def save_overload(sig: Any, data: Any) -> None:
+            args = sig.args if hasattr(sig, "args") else sig  # a signature or its argument tuple
+            if not any(isinstance(t, types.Dispatcher) for t in args):
+                save(sig, data)
+
+        cache.save_overload = save_overload
+    return disp
 
 
 def _literal(x: Any) -> int:

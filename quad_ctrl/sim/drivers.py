@@ -93,12 +93,21 @@ class CFunction(types.WrapperAddressProtocol):
 _LAWS: dict[int, CFunction] = {}
 
 
-def law_pointer(law: Any) -> CFunction:
-    """The C pointer of a compiled law (a numba dispatcher), compiled for :data:`LAW_SIG` once.
+def law_pointer(law: Any) -> Any:
+    """What the drivers take as a compiled law (a numba dispatcher).
+
+    A law of the package: its C pointer, compiled for :data:`LAW_SIG` once, so the drivers are
+    the cached ones. A plugin's law: the dispatcher itself, for which numba compiles the drivers
+    in each process (seconds, not cached) but carries an exception the law raises out of the
+    driver with its message (through a C pointer it would be lost): the run then ends as
+    ``controller_error`` naming it. The package's laws raise nothing.
 
     Raises:
         numba.core.errors.TypingError: the law cannot take the four float64 rows.
     """
+    module = getattr(getattr(law, "py_func", None), "__module__", "") or ""
+    if not module.startswith("quad_ctrl."):
+        return law
     ptr = _LAWS.get(id(law))
     if ptr is None or ptr.owner is not law:
         law.compile(LAW_SIG.args)
