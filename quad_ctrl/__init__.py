@@ -58,7 +58,7 @@ def __dir__() -> list[str]:
     return sorted({*globals(), *_LAZY})
 
 
-__version__ = "0.3.1"
+__version__ = "0.4.0"
 
 __all__ = [
     "CONTROLLERS",
