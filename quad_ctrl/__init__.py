@@ -11,12 +11,38 @@ The version is ``quad_ctrl.__version__``, the one place it is kept (pyproject.to
 """
 
 import os as _os
+import sys as _sys
 
 # Headless by default: MuJoCo picks its GL backend when first imported (EGL works without a
 # display, on Mesa's CPU renderer too). A user's own MUJOCO_GL wins.
 _os.environ.setdefault("MUJOCO_GL", "egl")
 
-from quad_ctrl.errors import ConfigError, QuadCtrlError, UnknownPluginError
+
+def _launched_as_cli() -> bool:
+    """Whether this process is the ``quad-ctrl`` console script or ``python -m quad_ctrl.cli``."""
+    argv = getattr(_sys, "orig_argv", [])
+    pairs = zip(argv, [*argv[1:], ""], strict=True)
+    as_module = any(a == "-mquad_ctrl.cli" or (a, b) == ("-m", "quad_ctrl.cli") for a, b in pairs)
+    return as_module or _os.path.basename(_sys.argv[0] if _sys.argv else "") == "quad-ctrl"
+
+
+def _default_action(signum: int, frame: object) -> None:
+    """The operating system's default action for ``signum`` (the process ends by it)."""
+    _signal.signal(signum, _signal.SIG_DFL)
+    _os.kill(_os.getpid(), signum)
+
+
+if _launched_as_cli():
+    # Until quad-ctrl installs its handlers (quad_ctrl.signals), SIGINT has the operating
+    # system's default action (the process ends, no traceback, nothing made) instead of
+    # Python's KeyboardInterrupt, which would surface as a traceback from whatever import runs.
+    # A Python handler, not SIG_DFL itself: a SIGINT that arrived just before this line and is
+    # still pending in the interpreter would be dropped silently by SIG_DFL; this one kills.
+    import signal as _signal
+
+    _signal.signal(_signal.SIGINT, _default_action)
+
+from quad_ctrl.errors import ConfigError, QuadCtrlError, UnknownPluginError  # noqa: E402
 
 # Everything heavy (mujoco, numpy, numba) is imported on first use (PEP 562), so that
 # ``quad-ctrl`` installs its signal handlers before those imports: a Ctrl-C during start-up

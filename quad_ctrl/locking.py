@@ -26,6 +26,7 @@ import secrets
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from quad_ctrl import signals
 from quad_ctrl.errors import FolderLocked, OutputError
 
 __all__ = ["LOCK_NAME", "MARKER", "FolderLock", "temp_pattern"]
@@ -62,6 +63,7 @@ class FolderLock:
         """The lock file."""
         return self.folder / LOCK_NAME
 
+    @signals.critical()
     def acquire(self) -> None:
         """Take the lock or raise FolderLocked (another live holder) / OutputError."""
         for _ in range(20):  # retry when the file was removed under us by a releasing holder
@@ -120,6 +122,7 @@ class FolderLock:
             return
         raise OutputError(f"{self.folder}: the lock file keeps changing; try again")
 
+    @signals.critical()
     def note_tmpdir(self, folder: Path) -> None:
         """Journal ``folder`` as a place where temporaries will be created (before creating)."""
         assert self._fd is not None
@@ -130,6 +133,7 @@ class FolderLock:
         os.write(self._fd, line.encode())
         os.fsync(self._fd)
 
+    @signals.critical()
     def release(self) -> None:
         """Remove the lock file and release the lock (idempotent)."""
         if self._fd is None:

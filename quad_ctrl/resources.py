@@ -59,12 +59,15 @@ RRD_BYTES_PER_ROW = 3600
 CSV_BYTES_PER_ROW = 900
 #: default memory cap [bytes] (``--max-memory`` raises it)
 DEFAULT_MAX_MEMORY = 4 * 2**30
-_UNITS = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
+_UNITS = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40, "P": 2**50}
 
 
 def parse_bytes(text: str) -> int:
-    """``"512M"``, ``"4G"``, ``"1.5T"`` or a plain byte count -> bytes (ValueError if bad)."""
-    m = re.fullmatch(r"\s*(\d+(?:\.\d+)?)\s*([KMGT]?)(?:i?B)?\s*", text, re.IGNORECASE)
+    """``"512M"``, ``"4G"``, ``"1.5T"``, ``"1P"`` or a byte count -> bytes (ValueError if bad).
+
+    Units are binary (K = 2^10 ... P = 2^50), optionally followed by ``B`` or ``iB``.
+    """
+    m = re.fullmatch(r"\s*(\d+(?:\.\d+)?)\s*([KMGTP]?)(?:i?B)?\s*", text, re.IGNORECASE)
     if not m:
         raise ValueError(f"not a size: {text!r} (e.g. 512M, 4G)")
     value = float(m.group(1)) * _UNITS[m.group(2).upper()]

@@ -329,10 +329,9 @@ def test_sigint_during_start_up_gives_130_without_traceback(tmp_path):
         proc.send_signal(signal.SIGINT)
         out, err = proc.communicate(timeout=120)
         assert "Traceback" not in err, (delay, err)
-        # -2: the signal came after the command had finished, while the interpreter shut down
-        # (Python's finalisation restores the default SIGINT action); nothing was left undone
-        done = proc.returncode == -signal.SIGINT and "ok" in out
-        assert proc.returncode in (0, 130) or done, (delay, proc.returncode, out, err)
+        # -2: the operating system's default action, before quad-ctrl's handlers exist (or
+        # after the command finished, while the interpreter shut down): ended, nothing made
+        assert proc.returncode in (0, 130, -signal.SIGINT), (delay, proc.returncode, out, err)
 
 
 def test_a_folder_of_the_previous_manifest_format_is_still_ours(short, tmp_path):

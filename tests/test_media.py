@@ -308,10 +308,11 @@ def test_killed_run_leaves_no_final_named_partial_files(tmp_path, sig, code):
     proc = subprocess.Popen(
         cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True
     )
+    # on one file system the video is staged inside --out (renamed into media/ when complete)
     deadline = time.time() + 120
-    while time.time() < deadline and not list(media.glob(".run.*partial.mp4")):
+    while time.time() < deadline and not list(out.glob(".*run.*partial.mp4")):
         time.sleep(0.05)
-    assert list(media.glob(".run.*partial.mp4")), "the video never started"
+    assert list(out.glob(".*run.*partial.mp4")), "the video never started"
     time.sleep(0.3)
     if sig == signal.SIGKILL:
         os.killpg(proc.pid, signal.SIGKILL)  # the whole group: python and ffmpeg
@@ -323,8 +324,9 @@ def test_killed_run_leaves_no_final_named_partial_files(tmp_path, sig, code):
     assert not (media / "run.mp4").exists()
     assert old.read_bytes() == earlier
     assert (out / "summary.json").exists()  # the earlier run's, untouched
+    assert not list(media.glob(".*partial*"))  # nothing outside --out, even after kill -9
     if sig != signal.SIGKILL:
-        assert not list(media.glob(".*partial*")) and not list(out.glob(".*partial*"))
+        assert not list(out.glob(".*partial*"))
     # a re-run into the same folder cleans stale temporaries and succeeds
     assert main(["run", str(short), "--out", str(out)]) == 0
     assert not list(out.glob(".*partial*"))

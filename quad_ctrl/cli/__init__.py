@@ -1,8 +1,9 @@
 """The ``quad-ctrl`` command line: run, list, validate, bench.
 
 Exit codes: 0 every run completed; 1 a run ended abnormally; 2 bad input (scenario, arguments,
-paths, caps); 75 the output folder is locked by another quad-ctrl process (its pid is named);
-130 interrupted (SIGINT); 143 terminated (SIGTERM).
+paths, caps); 74 stdout cannot be written (full, closed) or the working directory is gone; 75 the
+output folder is locked by another quad-ctrl process (its pid is named); 130 interrupted
+(SIGINT); 143 terminated (SIGTERM).
 
 Modules: :mod:`~quad_ctrl.cli.parser` (the argument parser), one per command
 (:mod:`~quad_ctrl.cli.run`, :mod:`~quad_ctrl.cli.sweep`, :mod:`~quad_ctrl.cli.analyze`,
@@ -16,7 +17,7 @@ in the submodule that uses it.
 
 from __future__ import annotations
 
-import signal
+import contextlib
 import sys
 
 from quad_ctrl import progress
@@ -27,6 +28,7 @@ from quad_ctrl.cli.catalog import _cmd_list as _cmd_list
 from quad_ctrl.cli.catalog import _cmd_validate as _cmd_validate
 from quad_ctrl.cli.exits import EXIT_BAD_INPUT as EXIT_BAD_INPUT
 from quad_ctrl.cli.exits import EXIT_INTERRUPTED as EXIT_INTERRUPTED
+from quad_ctrl.cli.exits import EXIT_IO as EXIT_IO
 from quad_ctrl.cli.exits import EXIT_LOCKED as EXIT_LOCKED
 from quad_ctrl.cli.exits import EXIT_OK as EXIT_OK
 from quad_ctrl.cli.exits import EXIT_RUN_FAILED as EXIT_RUN_FAILED
@@ -51,26 +53,42 @@ __all__ = ["main"]
 def entry() -> None:
     """The ``quad-ctrl`` console script: :func:`main`, then exit with its code.
 
-    The signal handlers stay installed to the end of the process, so a signal that arrives
-    while the interpreter shuts down is a flag too, never a traceback or a kill.
+    Here a SIGINT/SIGTERM acts at once (:func:`quad_ctrl.signals.install` with
+    ``act_at_once``): whatever runs (a plugin's Python, an import, a figure, a render), the
+    open outputs roll back, the lock is released and the process ends with 130 / 143 within the
+    signal's arrival. The handlers stay installed to the end of the process.
     """
-    sys.exit(main(restore_handlers=False))
+    from quad_ctrl.cli.streams import GuardedStdout, close_stdout, open_std_fds
+
+    open_std_fds()
+    sys.stdout = GuardedStdout(sys.stdout)  # type: ignore[assignment]
+    code = main(restore_handlers=False, act_at_once=True)
+    failed = close_stdout()
+    if failed is not None:
+        with contextlib.suppress(OSError):
+            print(f"quad-ctrl: error: {failed}", file=sys.stderr)
+        code = EXIT_IO
+    sys.exit(code)
 
 
-def main(argv: list[str] | None = None, *, restore_handlers: bool = True) -> int:
+def main(
+    argv: list[str] | None = None, *, restore_handlers: bool = True, act_at_once: bool = False
+) -> int:
     """Entry point of ``quad-ctrl``; returns the exit code.
 
     ``restore_handlers`` puts back the caller's SIGINT/SIGTERM handlers on return (for
-    in-process callers such as tests; the console script keeps ours).
+    in-process callers such as tests; the console script keeps ours). ``act_at_once``: a signal
+    ends the process from its handler (the console script); otherwise it is a flag polled at
+    safe points, and :func:`main` returns 130 / 143.
     """
     from quad_ctrl import signals
 
-    installed = signals.install()  # first: a signal from here on is a flag, never a traceback
+    # first: a signal from here on acts (or is a flag), never a traceback
+    installed = signals.install(act_at_once=act_at_once)
     try:
         return _main(argv)
     except signals.Interrupted as exc:
-        print(f"quad-ctrl: {'interrupted' if exc.signum == signal.SIGINT else 'terminated'}",
-              file=sys.stderr)  # fmt: skip
+        print(signals.message(exc.signum), file=sys.stderr)
         return signals.exit_code(exc.signum)
     except KeyboardInterrupt:
         print("quad-ctrl: interrupted", file=sys.stderr)
@@ -82,6 +100,7 @@ def main(argv: list[str] | None = None, *, restore_handlers: bool = True) -> int
 
 def _main(argv: list[str] | None) -> int:
     from quad_ctrl import signals
+    from quad_ctrl.cli.streams import EnvironmentFailed, check_cwd
     from quad_ctrl.errors import FolderLocked, escape_text
 
     parser = _parser()
@@ -90,6 +109,7 @@ def _main(argv: list[str] | None) -> int:
         return EXIT_BAD_INPUT
     try:
         args = parser.parse_args(argv)
+        check_cwd()  # every command resolves paths against it
         quiet_before = progress.is_quiet()
         progress.set_quiet(quiet_before or args.quiet)
         handler = {
@@ -112,14 +132,21 @@ def _main(argv: list[str] | None) -> int:
             outputs.close_all(since)  # a folder not committed: temporaries gone, lock released
         signals.raise_if_requested()  # a signal during the last step still ends 130 / 143
         return code
+    except EnvironmentFailed as exc:
+        signals.raise_if_requested()
+        print(f"quad-ctrl: error: {exc}", file=sys.stderr)
+        return EXIT_IO
     except ConfigError as exc:
+        signals.raise_if_requested()  # an error caused by the signal (a cut wait) ends 130 / 143
         for message in exc.messages or (str(exc),):  # every error of a file, one per line
             print(f"quad-ctrl: error: {escape_text(message)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except FolderLocked as exc:
+        signals.raise_if_requested()
         print(f"quad-ctrl: error: {escape_text(exc)}", file=sys.stderr)
         return EXIT_LOCKED
     except QuadCtrlError as exc:  # OutputError and the rest
+        signals.raise_if_requested()
         print(f"quad-ctrl: error: {escape_text(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
 

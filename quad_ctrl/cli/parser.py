@@ -244,9 +244,11 @@ def _byte_size(text: str) -> int:
     try:
         v = parse_bytes(text)
     except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"--max-memory: {exc}") from None
-    if v < 64 * 2**20:
-        raise argparse.ArgumentTypeError(f"--max-memory must be 64M-1P, got {text!r}")
+        if "out of range" not in str(exc):
+            raise argparse.ArgumentTypeError(f"--max-memory: {exc}") from None
+        v = 0
+    if not 64 * 2**20 <= v <= 2**50:  # the range --help states
+        raise argparse.ArgumentTypeError(f"--max-memory must be 64M-1P, got {escape_text(text)!r}")
     return v
 
 

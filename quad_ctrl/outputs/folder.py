@@ -84,8 +84,9 @@ class OutputDir(_ManifestMixin, _StagingMixin):
         self._lock: FolderLock | None = None
         self.committed = False
         self.generation = next(_COUNTER)
-        self._open()
-        _OPEN.add(self)
+        with signals.critical():  # the lock taken and the folder listed as open, or neither
+            self._open()
+            _OPEN.add(self)
 
     # ----------------------------------------------------------------------------- opening
     def _err(self, what: str) -> OutputError:
@@ -163,22 +164,60 @@ class OutputDir(_ManifestMixin, _StagingMixin):
         """Whether ``name`` (relative to the folder) is listed as quad-ctrl's."""
         return self._key(name) in self.files
 
+    def still_ours(self, key: str) -> bool:
+        """Whether listed file ``key`` is still what quad-ctrl wrote (its sha256 matches).
+
+        Entries without a hash (listed before written, or of the format-1 manifest) count as
+        ours: quad-ctrl made the name, nothing records a later edit.
+        """
+        entry = self.files.get(key)
+        target = self.path / key
+        if entry is None or not target.is_file() or target.is_symlink():
+            return False
+        if "sha256" not in entry:
+            return True
+        size, digest = _hash_file(target)
+        return size == entry.get("size") and digest == entry["sha256"]
+
     def claim(self, names: Iterable[str]) -> None:
-        """Refuse (OutputError) if any name would overwrite a file quad-ctrl did not write."""
-        clash = []
+        """Refuse (OutputError) if any name would overwrite a file that is not this command's.
+
+        Refused: a file quad-ctrl did not write, or one edited since it wrote it (never
+        overwritten, not even with ``force``); a file another command wrote (``run`` and
+        ``sweep`` in one folder), unless ``force``.
+        """
+        clash, edited, other = [], [], []
         for name in names:
             key = self._key(name)
             final = self.path / key
             if final.is_dir() and not final.is_symlink():
                 clash.append(f"{key} (a folder)")
-            elif os.path.lexists(final) and key not in self.files:
+            elif not os.path.lexists(final):
+                continue
+            elif key not in self.files:
                 clash.append(key)
+            elif not self.still_ours(key):
+                edited.append(key)
+            elif self.files[key].get("command", "run") != self.command and not self.force:
+                other.append(f"{key} (written by {self.files[key].get('command', 'run')})")
         if clash:
             raise self._err(
                 f"would overwrite {', '.join(escape_text(c) for c in clash)}, which quad-ctrl "
                 "did not write (never overwritten, not even with --force)"
             )
+        if edited:
+            raise self._err(
+                f"would overwrite {', '.join(escape_text(c) for c in edited)}, changed since "
+                "quad-ctrl wrote it (never overwritten, not even with --force); move it away "
+                "or choose another folder"
+            )
+        if other:
+            raise self._err(
+                f"would overwrite {', '.join(escape_text(c) for c in other)}, another "
+                f"command's output; choose another folder or pass --force to replace it"
+            )
 
+    @signals.critical()
     def declare(self, names: Iterable[str]) -> None:
         """Claim ``names`` and list them as quad-ctrl's now (before they are written)."""
         keys = [self._key(n) for n in names]
@@ -188,6 +227,7 @@ class OutputDir(_ManifestMixin, _StagingMixin):
             self._declared.add(k)
         self.save_manifest()
 
+    @signals.critical()
     def prepare_dir(self, name: str) -> Path:
         """Make sure sub-folder ``name`` exists (created and listed as ours if missing)."""
         key = self._key(name)
@@ -214,6 +254,7 @@ class OutputDir(_ManifestMixin, _StagingMixin):
     # quad_ctrl.outputs.staging
 
     # ------------------------------------------------------------------------------ commit
+    @signals.critical()
     def commit_one(self, name: str, *, record: bool = True) -> None:
         """Rename one staged output into place now (a sweep chunk, a single file)."""
         key = self._key(name)
@@ -224,6 +265,7 @@ class OutputDir(_ManifestMixin, _StagingMixin):
         if record:
             self.save_manifest()
 
+    @signals.critical()
     def _rename(self, key: str) -> None:
         tmp, final, external = self._staged.pop(key)
         os.chmod(tmp, 0o666 & ~_UMASK)
@@ -233,6 +275,7 @@ class OutputDir(_ManifestMixin, _StagingMixin):
         (self.external if external else self.files)[key] = entry
         self._written.add(key)
 
+    @signals.critical()
     def commit(self, keep: Iterable[str] = ()) -> list[str]:
         """Rename every staged output into place (in staging order), then write the manifest.
 
@@ -261,10 +304,12 @@ class OutputDir(_ManifestMixin, _StagingMixin):
                 continue
             if entry.get("command", "run") != self.command:
                 continue
-            if target.is_file() and not target.is_symlink() and self._inside(target):
+            if not self._inside(target):
+                continue
+            if self.still_ours(key):
                 target.unlink(missing_ok=True)
-            if not os.path.lexists(target):
-                del self.files[key]
+            if not os.path.lexists(target) or not self.still_ours(key):
+                del self.files[key]  # gone, or the user's now (edited): never deleted
         self.save_manifest()
         written = sorted(self._written)
         self.committed = True
@@ -290,6 +335,7 @@ class OutputDir(_ManifestMixin, _StagingMixin):
         return self.path / self._key(name)
 
     # ---------------------------------------------------------------------------- rollback
+    @signals.critical()
     def rollback(self) -> None:
         """Remove every temporary, release the lock, remove created folders if empty.
 
@@ -301,6 +347,7 @@ class OutputDir(_ManifestMixin, _StagingMixin):
         self._staged.clear()
         self._cleanup()
 
+    @signals.critical()
     def _cleanup(self) -> None:
         _OPEN.discard(self)
         for d in self._stage_dirs:
@@ -345,3 +392,6 @@ def close_all(since: int = 0) -> None:
     for od in list(_OPEN):
         if od.generation > since:
             od.close()
+
+
+signals.register_cleanup(close_all)  # a signal that ends the process rolls every folder back

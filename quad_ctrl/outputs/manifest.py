@@ -10,8 +10,11 @@ import json
 import os
 import shutil
 import stat
+import sys
+from pathlib import Path
 from typing import Any
 
+from quad_ctrl import signals
 from quad_ctrl.errors import OutputError, escape_text
 from quad_ctrl.locking import LOCK_NAME, MARKER, temp_pattern
 from quad_ctrl.outputs.fileio import _fsync_write
@@ -66,15 +69,27 @@ class _ManifestMixin:
                 files[n] = {"command": command}
         return files
 
+    @signals.critical()
     def _recover(self) -> None:
-        """Remove the temporaries of a killed earlier holder (exactly those with its marker)."""
+        """Remove the temporaries of a killed earlier holder: exactly those with its marker.
+
+        Only inside this folder and its own sub-folders (real folders inside it, never through
+        a symlink): quad-ctrl never deletes outside ``--out``. A temporary the dead holder left
+        beside a ``--rrd``/``--video`` file elsewhere (only when that is on another file
+        system) is named in a warning for the user to remove.
+        """
         assert self._lock is not None
-        folders = [self.path, *(self.path / d for d in sorted(self.dirs))]
-        folders += self._lock.dead_dirs
+        root = os.path.realpath(self.path)
+        folders = [self.path]
+        for d in sorted(self.dirs):
+            sub = self.path / d
+            real = os.path.realpath(sub)
+            if sub.is_dir() and os.path.commonpath([root, real]) == root and real != root:
+                folders.append(sub)
         for marker in self._lock.dead_markers:
             pat = temp_pattern(marker)
             for folder in folders:
-                if not folder.is_dir():
+                if not folder.is_dir() or folder.is_symlink():
                     continue
                 for e in folder.iterdir():
                     if not pat.match(e.name) or e.is_symlink():
@@ -83,6 +98,17 @@ class _ManifestMixin:
                         e.unlink(missing_ok=True)
                     elif e.is_dir() and e.name.endswith(".partial.d"):
                         shutil.rmtree(e, ignore_errors=True)
+            for folder in self._lock.dead_dirs:
+                if os.path.commonpath([root, os.path.realpath(folder)]) == root:
+                    continue  # inside: handled above
+                left = sorted(e for e in _listdir(folder) if pat.match(e.name))
+                for e in left:
+                    print(
+                        f"quad-ctrl: warning: {escape_text(e)} may be a temporary of a killed "
+                        "quad-ctrl; it is outside the output folder, so it is left for you to "
+                        "remove",
+                        file=sys.stderr,
+                    )
 
     def _scan(self) -> None:
         ours = {n.split("/", 1)[0] for n in self.files} | {d.split("/", 1)[0] for d in self.dirs}
@@ -95,6 +121,7 @@ class _ManifestMixin:
                 "or pass --force (other files are never touched)"
             )
 
+    @signals.critical()
     def save_manifest(self) -> None:
         """Write the manifest atomically (it is the record of what is quad-ctrl's)."""
         data = {
@@ -107,3 +134,10 @@ class _ManifestMixin:
         tmp = self.path / f".quad_ctrl-outputs.{MARKER}.partial.json"
         _fsync_write(tmp, (json.dumps(data, indent=2, allow_nan=False) + "\n").encode())
         os.replace(tmp, self.path / MANIFEST)
+
+
+def _listdir(folder: Path) -> list[Path]:
+    try:
+        return [e for e in Path(folder).iterdir() if e.is_file() and not e.is_symlink()]
+    except OSError:
+        return []

@@ -20,6 +20,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from numpy.typing import NDArray
 
+from quad_ctrl import signals
 from quad_ctrl.errors import OutputError
 from quad_ctrl.outputs import figstyle
 from quad_ctrl.rotations import quat_to_rpy
@@ -331,6 +332,7 @@ def write_figures(
         raise OutputError(f"--plots {out}: cannot create folder: {exc.strerror}") from None
     written = []
     for name in FIGURES:
+        signals.raise_if_requested()  # per figure
         fig = _figure(name, series, rotor_limits)
         if fig is None:
             continue

@@ -33,6 +33,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from quad_ctrl import signals
 from quad_ctrl.mixer import Mixer
 from quad_ctrl.model import QuadModel
 from quad_ctrl.outputs.table import format_table
@@ -230,6 +231,7 @@ def log_results(rec: rr.RecordingStream, scenario: Scenario, results: dict[str, 
         if hasattr(params, "c_effective"):
             data["lyapunov"] = r.lyapunov(params.c_effective, params.a, params.b)[:, None]
         for key, values in data.items():
+            signals.raise_if_requested()  # per entity: a signal ends the recording within one
             _series(
                 rec, f"/{label}/{key}", t, values, [f"{label} {c}" for c in SERIES[key][1]], color
             )

@@ -10,6 +10,7 @@ import shutil
 from collections.abc import Iterable
 from pathlib import Path
 
+from quad_ctrl import signals
 from quad_ctrl.errors import OutputError, escape_text
 from quad_ctrl.locking import MARKER
 from quad_ctrl.outputs.fileio import _fsync_write, _hash_file
@@ -18,6 +19,7 @@ from quad_ctrl.outputs.fileio import _fsync_write, _hash_file
 class _StagingMixin:
     """Temporaries for outputs inside the folder, named files elsewhere and whole folders."""
 
+    @signals.critical()
     def stage(self, name: str | Path) -> Path:
         """A temporary path for output ``name`` (relative); renamed into place by commit."""
         key = self._key(name)
@@ -42,11 +44,14 @@ class _StagingMixin:
         _fsync_write(tmp, text.encode("utf-8"))
         return tmp
 
+    @signals.critical()
     def stage_external(self, path: str | Path, option: str) -> Path:
         """A temporary for a file named by ``option`` (``--rrd``, ``--video``) anywhere.
 
         Inside this folder it is staged like any output; elsewhere it may replace only a file
-        this folder's manifest lists with the same size and sha256.
+        this folder's manifest lists with the same size and sha256. The temporary is made in
+        this folder when the target is on the same file system (the usual case), else beside
+        the target.
         """
         target = Path(path)
         shown = escape_text(path)
@@ -90,8 +95,14 @@ class _StagingMixin:
         if not os.access(parent, os.W_OK | os.X_OK):
             raise OutputError(f"{option} {shown}: folder {escape_text(parent)} is not writable")
         assert self._lock is not None
-        self._lock.note_tmpdir(parent)  # journaled before the temporary exists
-        tmp = parent / f".{target.stem}.{MARKER}.partial{target.suffix}"
+        if os.stat(parent).st_dev == os.stat(self.path).st_dev:
+            # staged inside this folder (renamed across folders on one file system: atomic),
+            # so a kill leaves nothing outside --out and recovery never deletes outside it
+            n = sum(1 for v in self._staged.values() if v[2])
+            tmp = self.path / f".external{n}.{target.stem}.{MARKER}.partial{target.suffix}"
+        else:  # another file system: beside the target (journaled, never deleted by recovery)
+            self._lock.note_tmpdir(parent)
+            tmp = parent / f".{target.stem}.{MARKER}.partial{target.suffix}"
         tmp.unlink(missing_ok=True)
         self._staged[key] = (tmp, Path(key), True)
         return tmp
@@ -105,6 +116,7 @@ class _StagingMixin:
             return self.stage_external(final, self.option)
         return self.stage(rel)
 
+    @signals.critical()
     def stage_dir(self) -> Path:
         """A temporary folder for a writer that writes whole folders; see :meth:`adopt_dir`."""
         d = self.path / f".stage{len(self._stage_dirs)}.{MARKER}.partial.d"
@@ -114,6 +126,7 @@ class _StagingMixin:
         self._stage_dirs.append(d)
         return d
 
+    @signals.critical()
     def adopt_dir(self, tmpdir: Path, names: Iterable[str], prefix: str = "") -> list[str]:
         """Stage files ``names`` written into ``tmpdir`` as ``prefix + name``; returns keys."""
         keys = []

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 from PIL import Image, ImageDraw, ImageFont
 
+from quad_ctrl import signals
 from quad_ctrl.errors import OutputError
 from quad_ctrl.model import QuadModel, build_model
 from quad_ctrl.progress import progress as _progress
@@ -250,6 +251,7 @@ def render_frames(
         frame = np.zeros((spec.height, w * len(labels), 3), dtype=np.uint8)
         tile = np.empty((spec.height, w, 3), dtype=np.uint8)
         for j in range(n):
+            signals.raise_if_requested()  # per frame: a signal ends the render within a frame
             for i_lab, lab in enumerate(labels):
                 r = results[lab]
                 if len(r.t) == 0:

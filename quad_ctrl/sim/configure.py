@@ -56,7 +56,11 @@ def allocate(g: Any, record: bool) -> None:
     g.alloc_inv = np.zeros((n, 4, 4))
     nf = max([len(m.scenario.file.faults) for m in mem] + [1])
     g.faults = np.zeros((n, nf, 3))
-    steps = L.WINDOW_STEPS_SINGLE if n == 1 else L.WINDOW_STEPS
+    if n == 1:
+        steps = L.WINDOW_STEPS_SINGLE
+    else:  # the largest shard's vehicles x steps bounded: a window stays well under a second
+        per_shard = max((sh.k1 - sh.k0 for sh in g.shards or ()), default=n)
+        steps = max(1, min(L.WINDOW_STEPS, L.WINDOW_VEHICLE_STEPS // per_shard))
     g.window = max(1, steps // g.nsub) * g.nsub
     g.obs = np.zeros((n, KA.OBS_LEN))
     g.out = np.zeros((n, KA.OUT_LEN))

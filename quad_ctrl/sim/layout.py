@@ -216,3 +216,7 @@ ST_LEN = 3
 WINDOW_STEPS = 2048
 #: physics steps per window of a single run (a window's fill has a fixed cost of ~1 ms)
 WINDOW_STEPS_SINGLE = 16384
+#: vehicle-steps per window of one shard of a batch: a shard of many vehicles runs fewer steps
+#: per window, so that the compiled code returns to Python (where a signal is seen) well
+#: within a second even on a loaded machine (~0.65 s at 40 us per vehicle-step)
+WINDOW_VEHICLE_STEPS = 16384

@@ -26,6 +26,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from quad_ctrl import signals
 from quad_ctrl.sim import drivers
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.cbatch import CBatch
@@ -183,8 +184,11 @@ def bare_rate(
         drivers.bare_batch(b.address, 1)  # compiled before the clock starts
         batches.append(b)
     t0 = time.perf_counter()
-    if len(batches) == 1:
-        drivers.bare_batch(batches[0].address, n_steps)
+    if len(batches) == 1:  # in windows (as the loop's), so that a signal is seen in between
+        per = max(1, L.WINDOW_VEHICLE_STEPS // batches[0].nsim)
+        for i in range(0, n_steps, per):
+            drivers.bare_batch(batches[0].address, min(per, n_steps - i))
+            signals.raise_if_requested()
     else:
         with ThreadPoolExecutor(max_workers=len(batches)) as pool:
             list(pool.map(lambda b: drivers.bare_batch(b.address, n_steps), batches))

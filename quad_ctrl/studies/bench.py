@@ -17,17 +17,21 @@ median over the repeats, each repeat timing the two interleaved:
 
 from __future__ import annotations
 
+import contextlib
 import copy
+import shutil
 import statistics
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
 
+from quad_ctrl import signals
 from quad_ctrl.paths import scenarios_dir
 from quad_ctrl.scenario import Scenario, load_scenario, scenario_from_data
 from quad_ctrl.sim import loop as L
@@ -40,6 +44,14 @@ EXAMPLE = "example_qpd"
 _WARM = 2 * shards.usable_cores()
 #: the example plugin with gains equivalent to the paper's hinf law near hover (kp = 4 b, kd = a)
 EXAMPLE_GAINS = {"kp": 8.0, "kd": 2.1708}
+
+
+@contextlib.contextmanager
+def _scratch() -> Iterator[str]:
+    """A temporary directory, removed on leaving and also when a signal ends the process."""
+    with tempfile.TemporaryDirectory(prefix="quad_ctrl-bench-") as tmp:
+        with signals.cleanup(lambda: shutil.rmtree(tmp, ignore_errors=True)):
+            yield tmp
 
 
 def _with(sc: Scenario, **top: Any) -> Scenario:
@@ -112,6 +124,7 @@ def _ratio(closed: Any, bare: Any, repeats: int) -> tuple[float, float, float]:
     """Median closed/bare over interleaved repeats: (ratio, closed steps/s, bare steps/s)."""
     rs, cs, bs = [], [], []
     for _ in range(repeats):
+        signals.raise_if_requested()  # per repeat
         b = bare()
         c = closed()
         rs.append(c / b)
@@ -255,9 +268,10 @@ def _rrd_overhead(scenario_path: str, *, repeats: int) -> dict[str, Any]:
 
     sc = load_scenario(scenario_path)
     base_best, rrd_best = float("inf"), float("inf")
-    with tempfile.TemporaryDirectory() as tmp:
+    with _scratch() as tmp:
         for _ in range(repeats):
             for with_rrd in (False, True):
+                signals.raise_if_requested()  # per repeat
                 out = OutputDir(Path(tmp) / ("b" if not with_rrd else "r"), force=True)
                 t0 = time.perf_counter()
                 results = run_scenario(sc)
@@ -308,6 +322,7 @@ def _render(
             img = np.empty((height, width, 3), dtype=np.uint8)
             t0 = time.perf_counter()
             for j in range(frames * n_tiles):
+                signals.raise_if_requested()  # per frame
                 k = (j * 37) % len(first.t)
                 data.qpos[quad.qpos_quat_adr : quad.qpos_quat_adr + 4] = first.quat_wxyz[k]
                 mujoco.mj_fwdPosition(model, data)
@@ -319,7 +334,7 @@ def _render(
         t0 = time.perf_counter()
         video = list(render_frames(sc, results, spec, progress=False))
         best_ours = max(best_ours, len(video) * n_tiles / (time.perf_counter() - t0))
-    with tempfile.TemporaryDirectory() as tmp:
+    with _scratch() as tmp:
         t0 = time.perf_counter()
         mediapy.write_video(Path(tmp) / "b.mp4", video, fps=30)
         encode = len(video) / (time.perf_counter() - t0)

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import pyarrow.parquet as pq
 
+from quad_ctrl import signals
 from quad_ctrl.studies.sweep.schema import Sweep
 
 __all__ = ["figures", "stage_figures"]
@@ -55,6 +56,7 @@ def figures(out_dir: Path, sweep: Sweep) -> list[str]:
     success = np.array(t["success"], dtype=float)
     written = []
     for col in [c for c in t if c.startswith("param:")]:
+        signals.raise_if_requested()  # per figure
         x = np.array([np.nan if v is None else v for v in t[col]], dtype=float)
         fig, ax = plt.subplots(figsize=(8, 4), layout="constrained")
         edges = (

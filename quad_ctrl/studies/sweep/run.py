@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import time
 from typing import Any
 
@@ -86,11 +87,28 @@ def _run_sweep(
             f"({'; '.join(changed) or 'hash differs'}); run without --resume to start over, "
             "or choose another --out"
         )
+    chunks = [k for k in od.files if k.startswith(".chunks/")]
+    same = isinstance(prev, dict) and prev.get("hash") == digest
+    edited = []
+    for key in chunks:
+        if not os.path.lexists(od.path / key) or od.still_ours(key):
+            continue
+        if _meaningful(od.path / key, key, same, sweep, params):
+            edited.append(key)  # a readable table with other values: the user's edit
+        else:  # damaged (truncated, garbage, other rows): quad-ctrl's own file, redone
+            od.files[key] = {"command": od.command, "pending": True}
+    if edited:  # refused before anything is deleted or run: the user's data now
+        shown = ", ".join(escape_text(k) for k in sorted(edited)[:3])
+        raise ConfigError(
+            f"{sweep.source}: {escape_text(od.path)}: {shown} changed since quad-ctrl wrote "
+            f"{'it' if len(edited) == 1 else 'them'} (sha256 differs from the manifest); "
+            "quad-ctrl never overwrites or resumes from it: move it away or choose another --out"
+        )
     if not resume or not isinstance(prev, dict):
-        for key in [k for k in od.files if k.startswith(".chunks/")]:
+        for key in chunks:
             target = od.path / key
-            if target.is_file() and not target.is_symlink() and od._inside(target):
-                target.unlink()  # our own chunk of an earlier sweep (the manifest says so)
+            if od.still_ours(key) and od._inside(target):
+                target.unlink()  # our own chunk of an earlier sweep (its hash matches)
             del od.files[key]
     od.prepare_dir(".chunks")
     od.extra["sweep"] = {"hash": digest, **parts}
@@ -99,7 +117,11 @@ def _run_sweep(
     todo = []
     for lab, c0 in jobs:
         idxs = list(range(c0, min(n, c0 + sf.chunk)))
-        if not resume or _chunk_ok(od.path / _chunk_key(lab, c0), lab, idxs, params) is None:
+        key = _chunk_key(lab, c0)
+        # kept only with its sha256 recorded (and matching, checked above) and the expected
+        # rows: a chunk renamed but not yet hashed when the sweep was killed is run again
+        hashed = "sha256" in od.files.get(key, {})
+        if not (resume and hashed and _chunk_ok(od.path / key, lab, idxs, params) is not None):
             todo.append((lab, c0))
     t0 = time.perf_counter()
     steps = 0
@@ -111,7 +133,7 @@ def _run_sweep(
     def save(lab: str, c0: int, table: pa.Table) -> None:
         key = _chunk_key(lab, c0)
         pq.write_table(table, od.stage(key))
-        od.commit_one(key, record=False)  # listed (declared) before; renamed into place now
+        od.commit_one(key)  # listed (declared) before; renamed into place, its hash recorded
         bar.update(table.num_rows)
 
     try:
@@ -144,6 +166,24 @@ def _run_sweep(
         "chunks_run": len(todo),
         "chunks_total": len(jobs),
     }
+
+
+def _meaningful(path: Any, key: str, same: bool, sweep: Sweep, params: list[Any]) -> bool:
+    """Whether a chunk that changed since quad-ctrl wrote it still reads as data.
+
+    For the same sweep: the expected runs with other values. For another sweep: any table.
+    """
+    if not same:
+        try:
+            pq.read_metadata(path)
+        except (pa.ArrowException, OSError, ValueError):
+            return False
+        return True
+    for lab, c0 in _sweep_jobs(sweep, len(params)):
+        if _chunk_key(lab, c0) == key:
+            idxs = list(range(c0, min(len(params), c0 + sweep.file.chunk)))
+            return _chunk_ok(path, lab, idxs, params) is not None
+    return True
 
 
 def _model_swept(sweep: Sweep) -> bool:

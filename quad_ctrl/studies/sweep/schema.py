@@ -157,7 +157,11 @@ def load_sweep(path: str | Path) -> Sweep:
             )
         base_path = shipped[sf.base]
     base = load_scenario(base_path)
+    seen: set[str] = set()
     for lab in sf.controllers or ():
+        if lab in seen:  # refused before any run: each label's runs are one table's rows
+            raise ConfigError(f"{src}: controllers: {escape_text(lab)} is listed twice")
+        seen.add(lab)
         base.controller(lab)
     total = total_runs(sf)  # counted from the grid sizes, before anything is materialised
     if total > MAX_RUNS:
