@@ -13,6 +13,9 @@ median over the repeats, each repeat timing the two interleaved:
   ``scenarios/gust.toml``'s set-up (rotors, lag, delay, noise, estimator; composite, then pid)
   against bare stepping (a compiled loop of ``mjb_step``, as the loop's driver calls it) of an
   mjBatch of the same model, size and threads, every simulation from the run's initial state.
+
+Beside them, the start-up figures (``startup_s``, ``import_s``, ``startup_ratio``,
+``startup_cold_s``, ``startup_cold_ratio``: :mod:`quad_ctrl.studies.startup`).
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from quad_ctrl.paths import scenarios_dir
 from quad_ctrl.scenario import Scenario, load_scenario, scenario_from_data
 from quad_ctrl.sim import loop as L
 from quad_ctrl.sim import shards
+from quad_ctrl.studies.startup import startup_figures
 
 __all__ = ["bench"]
 
@@ -157,7 +161,7 @@ def bench(
     from quad_ctrl.progress import progress
 
     sc = _with(load_scenario(scenario_path), duration=duration)
-    with progress(5 if extras else 1, "bench", unit="part") as bar:
+    with progress(6 if extras else 1, "bench", unit="part") as bar:
         L.run_loop([(sc, controller)])  # compile and warm caches
         ratio, closed, bare = _ratio(
             lambda: _time_group([(sc, controller)]), lambda: _bare_single(sc, controller), repeats
@@ -182,6 +186,7 @@ def bench(
             lambda: _batch_figures(sc, controller, repeats, batch_runs, batch_duration),
             lambda: _rrd_overhead(scenario_path, repeats=max(2, repeats // 2)),
             lambda: _render(scenario_path),
+            lambda: startup_figures(max(3, repeats // 2)),
         ):
             out.update(part())
             bar.update(1)
