@@ -40,7 +40,8 @@ __all__ = [
     "read_regular",
 ]
 
-#: MuJoCo's mjMINVAL: the compiler refuses a moving body's mass or inertia below it
+#: MuJoCo's mjMINVAL: the compiler refuses a moving body's mass or inertia below it (written
+#: out, not imported: this module stays free of mujoco for a light start; a test checks it)
 MJ_MINVAL = 1e-15
 #: MuJoCo's mjMAXVAL: a state or acceleration above it is MuJoCo's divergence (auto-reset)
 MJ_MAXVAL = 1e10

@@ -24,8 +24,18 @@ def _independent_stamp() -> str:
 def test_kernels_are_stamped_with_the_package_source_so_an_inlined_file_cannot_go_stale() -> None:
     # post_step inlines record() from another file: numba's own stamp (post_step's file only)
     # would keep a stale kernel after an edit of record.py
+    jit.package_stamp.cache_clear()  # the files as they are now (the suite may run on edits)
     stamp = _independent_stamp()
     assert jit.package_stamp() == stamp
     for disp in (kernel.post_step, kernel.pre_step, record.record, laws.hinf_law):
         assert isinstance(disp, numba.core.registry.CPUDispatcher)
         assert disp._cache._impl.locator.get_source_stamp() == stamp, disp
+
+
+def test_the_written_out_mujoco_limits_are_mujocos() -> None:
+    import mujoco
+
+    from quad_ctrl import resources
+
+    assert resources.MJ_MINVAL == mujoco.mjMINVAL
+    assert resources.MJ_MAXVAL == mujoco.mjMAXVAL

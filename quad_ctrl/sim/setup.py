@@ -174,10 +174,6 @@ def base_model(sc: Scenario) -> mujoco.MjModel:
     return _BASE_MODELS[key]
 
 
-#: MuJoCo's smallest mass or moment of inertia of a moving body (``mjMINVAL``)
-MJ_MINVAL = 1e-15
-
-
 def fast_inertia(sc: Scenario) -> F64 | None:
     """The plant's diagonal inertia [kg m^2] if the loop sets it on the base model, else None.
 
@@ -201,7 +197,7 @@ def check_diagonal_inertia(j: F64) -> None:
     Each moment must be at least ``mjMINVAL`` and A + B >= C for every permutation
     (``balanceinertia`` off, as in every shipped model); tested against the compiler.
     """
-    if np.any(j < MJ_MINVAL):
+    if np.any(j < mujoco.mjMINVAL):
         raise ValueError("mass and inertia of moving bodies must be larger than mjMINVAL")
     a, b, c = (float(v) for v in j)
     if a + b < c or a + c < b or b + c < a:
