@@ -43,6 +43,7 @@ from quad_ctrl.sim.prestart import failed_before_start, new_controller
 from quad_ctrl.sim.setup import Member, initial_state, law_bytes, member, plant_models, structure
 from quad_ctrl.sim.shards import Shard, commit_state, make_shards, run_window, stage_state
 from quad_ctrl.sim.tracks import fill_window
+from quad_ctrl.sim.untimed import untimed
 
 __all__ = ["TERMINATIONS", "Outcome", "initial_state", "run_loop"]
 
@@ -295,7 +296,8 @@ class _Group:
         enabled = gc.isenabled()
         gc.disable()
         try:
-            return self._run()
+            with untimed():  # MuJoCo's timer callback off, one BLAS thread (quad_ctrl.sim.untimed)
+                return self._run()
         finally:
             if enabled:
                 gc.enable()

@@ -14,6 +14,11 @@ median over the repeats, each repeat timing the two interleaved:
   against bare stepping (a compiled loop of ``mjb_step``, as the loop's driver calls it) of an
   mjBatch of the same model, size and threads, every simulation from the run's initial state.
 
+Every bare baseline steps without MuJoCo's timer callback, as the loop does
+(:mod:`quad_ctrl.sim.untimed`): ``bare_untimed_steps_per_s`` is the single-run baseline of
+``ratio``, ``bare_steps_per_s`` the same stepping with the callback as ``import mujoco``
+installs it (the ceiling before 0.4.0).
+
 Beside them, the start-up figures (``startup_s``, ``import_s``, ``startup_ratio``,
 ``startup_cold_s``, ``startup_cold_ratio``: :mod:`quad_ctrl.studies.startup`).
 """
@@ -39,6 +44,7 @@ from quad_ctrl.paths import scenarios_dir
 from quad_ctrl.scenario import Scenario, load_scenario, scenario_from_data
 from quad_ctrl.sim import loop as L
 from quad_ctrl.sim import shards
+from quad_ctrl.sim.untimed import untimed
 from quad_ctrl.studies.startup import startup_figures
 
 __all__ = ["bench"]
@@ -100,16 +106,21 @@ def _time_group(runs: list[tuple[Scenario, str]], force_python: bool = False) ->
     return sum(int(s) for s in g.n_steps) / wall
 
 
-def _bare_single(sc: Scenario, label: str) -> float:
-    """Steps/s of ``mj_step`` on the loop's MjData, from the run's initial state and controls."""
+def _bare_single(sc: Scenario, label: str, *, timed: bool = False) -> float:
+    """Steps/s of ``mj_step`` on the loop's MjData, from the run's initial state and controls.
+
+    Without MuJoCo's timer callback, as the loop steps (:mod:`quad_ctrl.sim.untimed`), unless
+    ``timed`` (the callback as ``import mujoco`` installs it).
+    """
     g = _group([(sc, label)])
     m, d = g.model, g.data  # configured: the initial attitude, rates and controls of the run
     n = sc.n_steps
     step = mujoco.mj_step
-    t0 = time.perf_counter()
-    for _ in range(n):
-        step(m, d)
-    return n / (time.perf_counter() - t0)
+    with contextlib.nullcontext() if timed else untimed():
+        t0 = time.perf_counter()
+        for _ in range(n):
+            step(m, d)
+        return n / (time.perf_counter() - t0)
 
 
 def _bare_batch(sc: Scenario, label: str, n_runs: int, *, python_law: bool = False) -> float:
@@ -121,7 +132,8 @@ def _bare_batch(sc: Scenario, label: str, n_runs: int, *, python_law: bool = Fal
     controls.
     """
     g = _group([(sc, label)])
-    return shards.bare_rate(g, n_runs, sc.n_steps, python_law=python_law)
+    with untimed():  # as the loop steps (quad_ctrl.sim.untimed)
+        return shards.bare_rate(g, n_runs, sc.n_steps, python_law=python_law)
 
 
 def _ratio(closed: Any, bare: Any, repeats: int) -> tuple[float, float, float]:
@@ -166,9 +178,11 @@ def bench(
         ratio, closed, bare = _ratio(
             lambda: _time_group([(sc, controller)]), lambda: _bare_single(sc, controller), repeats
         )
+        timed = statistics.median(_bare_single(sc, controller, timed=True) for _ in range(repeats))
         bar.update(1)
         out: dict[str, Any] = {
-            "bare_steps_per_s": round(bare, 1),
+            "bare_steps_per_s": round(timed, 1),
+            "bare_untimed_steps_per_s": round(bare, 1),
             "closed_loop_steps_per_s": round(closed, 1),
             "ratio": round(ratio, 4),
             "scenario": str(scenario_path),
