@@ -213,3 +213,20 @@ def test_a_closed_stdout_is_one_line_and_exit_74(tmp_path):
     assert r.stderr.strip().splitlines() == [
         "quad-ctrl: error: cannot write to stdout: it is closed"
     ]
+
+
+def test_a_lost_stderr_never_changes_the_exit_code_nor_moves_errors_to_stdout(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\nseed = -1\n')
+    cmd = [sys.executable, "-m", "quad_ctrl.cli", "validate", str(bad)]
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    with open("/dev/full", "w") as full:  # stderr full: the bad input is still exit 2
+        r = subprocess.run(
+            cmd, stdout=subprocess.PIPE, stderr=full, text=True, env=env, timeout=300
+        )
+    assert r.returncode == 2 and r.stdout == ""
+    # stderr closed (2>&-): the errors go nowhere, never into stdout
+    r = subprocess.run(cmd, capture_output=False, stdout=subprocess.PIPE, stderr=None,
+                       text=True, env=env, timeout=300, pass_fds=(), close_fds=True,
+                       preexec_fn=lambda: os.close(2))  # fmt: skip
+    assert r.returncode == 2 and r.stdout == ""

@@ -58,10 +58,11 @@ def entry() -> None:
     open outputs roll back, the lock is released and the process ends with 130 / 143 within the
     signal's arrival. The handlers stay installed to the end of the process.
     """
-    from quad_ctrl.cli.streams import GuardedStdout, close_stdout, open_std_fds
+    from quad_ctrl.cli.streams import GuardedStdout, TolerantStderr, close_stdout, open_std_fds
 
     open_std_fds()
     sys.stdout = GuardedStdout(sys.stdout)  # type: ignore[assignment]
+    sys.stderr = TolerantStderr(sys.stderr)  # type: ignore[assignment]
     code = main(restore_handlers=False, act_at_once=True)
     failed = close_stdout()
     if failed is not None:

@@ -15,7 +15,14 @@ from typing import Any
 
 from quad_ctrl.errors import QuadCtrlError, escape_text
 
-__all__ = ["EnvironmentFailed", "GuardedStdout", "check_cwd", "close_stdout", "open_std_fds"]
+__all__ = [
+    "EnvironmentFailed",
+    "GuardedStdout",
+    "TolerantStderr",
+    "check_cwd",
+    "close_stdout",
+    "open_std_fds",
+]
 
 
 class EnvironmentFailed(QuadCtrlError):
@@ -70,6 +77,35 @@ class GuardedStdout:
             self._stream.flush()
         except OSError as exc:
             self._guard(exc)
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+class TolerantStderr:
+    """A stderr whose write errors are dropped: a lost diagnostic never changes the exit code.
+
+    Started with descriptor 2 closed (``2>&-``, then /dev/null: :func:`open_std_fds`), Python's
+    ``sys.stderr`` is None and ``print(file=None)`` would write to stdout; this writes to
+    descriptor 2 instead.
+    """
+
+    def __init__(self, stream: Any) -> None:
+        if stream is None:
+            stream = open(2, "w", closefd=False, errors="backslashreplace")
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        """Write ``text``; a full or broken stderr drops it."""
+        try:
+            return int(self._stream.write(text))
+        except (OSError, ValueError):
+            return len(text)
+
+    def flush(self) -> None:
+        """Flush; a full or broken stderr drops the buffer."""
+        with contextlib.suppress(OSError, ValueError):
+            self._stream.flush()
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._stream, name)
