@@ -95,6 +95,7 @@ class QuadPhysics(Physics):
     """dm_control Physics with named read-only accessors, stepped by the closed loop."""
 
     session: Session | None = None
+    _quad_cache: tuple[Any, QuadModel] | None = None
 
     def step(self, nstep: int = 1) -> None:
         """One control period of the loop (the task gave the command); ``nstep`` is implied."""
@@ -104,8 +105,19 @@ class QuadPhysics(Physics):
         self.session.step()
 
     def quad(self) -> QuadModel:
-        """The named addresses of the model."""
-        return QuadModel.from_model(self.model.ptr)
+        """The named addresses of the model (read once per model: ids and addresses do not change).
+
+        Its mass and inertia fields are those when it was read; the task's inertia draw reads
+        it again (:meth:`forget_quad`). Reading it per step cost most of an env step.
+        """
+        ptr = self.model.ptr
+        if self._quad_cache is None or self._quad_cache[0] is not ptr:
+            self._quad_cache = (ptr, QuadModel.from_model(ptr))
+        return self._quad_cache[1]
+
+    def forget_quad(self) -> None:
+        """Drop the cached :meth:`quad` (after the model's numbers were changed)."""
+        self._quad_cache = None
 
     def attitude_error(self) -> float:
         """Geodesic attitude error of the true state [rad]."""
@@ -186,6 +198,7 @@ class AttitudeTask(base.Task):
             self._plant_inertia = m.body_inertia[q.body_id].copy()  # the scenario's plant
         scale = self.random.uniform(*self.inertia_scale_range)
         m.body_inertia[q.body_id] = self._plant_inertia * scale
+        physics.forget_quad()
         mujoco.mj_setConst(m, physics.data.ptr)  # before the state is set: it uses data as scratch
         with physics.reset_context():
             mujoco.mj_resetDataKeyframe(m, physics.data.ptr, m.key("hover").id)

@@ -195,3 +195,19 @@ def test_a_closed_environment_refuses_further_use():
     for call in (env.reset, lambda: env.step(np.zeros(3))):
         with pytest.raises(RuntimeError, match="the environment is closed"):
             call()
+
+
+def test_the_cached_vehicle_description_follows_the_episodes_inertia_draw():
+    import quad_ctrl.env as E
+
+    env = E.load("paper", seed=3, inertia_scale_range=(1.5, 2.0))
+    physics = env.physics
+    env.reset()
+    q = physics.quad()
+    assert physics.quad() is q  # read once, not per step
+    drawn = np.array(physics.model.body_inertia[q.body_id])
+    np.testing.assert_allclose(q.inertia, drawn, rtol=1e-12)
+    env.reset()  # a new draw: the description is read again
+    q2 = physics.quad()
+    np.testing.assert_allclose(q2.inertia, physics.model.body_inertia[q2.body_id], rtol=1e-12)
+    assert not np.allclose(q2.inertia, drawn)
