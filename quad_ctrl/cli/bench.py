@@ -18,6 +18,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         args.scenario,
         repeats=args.repeats,
         duration=args.duration,
+        controller=args.controller,
         extras=not args.loop_only,
     )
     if args.json:

@@ -199,12 +199,18 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--scenario", default="paper", help="scenario (default: paper)")
     b.add_argument(
         "--repeats", type=_bounded("--repeats", 1, 100, integer=True), default=5,
-        help="interleaved repetitions (best is kept), 1-100",
+        help="interleaved repetitions (the median of the per-repeat ratios), 1-100",
     )  # fmt: skip
     b.add_argument(
         "--duration", type=_bounded("--duration", 0.01, 600), default=5.0,
         help="simulated seconds per repetition, 0.01-600",
     )  # fmt: skip
+    b.add_argument(
+        "--controller",
+        default="composite",
+        metavar="LABEL",
+        help="the scenario's controller label of the single-run figures (default: composite)",
+    )
     b.add_argument("--loop-only", action="store_true", help="skip the recording/render figures")
     for command in sub.choices.values():  # --quiet also after the command name
         command.add_argument(

@@ -40,6 +40,7 @@ import mujoco
 import numpy as np
 
 from quad_ctrl import signals
+from quad_ctrl.errors import ConfigError
 from quad_ctrl.paths import scenarios_dir
 from quad_ctrl.scenario import Scenario, load_scenario, scenario_from_data
 from quad_ctrl.sim import loop as L
@@ -137,7 +138,11 @@ def _bare_batch(sc: Scenario, label: str, n_runs: int, *, python_law: bool = Fal
 
 
 def _ratio(closed: Any, bare: Any, repeats: int) -> tuple[float, float, float]:
-    """Median closed/bare over interleaved repeats: (ratio, closed steps/s, bare steps/s)."""
+    """Median closed/bare over interleaved repeats: (ratio, closed steps/s, bare steps/s).
+
+    The median repeat (the lower of the two middle ones for an even count) gives all three, so
+    that the printed steps/s divide to the printed ratio.
+    """
     rs, cs, bs = [], [], []
     for _ in range(repeats):
         signals.raise_if_requested()  # per repeat
@@ -146,7 +151,8 @@ def _ratio(closed: Any, bare: Any, repeats: int) -> tuple[float, float, float]:
         rs.append(c / b)
         cs.append(c)
         bs.append(b)
-    return statistics.median(rs), statistics.median(cs), statistics.median(bs)
+    k = sorted(range(len(rs)), key=rs.__getitem__)[(len(rs) - 1) // 2]
+    return rs[k], cs[k], bs[k]
 
 
 def bench(
@@ -165,7 +171,7 @@ def bench(
         scenario_path: the single-run scenario (the paper's).
         repeats: interleaved repetitions per ratio (the median is reported).
         duration: simulated time of each single run [s].
-        controller: the built-in law of ``ratio``.
+        controller: the scenario's label of ``ratio`` and the batch figures (plugins too).
         extras: also the plugin, batch, recording and render figures.
         batch_runs: runs per batch.
         batch_duration: simulated time of each batched run [s].
@@ -173,6 +179,12 @@ def bench(
     from quad_ctrl.progress import progress
 
     sc = _with(load_scenario(scenario_path), duration=duration)
+    labels = [c.label for c in sc.controllers]
+    if controller not in labels:
+        raise ConfigError(
+            f"bench: --controller {controller!r} is not a controller of {sc.source}; its "
+            f"controllers: {', '.join(labels)}"
+        )
     with progress(6 if extras else 1, "bench", unit="part") as bar:
         L.run_loop([(sc, controller)])  # compile and warm caches
         ratio, closed, bare = _ratio(
