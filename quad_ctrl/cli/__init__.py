@@ -122,9 +122,10 @@ def _main(argv: list[str] | None) -> int:
             "validate": _cmd_validate,
             "bench": _cmd_bench,
         }
-        from quad_ctrl import mjlog, outputs
+        from quad_ctrl import compile_notice, mjlog, outputs
 
         mjlog.install()  # MuJoCo's warnings into our messages, never MUJOCO_LOG.TXT
+        compile_notice.install()  # a line whenever numba compiles (a first run is not silent)
         since = outputs.generation()
         try:
             code = handler[args.cmd](args)
