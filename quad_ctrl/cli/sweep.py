@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from quad_ctrl.cli.exits import EXIT_OK
@@ -24,6 +25,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     )
 
     sweep = load_sweep(args.sweep)
+    print(  # which base file: a path given wins over a shipped name
+        f"quad-ctrl: sweep {escape_text(sweep.file.name)}: base scenario "
+        f"{escape_text(sweep.base.source)}",
+        file=sys.stderr,
+    )
     print_vehicle_notes(sweep.base)  # once: the base vehicle's warnings and rotor layout
     n_runs = total_runs(sweep.file)
     labels = list(sweep.file.controllers or [c.label for c in sweep.base.controllers])

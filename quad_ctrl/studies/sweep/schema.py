@@ -151,7 +151,8 @@ def load_sweep(path: str | Path) -> Sweep:
     except ValidationError as exc:
         _raise_validation(exc, src, text, data=data)
         raise
-    base_path = (p.parent / sf.base) if (p.parent / sf.base).is_file() else None
+    # a path wins over a shipped name, as for ``run``: beside the sweep file, then as given
+    base_path = next((c for c in (p.parent / sf.base, Path(sf.base)) if c.is_file()), None)
     if base_path is None:
         shipped = shipped_scenarios()
         if sf.base not in shipped:
