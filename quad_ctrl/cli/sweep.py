@@ -25,11 +25,6 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     )
 
     sweep = load_sweep(args.sweep)
-    print(  # which base file: a path given wins over a shipped name
-        f"quad-ctrl: sweep {escape_text(sweep.file.name)}: base scenario "
-        f"{escape_text(sweep.base.source)}",
-        file=sys.stderr,
-    )
     print_vehicle_notes(sweep.base)  # once: the base vehicle's warnings and rotor layout
     n_runs = total_runs(sweep.file)
     labels = list(sweep.file.controllers or [c.label for c in sweep.base.controllers])
@@ -38,6 +33,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         from quad_ctrl.studies.sweep import require_cluster
 
         require_cluster(args.scheduler)  # before any folder is made
+    print(  # which base file: a path given wins over a shipped name
+        f"quad-ctrl: sweep {escape_text(sweep.file.name)}: base scenario "
+        f"{escape_text(sweep.base.source)}",
+        file=sys.stderr,
+    )
     out_path = args.out or Path("runs") / "sweeps" / sweep.file.name
     with OutputDir(out_path, force=args.force, resume=args.resume, command="sweep") as out:
         out.claim(["runs.parquet", "summary.json", "runs.csv", "figures/metrics.png"])
