@@ -72,6 +72,8 @@ _LAZY = {
     "tune": "quad_ctrl.studies.tune",
     "LinearLoop": "quad_ctrl.studies.margins",
     "linearize": "quad_ctrl.studies.margins.public",
+    "ReportResult": "quad_ctrl.studies.report",
+    "report": "quad_ctrl.studies.report",
 }
 
 
@@ -106,6 +108,7 @@ __all__ = [
     "Observation",
     "QuadCtrlError",
     "QuadModel",
+    "ReportResult",
     "RunResult",
     "Scenario",
     "Simulation",
@@ -117,6 +120,7 @@ __all__ = [
     "load_scenario",
     "load_tune",
     "parse_scenario",
+    "report",
     "run",
     "run_scenario",
     "tune",

@@ -9,7 +9,9 @@ The README holds three generated blocks, each between a pair of markers:
   (:data:`quad_ctrl.outputs.csvfile.CSV_COLUMNS` and
   :data:`~quad_ctrl.outputs.csvfile.ROTOR_COLUMNS`);
 * ``<!-- schema:begin -->`` .. ``<!-- schema:end -->``: the scenario-key reference
-  (:mod:`quad_ctrl.scenario.keyref`).
+  (:mod:`quad_ctrl.scenario.keyref`);
+* ``<!-- results:begin -->`` .. ``<!-- results:end -->``: the results tables, from the shipped
+  baseline report's ``reports/baseline/report.json`` (:mod:`quad_ctrl.studies.report.readme`).
 
 ``python -m quad_ctrl.readme_lists`` prints the first two; ``--write README.md`` replaces all
 three blocks in place. ``tests/test_readme.py`` fails when any block is stale.
@@ -32,6 +34,7 @@ __all__ = [
     "builtins_markdown",
     "columns_markdown",
     "replace_marked",
+    "results_block",
     "write_readme",
 ]
 
@@ -297,6 +300,17 @@ def replace_marked(text: str, markers: tuple[str, str], block: str) -> str:
     return f"{pre}{begin}\n{block}{end}{post}"
 
 
+def results_block() -> str:
+    """The README's results tables from ``reports/baseline/report.json``."""
+    import json
+
+    from quad_ctrl.paths import _data_dir
+    from quad_ctrl.studies.report.readme import results_markdown
+
+    doc = json.loads((_data_dir("reports") / "baseline" / "report.json").read_text("utf-8"))
+    return results_markdown(doc) + "\n"
+
+
 def write_readme(path: str | Path) -> None:
     """Regenerate every generated block of the README at ``path`` (written atomically)."""
     from quad_ctrl.scenario.keyref import BEGIN, END, markdown
@@ -306,6 +320,9 @@ def write_readme(path: str | Path) -> None:
     text = replace_marked(text, BUILTINS, builtins_markdown())
     text = replace_marked(text, COLUMNS, columns_markdown())
     text = replace_marked(text, (BEGIN, END), markdown())
+    from quad_ctrl.studies.report.readme import RESULTS
+
+    text = replace_marked(text, RESULTS, results_block())
     tmp = p.with_name(f".{p.name}.readme_lists.tmp")
     tmp.write_text(text, encoding="utf-8")
     tmp.replace(p)

@@ -301,3 +301,10 @@ def test_code_in_the_docs_is_formatted_as_ci_wants():
         check=False,
     )
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_results_tables_are_generated_from_the_baseline_report():
+    from quad_ctrl.readme_lists import results_block
+    from quad_ctrl.studies.report.readme import RESULTS
+
+    assert _block(RESULTS).strip() == results_block().strip(), REGENERATE

@@ -26,6 +26,7 @@ from quad_ctrl.cli.catalog import _cmd_list, _cmd_validate
 from quad_ctrl.cli.exits import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_IO, EXIT_LOCKED
 from quad_ctrl.cli.parser import _parser
 from quad_ctrl.cli.plot import _cmd_plot
+from quad_ctrl.cli.report import _cmd_report
 from quad_ctrl.cli.run import _cmd_run
 from quad_ctrl.cli.sweep import _cmd_sweep
 from quad_ctrl.cli.tune import _cmd_tune
@@ -102,6 +103,7 @@ def _main(argv: list[str] | None) -> int:
             "plot": _cmd_plot,
             "sweep": _cmd_sweep,
             "tune": _cmd_tune,
+            "report": _cmd_report,
             "analyze": _cmd_analyze,
             "list": _cmd_list,
             "validate": _cmd_validate,

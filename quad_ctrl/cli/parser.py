@@ -102,6 +102,19 @@ def _parser() -> argparse.ArgumentParser:
         tu, "tunes", "continue from the last complete generation (the same tune only; does not "
         "imply --force)",
     )  # fmt: skip
+    rp = sub.add_parser(
+        "report", help="scenarios x vehicles x controllers into report.md/.html/.json (SUITE.toml)"
+    )
+    rp.add_argument("suite", metavar="SUITE.toml", help="a suite file or a shipped name (baseline)")
+    _study_options(
+        rp, "reports", "reuse every finished scenario x vehicle folder of the same suite, "
+        "finish interrupted sweeps (does not imply --force)",
+    )  # fmt: skip
+    rp.add_argument(
+        "--strict",
+        action="store_true",
+        help="exit 1 when a cell fails its acceptance criteria (default: 0, the report says so)",
+    )
     an = sub.add_parser(
         "analyze", help="worst-case L2 gain, region of attraction and HJI region (any controller)"
     )

@@ -10,6 +10,7 @@ import csv
 import json
 import os
 import re
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -325,8 +326,11 @@ def write_figures(
     *,
     rotor_limits: tuple[float, float] | None = (0.0, 4.0),
     staging: Any = None,
+    only: Iterable[str] | None = None,
 ) -> list[str]:
     """Write the PNG figures into ``out_dir``; returns the file names written.
+
+    ``only``: the names (keys of :data:`FIGURES`) to draw, of those that apply (default: all).
 
     Each figure goes to a temporary name; with ``staging`` (an :class:`outputs.Staging`) the
     renames wait for the caller's commit, otherwise each is renamed when complete.
@@ -338,6 +342,8 @@ def write_figures(
         raise OutputError(f"--plots {out}: cannot create folder: {exc.strerror}") from None
     written = []
     for name in FIGURES:
+        if only is not None and name not in only:
+            continue
         signals.raise_if_requested()  # per figure
         fig = _figure(name, series, rotor_limits)
         if fig is None:

@@ -112,11 +112,20 @@ def _fmt(v: float | None, spec: str) -> str:
     return "n/a" if v is None else format(v, spec)
 
 
-def margin_figures(out_dir: Path, ctrl: dict[str, Any], plt: Any, figstyle: Any) -> list[str]:
-    """``bode.png`` and ``nyquist.png`` in ``out_dir`` if any controller was linearised."""
+def margin_figures(
+    out_dir: Path,
+    ctrl: dict[str, Any],
+    plt: Any,
+    figstyle: Any,
+    only: tuple[str, ...] = ("bode.png", "nyquist.png"),
+) -> list[str]:
+    """``bode.png`` and ``nyquist.png`` (those in ``only``) if any controller was linearised."""
     items = _linearised(ctrl)
     if not items:
         return []
-    _bode(plt, figstyle, items, out_dir / "bode.png")
-    _nyquist(plt, figstyle, items, out_dir / "nyquist.png")
-    return ["bode.png", "nyquist.png"]
+    drawn = []
+    for name, draw in (("bode.png", _bode), ("nyquist.png", _nyquist)):
+        if name in only:
+            draw(plt, figstyle, items, out_dir / name)
+            drawn.append(name)
+    return drawn

@@ -1,0 +1,52 @@
+"""``quad-ctrl report``: a suite file into a comparison report (report.md/.html/.json)."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+
+from quad_ctrl.cli.exits import EXIT_OK, EXIT_RUN_FAILED
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from quad_ctrl.studies.report import load_suite, report
+    from quad_ctrl.studies.report.render import verdict
+    from quad_ctrl.studies.report.schema import shipped_reports
+
+    suite = load_suite(shipped_reports().get(args.suite, args.suite))
+    client = cluster = None
+    if args.scheduler is not None:
+        from quad_ctrl.studies.sweep.scheduler import open_scheduler, require_cluster
+
+        require_cluster(args.scheduler)  # before any folder is made
+        client, cluster = open_scheduler(args.scheduler)
+    try:
+        res = report(
+            suite, args.out, resume=args.resume, force=args.force, scheduler=client,
+            max_memory=args.max_memory, worker_wait=args.worker_wait,
+            command=shlex.join(["quad-ctrl", *sys.argv[1:]]),
+        )  # fmt: skip
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+    failed = 0
+    for g in res.doc["groups"]:
+        for lab, c in g["cells"].items():
+            v = verdict(c)
+            failed += v != "pass" and c["acceptance_pass"] is not None
+            print(f"{g['key']:<32} {lab:<12} {v}")
+    for s in res.doc["sweeps"]:
+        for lab, c in s["controllers"].items():
+            lo, hi = c["success_ci95"]
+            print(f"{s['key']:<32} {lab:<12} success {c['success_rate']:.3f} "
+                  f"(95 % Clopper-Pearson [{lo:.3f}, {hi:.3f}], {c['runs']} runs)")  # fmt: skip
+    print(f"wrote {res.out}/report.md, report.html, report.json, results.parquet "
+          f"({res.groups_run} groups run, {res.groups_reused} reused, {res.sweeps_run} sweeps; "
+          f"{res.doc['wall_time_s']:.1f} s)")  # fmt: skip
+    if failed:
+        print(f"quad-ctrl: report: {failed} cell(s) failed their acceptance criteria (the report "
+              "says which)", file=sys.stderr)  # fmt: skip
+    return EXIT_OK if not failed or not args.strict else EXIT_RUN_FAILED
