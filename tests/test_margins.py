@@ -283,3 +283,35 @@ def test_the_public_linearize_gives_the_loop_or_says_why_not():
     assert loop_gain(lp, 0).dt == 0.001
     with pytest.raises(quad_ctrl.ConfigError):
         quad_ctrl.linearize("paper", "nope")
+
+
+@pytest.mark.parametrize(
+    ("scenario", "label"), [(PAPER, "hinf"), (SCENARIOS / "step_reference.toml", "composite")]
+)
+def test_mimo_disk_margin_is_the_balanced_one_of_the_decoupled_axes(scenario, label):
+    """On the hover point the three axes are decoupled, so the MIMO disk margin is the worst
+    axis's SISO one: alpha = 1 / max_w |(1 - L) / (2 (1 + L))|, computed here from L on a
+    dense grid with numpy (independently of python-control's mu), gain (1 + a/2) / (1 - a/2),
+    phase 2 atan(a / 2); and it is never above the axis's classical gain margin."""
+    import control
+
+    from quad_ctrl.studies.margins import engine_margins, linearize, loop_gain
+
+    sc = load_scenario(scenario)
+    m = engine_margins(sc, label, response=False)
+    lp = linearize(sc, label)
+    w = np.geomspace(1e-5, 1.0 - 1e-9, 20000) * np.pi / lp.dt
+    alphas = []
+    for ax in range(3):
+        g = np.asarray(control.frequency_response(loop_gain(lp, ax), w).complex).reshape(-1)
+        alphas.append(1.0 / np.max(np.abs((1.0 - g) / (2.0 * (1.0 + g)))))
+    alpha = min(alphas)
+    d = m["disk_margin"]
+    assert d["alpha"] == pytest.approx(alpha, rel=2e-3)
+    assert d["gain_margin_db"] == pytest.approx(
+        20 * np.log10((1 + alpha / 2) / (1 - alpha / 2)), rel=5e-3
+    )
+    assert d["phase_margin_deg"] == pytest.approx(np.degrees(2 * np.arctan(alpha / 2)), rel=2e-3)
+    for ax in "xyz":
+        up = [v for v in m["axes"][ax]["gain_margins_db"] if v > 0]
+        assert d["gain_margin_db"] <= min(up) + 1e-6

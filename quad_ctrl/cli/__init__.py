@@ -23,6 +23,7 @@ from quad_ctrl import progress
 from quad_ctrl.cli.analyze import _cmd_analyze
 from quad_ctrl.cli.bench import _cmd_bench
 from quad_ctrl.cli.catalog import _cmd_list, _cmd_validate
+from quad_ctrl.cli.compare import _cmd_compare
 from quad_ctrl.cli.exits import EXIT_BAD_INPUT, EXIT_INTERRUPTED, EXIT_IO, EXIT_LOCKED
 from quad_ctrl.cli.parser import _parser
 from quad_ctrl.cli.plot import _cmd_plot
@@ -104,6 +105,7 @@ def _main(argv: list[str] | None) -> int:
             "sweep": _cmd_sweep,
             "tune": _cmd_tune,
             "report": _cmd_report,
+            "compare": _cmd_compare,
             "analyze": _cmd_analyze,
             "list": _cmd_list,
             "validate": _cmd_validate,

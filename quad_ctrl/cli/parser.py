@@ -102,6 +102,10 @@ def _parser() -> argparse.ArgumentParser:
         tu, "tunes", "continue from the last complete generation (the same tune only; does not "
         "imply --force)",
     )  # fmt: skip
+    cp = sub.add_parser("compare", help="finished run folders side by side: a table and figures")
+    cp.add_argument("run_dir", nargs="+", metavar="RUN_DIR", help="run folders (1-64)")
+    cp.add_argument("--out", metavar="DIR", help="output folder (default: runs/compare/)")
+    cp.add_argument("--force", action="store_true", help="write into a folder holding other files")
     rp = sub.add_parser(
         "report", help="scenarios x vehicles x controllers into report.md/.html/.json (SUITE.toml)"
     )

@@ -9,6 +9,7 @@ import numpy as np
 
 from quad_ctrl import rotations
 from quad_ctrl.scenario import Scenario
+from quad_ctrl.studies.margins.disk import disk_margin_block
 from quad_ctrl.studies.margins.estimator import estimator_block, with_estimator
 from quad_ctrl.studies.margins.law import law_info, linearise_law
 from quad_ctrl.studies.margins.loop import (
@@ -76,7 +77,10 @@ def _null_block(why: str) -> dict[str, Any]:
         axes[ax] = {}
         for key in MARGIN_KEYS:
             axes[ax][key], axes[ax][f"{key}_reason"] = None, why
-    out: dict[str, Any] = {"axes": axes}
+    disk: dict[str, Any] = {}
+    for key in ("alpha", "gain_margin_db", "phase_margin_deg"):
+        disk[key], disk[f"{key}_reason"] = None, why
+    out: dict[str, Any] = {"axes": axes, "disk_margin": disk}
     for key in HINF_KEYS:
         out[key], out[f"{key}_reason"] = None, why
     return out
@@ -112,6 +116,7 @@ def engine_margins(sc: Scenario, label: str, *, response: bool = True) -> dict[s
     head["plant_states"] = lp.plant.state_names
     head["law"] = law_info(lp.law)
     head["axes"] = {ax: axis_margins(lp, i) for i, ax in enumerate(AXES)}
+    head["disk_margin"] = disk_margin_block(lp)
     cl = closed_loop(lp)
     if np.all(np.abs(control.poles(cl)) < 1.0 - 1e-12):
         gpeak, wpeak = control.linfnorm(cl)

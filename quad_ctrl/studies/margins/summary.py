@@ -30,6 +30,13 @@ def margin_lines(m: dict[str, Any]) -> list[str]:
             f"Mt {_f(a['complementary_sensitivity_peak'], '.3g')}, bandwidth (-3 dB of T) "
             f"{_f(a['bandwidth_hz'], '.3g')} Hz"
         )
+    d = m.get("disk_margin") or {}
+    if d.get("alpha") is not None:
+        lines.append(
+            f"  MIMO disk margin (all three inputs at once, balanced) alpha {d['alpha']:.3g}: "
+            f"gain {_f(d['gain_margin_db'], '.3g')} dB with phase {d['phase_margin_deg']:.3g} "
+            "deg together [certificate of the linearised loop]"
+        )
     g = m.get("engine_hinf_norm")
     lines.append(
         f"  engine-linearised H-inf norm d -> z: {_f(g, '.4g')}"

@@ -184,7 +184,10 @@ def report(
                 "operating_point": None if first is None else first.get("operating_point"),
                 "margins_title": "Margins of the engine's linearisation (" + (
                     first["time_domain"] if first else "none linearised") + "; loop broken at "
-                    "the plant input (torque) per axis, the other axes closed)",
+                    "the plant input (torque) per axis, the other axes closed; gain margins "
+                    "down / up: the gain change to the nearest phase crossover on each side; "
+                    "MIMO disk: the balanced disk margin's gain (+/- dB) and phase margins, "
+                    "which hold together at all three inputs at once)",
             })  # fmt: skip
         for s in suite.sweeps:
             signals.raise_if_requested()

@@ -103,6 +103,10 @@ def _group_tables(g: dict[str, Any]) -> list[tuple[str, list[str], list[list[str
                               fmt(c[f"sensitivity_peak_{ax}"]),
                               fmt(c[f"complementary_sensitivity_peak_{ax}"]),
                               fmt(c[f"bandwidth_hz_{ax}"])])  # fmt: skip
+            if c["disk_margin_alpha"] is not None:
+                dg = c["disk_gain_margin_db"]
+                mrows.append([lab, "all (MIMO disk)", "-" if dg is None else f"+/- {fmt(dg)}",
+                              fmt(c["disk_phase_margin_deg"]), "", "", "", "", ""])  # fmt: skip
         out.append((g["margins_title"], mh, mrows))
     return out
 

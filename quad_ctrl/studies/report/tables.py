@@ -21,6 +21,7 @@ __all__ = [
     "cell_rows",
     "gain_margin_sides",
     "headline",
+    "run_row",
     "sweep_block",
 ]
 
@@ -30,6 +31,9 @@ METRIC_COLUMNS = tuple(f.name for f in dataclasses.fields(Metrics) if f.name != 
 MARGIN_COLUMNS = (
     *(f"{k}_{ax}" for ax in AXES for k in MARGIN_KEYS),
     *(f"gain_margin_{side}_db_{ax}" for ax in AXES for side in ("down", "up")),
+    "disk_margin_alpha",
+    "disk_gain_margin_db",
+    "disk_phase_margin_deg",
     "engine_hinf_norm",
     "engine_hinf_freq_hz",
 )
@@ -53,9 +57,15 @@ def gain_margin_sides(margins_db: list[Any]) -> tuple[float | None, float | None
     return (max(neg) if neg else None), (min(pos) if pos else None)
 
 
-def headline(suite: Suite, scenario: str, acceptance: dict[str, Any], metrics: dict) -> tuple:
-    """(name, value) of the number a table shows for a cell (see ``SuiteFile.headline``)."""
-    what = suite.file.headline.get(scenario)
+def headline(
+    chosen: str | None, acceptance: dict[str, Any], metrics: dict[str, Any]
+) -> tuple[str, float | None]:
+    """(name, value) of the number a table shows for a run.
+
+    ``chosen`` (the suite's ``[headline]`` for the scenario) if given, else the first failed
+    criterion, else the first criterion, else ``iae``; a criterion gives its measured value.
+    """
+    what = chosen
     if what is None:
         failed = [k for k, c in acceptance.items() if not c["pass"]]
         what = failed[0] if failed else next(iter(acceptance), "iae")
@@ -64,50 +74,64 @@ def headline(suite: Suite, scenario: str, acceptance: dict[str, Any], metrics: d
     return what, _num(metrics.get(what))
 
 
+def run_row(
+    summary: dict[str, Any], lab: str, margins: dict[str, Any] | None, chosen: str | None
+) -> dict[str, Any]:
+    """The row of run ``lab`` of a run folder's ``summary.json`` (and its margins block)."""
+    run = summary["runs"][lab]
+    acc = summary.get("acceptance", {}).get(lab, {})
+    failed = [k for k, c in acc.items() if not c["pass"]]
+    name, value = headline(chosen, acc, run["metrics"])
+    row: dict[str, Any] = {
+        "controller": lab,
+        "law": run["controller"],
+        "termination": run["termination"],
+        "completed": run["termination"] == "completed",
+        "termination_time": _num(run["termination_time"]),
+        "criteria": len(acc),
+        "acceptance_pass": (not failed) if acc else None,
+        "failed_criteria": ",".join(failed),
+        "headline": name,
+        "headline_value": value,
+    }
+    for m in METRIC_COLUMNS:
+        v = run["metrics"].get(m)
+        row[m] = v if isinstance(v, str) or v is None else _num(v)
+    mb = margins
+    row["linearised"] = bool(mb and mb.get("linearised"))
+    for col in MARGIN_COLUMNS:
+        row[col] = None
+    if mb and row["linearised"]:
+        for ax in AXES:
+            for k in MARGIN_KEYS:
+                row[f"{k}_{ax}"] = _num(mb["axes"][ax].get(k))
+            down, up = gain_margin_sides(mb["axes"][ax].get("gain_margins_db") or [])
+            row[f"gain_margin_down_db_{ax}"], row[f"gain_margin_up_db_{ax}"] = down, up
+        disk = mb.get("disk_margin") or {}
+        row["disk_margin_alpha"] = _num(disk.get("alpha"))
+        row["disk_gain_margin_db"] = _num(disk.get("gain_margin_db"))
+        row["disk_phase_margin_deg"] = _num(disk.get("phase_margin_deg"))
+        row["engine_hinf_norm"] = _num(mb.get("engine_hinf_norm"))
+        row["engine_hinf_freq_hz"] = _num(mb.get("engine_hinf_freq_hz"))
+    return row
+
+
 def cell_rows(suite: Suite, group: Group, rec: dict[str, Any], run_dir: str) -> list[dict]:
-    """One row per controller of a finished group (see :data:`ROW_DOC` in the docs)."""
+    """One row per controller of a finished group (the columns: README "report")."""
     summary, margins = rec["summary"], rec["margins"]
-    acc_all = summary.get("acceptance", {})
     rows = []
     for lab in group.labels:
-        run = summary["runs"][lab]
-        acc = acc_all.get(lab, {})
-        failed = [k for k, c in acc.items() if not c["pass"]]
-        name, value = headline(suite, group.scenario.name, acc, run["metrics"])
+        mb = margins.get(lab)
         row: dict[str, Any] = {
             "group": group.key,
             "scenario": group.scenario.name,
             "scenario_source": summary["scenario"]["source"],
             "vehicle": group.vehicle,
-            "controller": lab,
-            "law": run["controller"],
-            "termination": run["termination"],
-            "completed": run["termination"] == "completed",
-            "termination_time": _num(run["termination_time"]),
-            "criteria": len(acc),
-            "acceptance_pass": (not failed) if acc else None,
-            "failed_criteria": ",".join(failed),
-            "headline": name,
-            "headline_value": value,
         }
-        for m in METRIC_COLUMNS:
-            v = run["metrics"].get(m)
-            row[m] = v if isinstance(v, str) or v is None else _num(v)
-        mb = margins.get(lab)
-        row["linearised"] = bool(mb and mb.get("linearised"))
-        for col in MARGIN_COLUMNS:
-            row[col] = None
-        if row["linearised"]:
-            for ax in AXES:
-                for k in MARGIN_KEYS:
-                    row[f"{k}_{ax}"] = _num(mb["axes"][ax].get(k))
-                down, up = gain_margin_sides(mb["axes"][ax].get("gain_margins_db") or [])
-                row[f"gain_margin_down_db_{ax}"], row[f"gain_margin_up_db_{ax}"] = down, up
-            row["engine_hinf_norm"] = _num(mb.get("engine_hinf_norm"))
-            row["engine_hinf_freq_hz"] = _num(mb.get("engine_hinf_freq_hz"))
+        row.update(run_row(summary, lab, mb, suite.file.headline.get(group.scenario.name)))
         row["run_dir"] = run_dir
         row["summary_json"] = f"{run_dir}/summary.json"
-        row["csv"] = f"{run_dir}/{run['csv']}"
+        row["csv"] = f"{run_dir}/{summary['runs'][lab]['csv']}"
         row["margins_json"] = f"{run_dir}/margins.json" if mb else None
         rows.append(row)
     return rows
