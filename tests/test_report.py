@@ -273,3 +273,38 @@ def test_baseline_report_reproduces_the_committed_one(tmp_path):
             assert new[k] == pytest.approx(v, rel=1e-6, abs=1e-12), k
         else:
             assert new[k] == v, k
+
+
+def test_compare_tabulates_each_run_folder_as_its_summary_says(built, tmp_path, capsys):
+    _, res = built
+    group_dir = res.out / res.doc["groups"][0]["run_dir"]
+    other = tmp_path / "paper_short"
+    assert main(["run", "paper", "--set", "duration=0.2", "--out", str(other)]) == 0
+    capsys.readouterr()
+    assert main(["compare", str(group_dir), str(other), "--out", str(tmp_path / "cmp")]) == 0
+    printed = capsys.readouterr().out
+    doc = json.loads((tmp_path / "cmp" / "compare.json").read_text())
+    assert [r["run"] for r in doc["runs"]] == [
+        "step_reference@quadrotor/hinf", "step_reference@quadrotor/pid",
+        "paper_short/hinf", "paper_short/composite",
+    ]  # fmt: skip
+    for r in doc["runs"]:
+        summary = json.loads((Path(r["folder"]) / "summary.json").read_text())
+        run = summary["runs"][r["controller"]]
+        assert r["iae"] == run["metrics"]["iae"] and r["termination"] == run["termination"]
+    # the group folder's margins come along; the plain run has none
+    assert doc["runs"][0]["linearised"] and not doc["runs"][2]["linearised"]
+    assert "different scenarios" in doc["notes"][0] and "note: the folders" in printed
+    for f in doc["figures"]:
+        assert (tmp_path / "cmp" / f).is_file()
+    assert main(["compare", str(other), str(other), "--out", str(tmp_path / "c2")]) == 2
+
+
+def test_report_has_the_mimo_disk_margin_beside_the_axes(built):
+    _, res = built
+    c = res.doc["groups"][0]["cells"]["hinf"]
+    summary_dir = res.out / res.doc["groups"][0]["run_dir"]
+    m = json.loads((summary_dir / "margins.json").read_text())["controllers"]["hinf"]
+    assert c["disk_margin_alpha"] == m["disk_margin"]["alpha"] > 0
+    assert c["disk_gain_margin_db"] <= c["gain_margin_up_db_x"]
+    assert "all (MIMO disk)" in (res.out / "report.md").read_text()
