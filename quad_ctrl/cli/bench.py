@@ -21,9 +21,23 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         controller=args.controller,
         extras=not args.loop_only,
     )
+    if args.scaling:
+        from quad_ctrl.studies.scaling import scaling_table
+
+        res["scaling"] = scaling_table(repeats=min(args.repeats, 3))
     if args.json:
         print(strictjson.dumps(res))
     else:
         for k, v in res.items():
-            print(f"{k:>26}: {v}")
+            if k != "scaling":
+                print(f"{k:>26}: {v}")
+        for name, block in res.get("scaling", {}).get("scenarios", {}).items():
+            print(f"scaling {name} ({block['controller']}, {res['scaling']['duration_s']} s runs):")
+            print(f"{'B':>6} {'closed [veh-steps/s]':>22} {'bare batch':>12} {'ratio':>7} "
+                  f"{'set-up [ms/run]':>16} {'peak traced [MiB]':>18}")  # fmt: skip
+            for r in block["rows"]:
+                print(f"{r['vehicles']:>6} {r['vehicle_steps_per_s']:>22,.0f} "
+                      f"{r['bare_batch_steps_per_s']:>12,.0f} {r['ratio']:>7.3f} "
+                      f"{1e3 * r['setup_s_per_run']:>16.3f} "
+                      f"{r['peak_traced_mib']:>18.1f}")  # fmt: skip
     return EXIT_OK

@@ -217,6 +217,12 @@ def _parser() -> argparse.ArgumentParser:
         help="the scenario's controller label of the single-run figures (default: composite)",
     )
     b.add_argument("--loop-only", action="store_true", help="skip the recording/render figures")
+    b.add_argument(
+        "--scaling",
+        action="store_true",
+        help="also the scaling table: vehicle-steps/s at B = 1, 64, 256, 1024, 4096 on the paper "
+        "and gust scenarios (0.5 s runs) beside bare batched MuJoCo (several minutes)",
+    )
     for command in sub.choices.values():  # --quiet also after the command name
         command.add_argument(
             "-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help="no progress"
