@@ -224,7 +224,7 @@ def test_sweep_figures_share_bins_have_units_and_readable_names(tmp_path, monkey
     for name, unit in units.items():
         ax = saved[name].axes[0]
         assert unit in ax.get_xlabel() and ax.get_ylabel() == "success rate [-]"
-        keys_ = {_line_key(ln) for ln in ax.get_lines()}
+        keys_ = {_line_key(ln) for ln in ax.get_lines() if ln.get_marker() != "_"}  # no caps
         assert len(keys_) == 2  # the two controllers' lines differ in style
     fig = saved["metrics.png"]
     for ax in fig.axes:
@@ -247,3 +247,74 @@ def test_slug_keeps_the_entry_index():
     assert figkeys.slug("disturbances[0].rate") == "disturbance0_rate"
     assert figkeys.slug("plant.inertia_scale[2]") == "plant_inertia_scale2"
     assert figkeys.slug("faults[1].t") == "fault1_t"
+
+
+def test_success_curves_carry_clopper_pearson_intervals_and_a_note_when_they_coincide(
+    tmp_path, monkeypatch
+):
+    from quad_ctrl.stats import clopper_pearson
+    from quad_ctrl.studies.sweep.plotting import N_BINS
+
+    p = tmp_path / "s.toml"
+    p.write_text(SWEEP.format(base=PAPER))
+    sweep = load_sweep(p)
+    keys = ["disturbances[0].rate", "initial.omega_body[1]", "plant.inertia_scale"]
+    rng = np.random.default_rng(3)
+    rows = []
+    n = 60
+    xs = rng.uniform(0.3, 3.0, n)
+    ok = rng.uniform(size=n) < 0.3 + 0.2 * xs  # success more likely at larger x
+    for lab in ("hinf", "composite", "pid"):  # composite copies hinf: coinciding curves
+        for i in range(n):
+            row = {"run": i, "controller": lab} | {f"param:{k}": float(xs[i]) for k in keys}
+            row |= {m: 1.0 + i for m in METRICS}
+            win = bool(ok[i]) if lab != "pid" else bool(i % 2)
+            row |= {"termination": "completed", "termination_time": None, "message": "",
+                    "success": win}  # fmt: skip
+            rows.append(row)
+    pq.write_table(pa.Table.from_pylist(rows, schema=_schema(keys)), tmp_path / "runs.parquet")
+    saved = {}
+    orig = matplotlib.figure.Figure.savefig
+
+    def capture(self, fname, *a, **kw):
+        saved[str(fname).rsplit("/", 1)[-1]] = self
+        return orig(self, fname, *a, **kw)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", capture)
+    figures(tmp_path, sweep)
+    fig = saved["success_vs_plant_inertia_scale.png"]
+    ax = fig.axes[0]
+    bars = [c for c in ax.containers if hasattr(c, "has_yerr") and c.has_yerr]
+    assert len(bars) == 3
+    # independent binning: N_BINS bins of equal run count, each run in exactly one bin
+    edges = np.quantile(xs, np.linspace(0, 1, N_BINS + 1))
+    j = np.clip(np.searchsorted(edges, xs, side="right") - 1, 0, N_BINS - 1)
+    segs = bars[0].lines[2][0].get_segments()  # hinf: one vertical bar per bin
+    assert len(segs) == N_BINS
+    for b in (0, N_BINS // 2, N_BINS - 1):
+        k, m = int(ok[j == b].sum()), int((j == b).sum())
+        lo, hi = clopper_pearson(k, m)
+        (x0, y0), (x1, y1) = segs[b]
+        assert x0 == x1 and edges[b] <= x0 <= edges[b + 1]
+        np.testing.assert_allclose([y0, y1], [lo, hi], rtol=0, atol=1e-12)
+        rate = bars[0].lines[0].get_ydata()[b]
+        assert rate == k / m and lo <= rate <= hi
+    assert sum(int((j == b).sum()) for b in range(N_BINS)) == n  # no run counted twice
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert all("95 % Clopper-Pearson" in s for s in legend)
+    notes = [t.get_text() for t in fig.texts]
+    assert any("hinf and composite" in s and "identical" in s for s in notes)
+    assert not any("pid" in s for s in notes)
+    # legends outside the data: beside the success axes, below each histogram
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    r = FigureCanvasAgg(fig).get_renderer()  # the figure was closed after saving
+    fig.draw(r)
+    assert ax.get_legend().get_window_extent(r).x0 >= ax.get_window_extent(r).x1
+    mfig = saved["metrics.png"]
+    r = FigureCanvasAgg(mfig).get_renderer()
+    mfig.draw(r)
+    for hax in mfig.axes:
+        assert hax.get_legend().get_window_extent(r).y1 <= hax.get_window_extent(r).y0
+    for f in saved.values():
+        plt.close(f)

@@ -99,7 +99,8 @@ def test_figures_hold_the_expected_series(tmp_path, rotor_run):
     _, res = rotor_run
     series = {k: series_from_result(v) for k, v in res.items()}
     names = write_figures(tmp_path, series)
-    assert names == list(FIGURES)  # rotors included
+    # rotors included; on the stand no position.png or path.png
+    assert names == [n for n in FIGURES if n not in ("position.png", "path.png")]
     for n in names:
         assert (tmp_path / n).stat().st_size > 10_000
     fig = _figure("rates.png", series, None)

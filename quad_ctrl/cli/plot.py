@@ -11,10 +11,11 @@ from quad_ctrl.errors import OutputError, escape_text
 
 def _cmd_plot(args: argparse.Namespace) -> int:
     from quad_ctrl.outputs import OutputDir
+    from quad_ctrl.outputs.figrun import facts_from_summary
     from quad_ctrl.outputs.plots import FIGURES, load_run_dir, write_figures
 
     run_dir = Path(args.run_dir)
-    series, _ = load_run_dir(run_dir)  # regular files inside RUN_DIR only, checked
+    series, summary = load_run_dir(run_dir)  # regular files inside RUN_DIR only, checked
     dest_path = Path(args.out) if args.out else run_dir / "figures"
     try:  # figures inside the run folder are listed in its manifest
         sub = dest_path.absolute().relative_to(run_dir.absolute())
@@ -42,7 +43,11 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     rotors = any(s["f"] is not None for s in series.values())
     fig_dir = dest.path / sub if sub is not None else dest.path
     names = write_figures(
-        fig_dir, series, rotor_limits=(0.0, 4.0) if rotors else None, staging=dest
+        fig_dir,
+        series,
+        rotor_limits=(0.0, 4.0) if rotors else None,
+        staging=dest,
+        facts=facts_from_summary(summary),  # None (read off the series) if it lacks them
     )
     dest.commit()
     print(f"wrote {len(names)} figure(s) to {fig_dir}: {', '.join(names)}")

@@ -29,7 +29,17 @@ def _target_file(option: str, value: str, suffixes: tuple[str, ...]) -> Path:
 
 
 def print_vehicle_notes(sc: object) -> None:
-    """The vehicle's warnings, its rotor layout as read (a file not shipped) and drag notice."""
+    """The vehicle's warnings, rotor layout as read (a file not shipped) and drag notice.
+
+    Also warns when a position reference starts away from ``initial.position``
+    (:func:`quad_ctrl.sim.initial.start_warning`).
+    """
+    if getattr(sc, "file", None) is not None:
+        from quad_ctrl.sim.initial import start_warning
+
+        start = start_warning(sc)  # a position reference starting away from the vehicle
+        if start is not None:
+            print(f"quad-ctrl: warning: {start}", file=sys.stderr)
     info = getattr(sc, "vehicle_info", None)
     if info is None:
         return
@@ -117,10 +127,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if any(acceptance.values()):
             artifacts["acceptance"] = acceptance
         if plots is not None:
+            from quad_ctrl.outputs.figrun import facts_from_scenario
             from quad_ctrl.outputs.plots import series_from_result, write_figures
 
             series = {k: series_from_result(v) for k, v in results.items()}
-            plot_names = write_figures(plots.path, series, staging=plots)
+            facts = facts_from_scenario(sc)
+            plot_names = write_figures(plots.path, series, staging=plots, facts=facts)
             artifacts["plots"] = [str(plots.path / n) for n in plot_names]
             if plots is out:
                 written += plot_names

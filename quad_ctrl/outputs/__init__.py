@@ -15,6 +15,8 @@ Modules, one job each:
 :mod:`~quad_ctrl.outputs.recording`    Rerun recordings
 :mod:`~quad_ctrl.outputs.video`        offscreen videos
 :mod:`~quad_ctrl.outputs.plots`        a run's figures
+:mod:`~quad_ctrl.outputs.figdata`      a run's plotted series, from results or a run folder
+:mod:`~quad_ctrl.outputs.figrun`       which figures a run gets; position path, moving RMS
 :mod:`~quad_ctrl.outputs.figstyle`     rules every figure follows: styles, units
 :mod:`~quad_ctrl.outputs.figrange`     a figure's axis range: the bulk, and an inset beyond
 :mod:`~quad_ctrl.outputs.figkeys`      scenario keys in figures: file names, units

@@ -17,6 +17,7 @@ from matplotlib.axes import Axes
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "INSET_MIN_SAMPLES",
     "MARGIN",
     "PERCENTILES",
     "REACH",
@@ -90,6 +91,9 @@ def _outside(y: NDArray[np.float64], lo: float, hi: float) -> NDArray[np.bool_]:
         return np.isfinite(y) & ((y < lo) | (y > hi))
 
 
+#: fewest samples an inset shows after the last one beyond the main range [-]
+INSET_MIN_SAMPLES = 20
+
 #: candidate inset positions (x0, y0, width, height) in axes fraction, in order of preference
 INSET_SLOTS = (
     (0.56, 0.52, 0.42, 0.44),
@@ -136,8 +140,9 @@ def bulk_ylim_with_inset(
     """Set the y range of ``ax`` to the bulk of its curves; draw what lies beyond in an inset.
 
     The inset re-draws every curve at its full range over the time window in which some sample
-    is outside the main range (from the first sample to a little after the last one outside),
-    and its title says so, so no data is cut silently.
+    is outside the main range (from the first sample to a quarter of that span, and at least
+    :data:`INSET_MIN_SAMPLES` samples, after the last one outside), and its title says so, so
+    no data is cut silently and no inset covers a span without data.
 
     Args:
         ax: the axes, with the curves already drawn.
@@ -165,9 +170,16 @@ def bulk_ylim_with_inset(
             t_last_out = max(t_last_out, float(xa[out].max()))
     if n_out == 0:
         return None
-    x_end = max(float(np.nanmax(np.asarray(c[0], dtype=float))) for c in curves if len(c[0]))
+    x_all = np.unique(finite_values([c[0] for c in curves]))
+    x_end = float(x_all[-1])
     window = max(t_last_out - x_first, 1e-9)
     x_hi = min(x_end, t_last_out + 0.25 * window) if t_last_out < x_end else x_end
+    # the window holds data: at least INSET_MIN_SAMPLES samples past the last one outside
+    # (a lone outlier at t = 0 otherwise gave a window of 2.5e-10 s with nothing in it)
+    k_last = int(np.searchsorted(x_all, t_last_out, side="left"))
+    x_hi = max(x_hi, float(x_all[min(k_last + INSET_MIN_SAMPLES, x_all.size - 1)]))
+    if np.count_nonzero((x_all >= x_first) & (x_all <= x_hi)) < 2:
+        return None  # one sample in all: nothing an inset could show beyond the main view
     inset = ax.inset_axes(bounds or _free_slot(ax, curves))
     setattr(inset, _INSET_TAG, True)
     y_full: list[NDArray[np.float64]] = []
@@ -182,14 +194,12 @@ def bulk_ylim_with_inset(
         a, b = float(pooled.min()), float(pooled.max())
         pad = 0.06 * (b - a) if b > a else max(abs(a) * 0.05, 1e-6)
         inset.set_ylim(a - pad, b + pad)
-    if not x_hi > x_first:  # one sample (a run that ended at once): a range around it
-        x_hi = x_first + max(abs(x_first) * 1e-3, 1e-9)
     inset.set_xlim(x_first, x_hi)
     inset.axhspan(lo, hi, color="0.85", zorder=0, lw=0)
     inset.tick_params(labelsize=6, pad=1)
     inset.set_title(
         f"full range, first {x_hi - x_first:.3g} {x_unit} (shaded: main view; "
-        f"{100.0 * n_out / max(n_all, 1):.1f} % of samples beyond)",
+        f"{n_out} of {n_all} samples beyond)",
         fontsize=6,
         pad=2,
     )

@@ -177,6 +177,12 @@ class ScenarioFile(_Strict):
                 f"@duration: {self.duration} s is shorter than "
                 f"control.period = {self.control.period} s"
             )
+        for key in ("position", "velocity"):
+            if getattr(self.initial, key) is not None and self.vehicle.mount != "free":
+                raise ValueError(
+                    f"@initial.{key}: applies to free flight (vehicle.mount = 'free'); on the "
+                    f"stand the pivot is fixed (mount is {self.vehicle.mount!r})"
+                )
         if self.faults and self.vehicle.actuation != "rotors":
             raise ValueError("@faults: rotor faults need actuation = 'rotors'")
         for f in self.faults:

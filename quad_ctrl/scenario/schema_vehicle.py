@@ -150,8 +150,16 @@ class Plant(_Strict):
         return (s, s, s) if isinstance(s, float | int) else s
 
 
+_Km = Annotated[float, Field(ge=-1e4, le=1e4)]
+_Speed = Annotated[float, Field(ge=-100, le=100)]
+
+
 class Initial(_Strict):
-    """``[initial]``: initial attitude and rate."""
+    """``[initial]``: initial attitude and rate; in free flight also position and velocity.
+
+    ``position`` and ``velocity`` are those of the imu site (the point the position loop flies
+    and the references describe), world frame; see :mod:`quad_ctrl.sim.initial`.
+    """
 
     euler_zyx: Vec3 = Field(
         default=(0.0, 0.0, 0.0), description="[yaw, pitch, roll] ZYX angles (paper's eta) [rad]"
@@ -162,6 +170,17 @@ class Initial(_Strict):
     )
     omega_body: Vec3 | None = Field(
         default=None, description="body rate (x, y, z) [rad/s]; exclusive with euler_rates_zyx"
+    )
+    position: tuple[_Km, _Km, _Km] | None = Field(
+        default=None,
+        description="free flight: where the imu site starts (world); default: the position "
+        "reference's start (circle: center + (radius, 0, 0); figure_eight: center; hover: its "
+        "position), else the model's hover keyframe [m]",
+    )
+    velocity: tuple[_Speed, _Speed, _Speed] | None = Field(
+        default=None,
+        description="free flight: velocity of the imu site at t = 0 (world); "
+        "default: at rest [m/s]",
     )
 
     @model_validator(mode="after")

@@ -18,6 +18,7 @@ from quad_ctrl.disturbances.library import gust_k_flap
 from quad_ctrl.scenario import Scenario
 from quad_ctrl.scenario.schema_vehicle import NOISE_SENSORS
 from quad_ctrl.sim import layout as L
+from quad_ctrl.sim.initial import place_free_vehicle
 from quad_ctrl.sim.mixer import Mixer
 from quad_ctrl.sim.setup import Member, initial_state
 from quad_ctrl.vehicle.quadmodel import QuadModel
@@ -211,6 +212,11 @@ def configure_vehicle(g: Any, k: int, mem: Member) -> None:
     q0, w0 = initial_state(sc)
     g.qpos[k, q.qpos_quat_adr : q.qpos_quat_adr + 4] = q0
     g.qvel[k, q.qvel_rot_adr : q.qvel_rot_adr + 3] = w0
+    if q.mount == "free":  # initial.position / velocity, or the reference's start
+        site, qa, va = vf[L.VF_SITE_POS : L.VF_SITE_POS + 3], q.qpos_quat_adr, q.qvel_rot_adr
+        origin, vel = g.qpos[k, qa - 3 : qa], g.qvel[k, va - 3 : va]
+        if place_free_vehicle(sf, origin, vel, site, q0, w0) and sf.altitude is None:
+            vf[L.VF_Z_REF] = origin[2] + (rotations.quat_to_matrix(q0) @ site)[2]  # site's z
     if mem.law is not None:
         g.cparams[k, : mem.law.params.shape[0]] = mem.law.params
     configure_outer(g, k, mem, q0)

@@ -2,19 +2,128 @@
 
 from __future__ import annotations
 
-import itertools
 import os
 import shutil
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pyarrow.parquet as pq
+from numpy.typing import NDArray
 
 from quad_ctrl import signals
 from quad_ctrl.studies.sweep.schema import Sweep
 
-__all__ = ["figures", "stage_figures"]
+__all__ = ["SuccessBin", "figures", "stage_figures", "success_bins"]
+
+#: number of bins of equal run count of a success_vs_* figure
+N_BINS = 10
+#: confidence level of the per-bin interval of a success_vs_* figure
+LEVEL = 0.95
+
+
+@dataclass(frozen=True)
+class SuccessBin:
+    """One bin of a success_vs_* curve: its edges, runs, successes and 95 % interval.
+
+    Attributes:
+        low, high: the bin's edges [unit of the swept key] (a run at an inner edge belongs
+            to the bin above it; the last bin includes its upper edge).
+        n: runs in the bin; k: successful runs among them.
+        rate: k / n [-]; ci: the Clopper-Pearson interval of the success probability at
+            :data:`LEVEL` (:func:`quad_ctrl.stats.clopper_pearson`) [-].
+    """
+
+    low: float
+    high: float
+    n: int
+    k: int
+    rate: float
+    ci: tuple[float, float]
+
+
+def success_bins(
+    x: NDArray[np.float64], success: NDArray[np.float64], edges: NDArray[np.float64]
+) -> list[SuccessBin]:
+    """The non-empty bins of one controller's runs (x: the swept value; success 0 or 1).
+
+    Each run falls in exactly one bin: ``edges[j] <= x < edges[j + 1]``, the last bin closed;
+    runs without a finite value are left out.
+    """
+    from quad_ctrl.stats import clopper_pearson
+
+    ok = np.isfinite(x)
+    idx = np.searchsorted(edges[1:-1], x[ok], side="right")
+    out = []
+    for j in range(len(edges) - 1):
+        m = idx == j
+        n = int(m.sum())
+        if n == 0:
+            continue
+        k = int(np.round(success[ok][m].sum()))
+        out.append(SuccessBin(float(edges[j]), float(edges[j + 1]), n, k, k / n,
+                              clopper_pearson(k, n, LEVEL)))  # fmt: skip
+    return out
+
+
+def _success_figure(
+    x: NDArray[np.float64],
+    ctrl: NDArray[Any],
+    success: NDArray[np.float64],
+    labels: list[str],
+    key: str,
+    sweep: Sweep,
+) -> Any:
+    """success_vs_<key>: the rate per bin of equal run count, with its 95 % interval per bin.
+
+    Markers sit at the bins' centres, dodged sideways per controller by a few % of the bin
+    width so intervals of different controllers do not hide each other; controllers whose
+    rates are identical in every bin are named in a note under the axes.
+    """
+    import matplotlib.pyplot as plt
+
+    from quad_ctrl.outputs import figstyle
+    from quad_ctrl.outputs.figkeys import key_unit
+
+    fig, ax = plt.subplots(figsize=(9.5, 4.4), layout="constrained")
+    fin = x[np.isfinite(x)]
+    edges = np.quantile(fin, np.linspace(0, 1, N_BINS + 1)) if fin.size else np.array([0.0, 1.0])
+    per_lab: dict[str, list[SuccessBin]] = {}
+    for k, lab in enumerate(labels):
+        sel = ctrl == lab
+        bins = success_bins(x[sel], success[sel], edges)
+        per_lab[lab] = bins
+        dodge = (k - 0.5 * (len(labels) - 1)) * 0.04
+        centers = np.array([0.5 * b.low + 0.5 * b.high + dodge * (b.high - b.low) for b in bins])
+        rates = np.array([b.rate for b in bins])
+        lo = np.array([b.rate - b.ci[0] for b in bins])
+        hi = np.array([b.ci[1] - b.rate for b in bins])
+        style = figstyle.controller_style(k)
+        ax.errorbar(centers, rates, yerr=np.vstack([lo, hi]) if bins else None, capsize=3,
+                    elinewidth=1.0, label=f"{lab} (bars: {100 * LEVEL:g} % Clopper-Pearson)",
+                    **style)  # fmt: skip
+    unit = key_unit(key, sweep.base) or "unit not documented"
+    ax.set_xlabel(f"{key} [{unit}] ({N_BINS} bins of equal run count; markers at bin centres)")
+    ax.set_ylabel("success rate [-]")
+    ax.set_ylim(-0.05, 1.05)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    same = [
+        (a, b)
+        for i, a in enumerate(labels)
+        for b in labels[i + 1 :]
+        if per_lab[a]
+        and [(s.low, s.rate) for s in per_lab[a]] == [(s.low, s.rate) for s in per_lab[b]]
+    ]
+    if same:
+        note = "; ".join(f"{a} and {b}" for a, b in same)
+        text = f"coinciding curves: {note}: identical success rates in every bin (drawn on top)"
+        fig.text(0.01, 0.005, text, fontsize=8, ha="left", va="bottom")
+        fig.get_layout_engine().set(rect=(0, 0.05, 1, 0.95))
+    ax.set_title(f"{sweep.file.name}: success against {key}")
+    figstyle.check_units(fig)
+    return fig
 
 
 def stage_figures(sweep: Sweep, out: Any) -> list[str]:
@@ -37,9 +146,11 @@ def figures(out_dir: Path, sweep: Sweep) -> list[str]:
     """Success rate against each swept parameter, metric distributions per controller.
 
     Follows :mod:`quad_ctrl.outputs.figstyle`: one line style per controller, units on every
-    axis (read from the scenario schema), readable names (``success_vs_disturbance0_rate.png``)
-    and histograms on bins shared by all controllers (values beyond the pooled 1st-99th
-    percentiles are counted in the end bins, and the legend says how many).
+    axis (read from the scenario schema), readable names (``success_vs_disturbance0_rate.png``),
+    a 95 % Clopper-Pearson interval per bin of the success curves (:func:`success_bins`), a
+    note when two controllers' curves coincide, legends outside the data, and histograms on
+    bins shared by all controllers (values beyond the pooled 1st-99th percentiles are counted
+    in the end bins, and the legend says how many).
     """
     import matplotlib
 
@@ -47,7 +158,7 @@ def figures(out_dir: Path, sweep: Sweep) -> list[str]:
     import matplotlib.pyplot as plt
 
     from quad_ctrl.outputs import figstyle
-    from quad_ctrl.outputs.figkeys import key_unit, slug
+    from quad_ctrl.outputs.figkeys import slug
 
     t = pq.read_table(out_dir / "runs.parquet").to_pydict()
     fig_dir = out_dir / "figures"
@@ -59,32 +170,8 @@ def figures(out_dir: Path, sweep: Sweep) -> list[str]:
     for col in [c for c in t if c.startswith("param:")]:
         signals.raise_if_requested()  # per figure
         x = np.array([np.nan if v is None else v for v in t[col]], dtype=float)
-        fig, ax = plt.subplots(figsize=(8, 4), layout="constrained")
-        edges = (
-            np.quantile(x[np.isfinite(x)], np.linspace(0, 1, 11))
-            if np.isfinite(x).any()
-            else [0, 1]
-        )
-        curves = {}
-        for k, lab in enumerate(labels):
-            sel = ctrl == lab
-            centers, rates = [], []
-            for a, b in itertools.pairwise(edges):
-                m = sel & (x >= a) & (x <= b)
-                if m.any():
-                    centers.append(0.5 * a + 0.5 * b)  # no overflow at +-1.8e308
-                    rates.append(success[m].mean())
-            ax.plot(centers, rates, label=lab, **figstyle.controller_style(k))
-            curves[lab] = (np.array(centers), np.array(rates))
         key = col[6:]
-        unit = key_unit(key, sweep.base) or "unit not documented"
-        ax.set_xlabel(f"{key} [{unit}] (bins of equal run count)")
-        ax.set_ylabel("success rate [-]")
-        ax.set_ylim(-0.05, 1.05)
-        ax.grid(True, alpha=0.3)
-        figstyle.note_equal_curves(ax, curves, fontsize=8)
-        ax.set_title(f"{sweep.file.name}: success against {key}")
-        figstyle.check_units(fig)
+        fig = _success_figure(x, ctrl, success, labels, key, sweep)
         name = f"success_vs_{slug(key)}.png"
         fig.savefig(fig_dir / name, dpi=100)
         plt.close(fig)
@@ -118,7 +205,7 @@ def figures(out_dir: Path, sweep: Sweep) -> list[str]:
         ax.set_xlabel(f"{m} [{unit}]")
         ax.set_ylabel("runs [-]")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2))  # below the axes
     fig.suptitle(f"{sweep.file.name}: metric distributions (bins shared by the controllers)")
     figstyle.check_units(fig)
     fig.savefig(fig_dir / "metrics.png", dpi=100)
