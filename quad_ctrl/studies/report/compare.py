@@ -40,11 +40,27 @@ def _margins(run_dir: Path) -> dict[str, Any]:
         return {}
 
 
+def _merged_facts(facts: list[Any]) -> Any:
+    """One run's facts for the overlay: a figure applies if it applies to any folder."""
+    import dataclasses
+
+    known = [f for f in facts if f is not None]
+    if len(known) != len(facts) or not known:
+        return None  # read off the series
+    first = known[0]
+    merged = {}
+    for field in dataclasses.fields(first):
+        vals = [getattr(f, field.name) for f in known]
+        merged[field.name] = any(vals) if all(isinstance(v, bool) for v in vals) else vals[0]
+    return dataclasses.replace(first, **merged)
+
+
 def compare_runs(
     run_dirs: list[str | Path], out: str | Path, *, force: bool = False
 ) -> dict[str, Any]:
     """Compare finished run folders into ``out``; returns the content of ``compare.json``."""
     from quad_ctrl.outputs import OutputDir, strictjson
+    from quad_ctrl.outputs.figrun import facts_from_summary
     from quad_ctrl.outputs.plots import FIGURES, load_run_dir, write_figures
 
     dirs = [Path(d) for d in run_dirs]
@@ -57,8 +73,10 @@ def compare_runs(
     series_all: dict[str, Any] = {}
     runs: list[dict[str, Any]] = []
     scenarios = []
+    folder_facts: list[Any] = []
     for name, d in zip(names, dirs, strict=True):
         series, summary = load_run_dir(d)  # regular files inside the folder only, checked
+        folder_facts.append(facts_from_summary(summary))
         margins = _margins(d)
         scen = summary.get("scenario", {}).get("parsed", {}).get("name")
         scenarios.append(scen)
@@ -84,8 +102,9 @@ def compare_runs(
     with OutputDir(out, force=force, command="compare") as od:
         od.claim([*COMPARE_FILES, *FIGURES])
         rotors = any(s.get("f") is not None for s in series_all.values())
+        facts = _merged_facts(folder_facts)
         figs = write_figures(od.path, series_all, rotor_limits=None if not rotors else (0.0, 4.0),
-                             staging=od)  # fmt: skip
+                             staging=od, facts=facts)  # fmt: skip
         doc["figures"] = figs
         od.stage_text("compare.json", strictjson.dumps(doc, indent=2) + "\n")
         od.stage_text("compare.md", _markdown(doc))

@@ -112,10 +112,12 @@ def run_group(
         acceptance = {lab: evaluate(sc, r) for lab, r in results.items()}
         written = write_csvs(od, results)
         if figures:
+            from quad_ctrl.outputs.figrun import facts_from_scenario
             from quad_ctrl.outputs.plots import series_from_result, write_figures
 
             series = {k: series_from_result(v) for k, v in results.items()}
-            written += write_figures(od.path, series, staging=od, only=figures)
+            facts = facts_from_scenario(sc)
+            written += write_figures(od.path, series, staging=od, facts=facts, only=figures)
         m = _margins(group) if margins else {}
         if m:
             written += _margin_files(od, m, figures)
