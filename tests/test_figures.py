@@ -68,7 +68,31 @@ def test_coinciding_controllers_differ_in_style_and_the_legend_says_they_are_equ
     texts = [[t.get_text() for t in ax.get_legend().get_texts()] for ax in fig.axes]
     assert any("one = two" in s for s in texts[0])  # equal within 1e-3 of the axis range
     assert not any("three" in s and "=" in s for s in texts[0])  # 0.2 apart: not equal
-    assert any("one = three" in s for s in texts[1]) and any("two = three" in s for s in texts[1])
+    assert any("one = two = three" in s for s in texts[1])  # the pairs form one group
+    plt.close(fig)
+
+
+def test_equal_groups_join_pairs_transitively_and_notes_are_capped():
+    from quad_ctrl.outputs.figstyle import MAX_EQUAL_NOTES, equal_groups
+
+    assert equal_groups(list("abcde"), [("a", "c"), ("c", "e")]) == [["a", "c", "e"]]
+    assert equal_groups(list("abcd"), [("a", "b"), ("c", "d")]) == [["a", "b"], ["c", "d"]]
+    assert equal_groups(list("ab"), []) == []
+    t = np.linspace(0.0, 1.0, 11)
+    flat = np.zeros((11, 3))
+    # ten pairs of equal curves: at most MAX_EQUAL_NOTES notes and a count of the rest
+    series = {}
+    for k in range(10):
+        y = flat + k
+        series[f"a{k}"], series[f"b{k}"] = _series(t, y), _series(t, y.copy())
+    fig = _figure("control.png", series, None)
+    texts = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    notes = [s for s in texts if " = " in s]
+    assert len(notes) == MAX_EQUAL_NOTES
+    assert any("more groups of equal curves" in s for s in texts)
+    # named once: the panels below carry the notes but not the curves' entries again
+    below = [t.get_text() for t in fig.axes[1].get_legend().get_texts()]
+    assert "a0" not in below and any(" = " in s for s in below)
     plt.close(fig)
 
 

@@ -114,12 +114,43 @@ def equal_curves(
     return pairs
 
 
-def note_equal_curves(
-    ax: Axes, curves: dict[str, tuple[ArrayLike, ArrayLike]], **legend_kw: Any
-) -> list[tuple[str, str]]:
-    """Draw the legend of ``ax``, with a note for each pair of curves equal within tolerance.
+#: most lines of equal-curve notes in one legend (the rest are counted)
+MAX_EQUAL_NOTES = 4
 
-    Call after the y range is final (the tolerance is a fraction of it).
+
+def equal_groups(labels: Sequence[str], pairs: list[tuple[str, str]]) -> list[list[str]]:
+    """The classes of curves joined by equal pairs (each of two or more), in drawing order."""
+    parent = {lab: lab for lab in labels}
+
+    def root(x: str) -> str:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    for a, b in pairs:
+        ra, rb = root(a), root(b)
+        if ra != rb:
+            parent[rb] = ra
+    groups: dict[str, list[str]] = {}
+    for lab in labels:
+        groups.setdefault(root(lab), []).append(lab)
+    return [g for g in groups.values() if len(g) > 1]
+
+
+def note_equal_curves(
+    ax: Axes,
+    curves: dict[str, tuple[ArrayLike, ArrayLike]],
+    *,
+    curve_entries: bool = True,
+    **legend_kw: Any,
+) -> list[tuple[str, str]]:
+    """Draw the legend of ``ax``, with a note for each group of curves equal within tolerance.
+
+    Call after the y range is final (the tolerance is a fraction of it). Curves joined by
+    equal pairs form one note ``a = b = c`` (at most :data:`MAX_EQUAL_NOTES` lines, then a
+    count). ``curve_entries=False`` leaves the curves' own entries out (a panel below one that
+    already names them) and keeps the other entries and the notes.
 
     Returns:
         The equal pairs found.
@@ -127,9 +158,16 @@ def note_equal_curves(
     lo, hi = ax.get_ylim()
     pairs = equal_curves(curves, hi - lo)
     handles, labels = ax.get_legend_handles_labels()
-    for a, b in pairs:
+    if not curve_entries:
+        kept = [(h, lab) for h, lab in zip(handles, labels, strict=True) if lab not in curves]
+        handles, labels = [h for h, _ in kept], [lab for _, lab in kept]
+    groups = equal_groups(list(curves), pairs)
+    for g in groups[:MAX_EQUAL_NOTES]:
         handles.append(Line2D([], [], linestyle="none"))
-        labels.append(f"{a} = {b} (within {EQUAL_TOL:g} of the axis range)")
+        labels.append(f"{' = '.join(g)} (within {EQUAL_TOL:g} of the axis range)")
+    if len(groups) > MAX_EQUAL_NOTES:
+        handles.append(Line2D([], [], linestyle="none"))
+        labels.append(f"and {len(groups) - MAX_EQUAL_NOTES} more groups of equal curves")
     if handles:
         ax.legend(handles, labels, **legend_kw)
     return pairs

@@ -183,7 +183,7 @@ def _figure(
         squeeze=False,
         layout="constrained",
     )
-    for ax, (ylabel, key, comp) in zip(axes[:, 0], panels, strict=True):
+    for row, (ax, (ylabel, key, comp)) in enumerate(zip(axes[:, 0], panels, strict=True)):
         curves = _panel_curves(series, key, comp, facts)
         for label, t, y, kw in curves:
             ax.plot(t, y, label=label, **kw)
@@ -202,6 +202,7 @@ def _figure(
         figstyle.note_equal_curves(
             ax,
             {lab: (t, y) for lab, t, y, _ in curves},
+            curve_entries=row == 0 or len(series) <= 3,  # many runs: named once, at the top
             loc="upper left",
             bbox_to_anchor=(1.005, 1.0),
             fontsize=7,
