@@ -1,20 +1,17 @@
 """Scenario tables of the vehicle and its hardware.
 
 ``[physics]``, ``[control]``, ``[vehicle]``, ``[plant]``, ``[initial]``, ``[rotors]``,
-``[[faults]]``, ``[sensors]``.
+``[[faults]]``; ``[sensors]`` is :mod:`quad_ctrl.scenario.schema_sensors` (re-exported here).
 """
 
 from __future__ import annotations
 
-import math
 from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
 from quad_ctrl.scenario.schema_common import NonNeg, Positive, Vec3, _Strict
-
-#: the sensors with white noise, each with ``<name>_noise_std`` and ``<name>_noise_density``
-NOISE_SENSORS = ("gyro", "attitude", "accel", "pos", "vel")
+from quad_ctrl.scenario.schema_sensors import NOISE_SENSORS, Sensors  # noqa: F401 (re-exported)
 
 
 class Physics(_Strict):
@@ -199,111 +196,3 @@ class Fault(_Strict):
         description="remaining thrust fraction [-] (0: rotor off)"
     )
     t: NonNeg = Field(description="injection time [s]")
-
-
-class Sensors(_Strict):
-    """``[sensors]``: seeded sensor noise and the attitude estimator (MuJoCo applies none)."""
-
-    latency: Literal["one_step", "none"] = Field(
-        default="one_step",
-        description="'one_step': the readings of the state one physics step before the sample "
-        "(what MuJoCo's sensors give after mj_step); 'none': the state at the sampling instant "
-        "(the accelerometer then under the wrench held over the previous step); "
-        "sensors.delay adds on top",
-    )
-    gyro_noise_std: NonNeg = Field(
-        default=0.0,
-        le=10,
-        description="white gyro noise per axis per control-period sample [rad/s] (alias of "
-        "gyro_noise_density: std = density / sqrt(control.period))",
-    )
-    gyro_noise_density: NonNeg | None = Field(
-        default=None,
-        le=10,
-        description="white gyro noise density per axis [rad/s/sqrt(Hz)]; exclusive with "
-        "gyro_noise_std",
-    )
-    gyro_bias: Vec3 = Field(default=(0.0, 0.0, 0.0), description="constant gyro bias [rad/s]")
-    delay: NonNeg = Field(
-        default=0.0, le=0.5, description="delay of gyro, accelerometer and attitude sensor [s]"
-    )
-    gyro_bias_std: NonNeg = Field(
-        default=0.0, le=1, description="random constant gyro bias drawn per run [rad/s]"
-    )
-    attitude_noise_std: NonNeg = Field(
-        default=0.0,
-        le=1,
-        description="attitude-sensor noise, rotation angle per axis per sample [rad] (alias "
-        "of attitude_noise_density)",
-    )
-    attitude_noise_density: NonNeg | None = Field(
-        default=None, le=1, description="attitude-sensor noise density per axis [rad/sqrt(Hz)]"
-    )
-    accel_noise_std: NonNeg = Field(
-        default=0.0,
-        le=50,
-        description="accelerometer noise per axis per sample [m/s^2] (alias of "
-        "accel_noise_density)",
-    )
-    accel_noise_density: NonNeg | None = Field(
-        default=None, le=50, description="accelerometer noise density per axis [m/s^2/sqrt(Hz)]"
-    )
-    pos_noise_std: NonNeg = Field(
-        default=0.0,
-        le=10,
-        description="white position-sensor noise per axis per sample [m] (alias of "
-        "pos_noise_density)",
-    )
-    pos_noise_density: NonNeg | None = Field(
-        default=None, le=10, description="position-sensor noise density per axis [m/sqrt(Hz)]"
-    )
-    vel_noise_std: NonNeg = Field(
-        default=0.0,
-        le=10,
-        description="white velocity-sensor noise per axis per sample [m/s] (alias of "
-        "vel_noise_density)",
-    )
-    vel_noise_density: NonNeg | None = Field(
-        default=None,
-        le=10,
-        description="velocity-sensor noise density per axis [m/s/sqrt(Hz)]",
-    )
-    estimator: Literal["none", "complementary"] = Field(
-        default="none",
-        description="'none': the controller gets the (noisy) attitude sensor; 'complementary': a "
-        "complementary filter of the gyro with accelerometer and attitude-sensor aids",
-    )
-    k_acc: NonNeg = Field(
-        default=1.0, le=100, description="accelerometer tilt-aid gain [1/s] (0 in free flight)"
-    )
-    k_att: NonNeg = Field(default=0.5, le=100, description="attitude-sensor aid gain [1/s]")
-    k_bias: NonNeg = Field(
-        default=0.5,
-        le=100,
-        description="gyro-bias integral gain of the complementary filter (Mahony's k_I over "
-        "the aid gains) [1/s]: b_hat' = -k_bias omega_c; 0: no bias estimate",
-    )
-
-    @model_validator(mode="after")
-    def _one_noise_form(self) -> Sensors:
-        for name in NOISE_SENSORS:
-            if getattr(self, f"{name}_noise_density") is not None and (
-                f"{name}_noise_std" in self.model_fields_set
-            ):
-                raise ValueError(
-                    f"@sensors.{name}_noise_density: give sensors.{name}_noise_density or "
-                    f"sensors.{name}_noise_std (its per-sample alias), not both"
-                )
-        return self
-
-    def noise_std(self, name: str, period: float) -> float:
-        """Per-sample white-noise std of sensor ``name`` sampled every ``period`` [s].
-
-        sigma = density / sqrt(period) for a density given [unit/sqrt(Hz)] (white noise of
-        one-sided density N sampled at 1/period: variance N^2 / period), else ``*_noise_std``.
-        The loop draws noise once per control period, so ``period`` is ``control.period``.
-        """
-        density = getattr(self, f"{name}_noise_density")
-        if density is None:
-            return float(getattr(self, f"{name}_noise_std"))
-        return float(density) / math.sqrt(period)

@@ -168,7 +168,7 @@ def pre_step(
         vs[k, L.VS_OMEGA_PREV + j] = qvel[k, va + j]
     if i % nsub != 0:
         return L.OK
-    measure(k, i, vi, vf, meas, sring, rng)
+    measure(k, i, vi, vf, vs, meas, sring, rng)
     row = (i // nsub - row0) * vi[k, L.VI_REF_STEP]
     o = obs[k]
     rf = ref[vi[k, L.VI_REF], row]  # row 0 of a constant window

@@ -45,7 +45,7 @@ VI_NSTEPS = 1  # physics steps of the run
 VI_ROTORS = 2  # 1: rotor actuation (mixer), 0: ideal torque
 VI_MIXER = 3  # 0: clip, 1: prioritized
 VI_ALT = 4  # 1: altitude hold sets the collective
-VI_EST = 5  # 1: complementary filter, 0: the attitude sensor as measured
+VI_EST = 5  # 1: complementary filter, 2: MEKF, 0: the attitude sensor as measured
 VI_SDELAY = 6  # sensor age in physics steps (latency + delay)
 VI_RDELAY = 7  # rotor command transport delay in physics steps
 VI_NFAULT = 8  # number of scheduled rotor faults
@@ -57,7 +57,8 @@ VI_STEP = 13  # streamed step metrics: 0 none, 1 attitude step, 2 position step
 VI_TRACK = 14  # the vehicle's slot of ``track`` (runs with the same disturbances share one)
 VI_REF = 15  # the vehicle's slot of ``ref`` (runs with the same reference share one)
 VI_REF_STEP = 16  # rows of ``ref`` per control step: 1, or 0 when the window is one constant row
-VI_LEN = 17
+VI_IMU = 17  # 1: the IMU error model (bias random walk, accelerometer bias, scale, misalignment)
+VI_LEN = 18
 
 # --- vf: per-vehicle float configuration -------------------------------------------------------
 VF_H = 0  # physics step [s]
@@ -105,7 +106,18 @@ VF_SETTLE_T0 = 91  # settling event time [s]: settling_time counts from here (qu
 VF_POS_BAND = 92  # position settling band [m] (position step: fraction x step distance)
 VF_K_FLAP = 93  # gust flapping moment per air-relative speed [N m/(m/s)] (0: no gust entry)
 VF_K_BIAS = 94  # complementary filter's gyro-bias integral gain [1/s]
-VF_LEN = 95
+VF_GYRO_RW = 95  # gyro bias random-walk step per sample, K sqrt(T) [rad/s]
+VF_ACCEL_RW = 96  # accelerometer bias random-walk step per sample [m/s^2]
+VF_ACCEL_BIAS = 97  # (3) initial accelerometer bias [m/s^2]
+VF_GYRO_M = 100  # (9) gyro sensor matrix I + diag(s) - [theta]x, row-major (quad_ctrl.vehicle.imus)
+VF_ACCEL_M = 109  # (9) accelerometer sensor matrix, row-major
+VF_MEKF_NV2 = 118  # MEKF: gyro white-noise density^2 [rad^2/s] (quad_ctrl.sim.mekf)
+VF_MEKF_NU2 = 119  # gyro bias random walk^2 [rad^2/s^3]
+VF_MEKF_RA = 120  # accelerometer direction variance [-]
+VF_MEKF_RQ = 121  # attitude-sensor variance [rad^2]
+VF_MEKF_P0Q = 122  # initial attitude variance [rad^2]
+VF_MEKF_P0B = 123  # initial gyro-bias variance [rad^2/s^2]
+VF_LEN = 124
 
 # --- vs: per-vehicle loop state ---------------------------------------------------------------
 VS_TAU_PREV = 0  # (3) body torque applied over the previous control period (given to the law)
@@ -121,7 +133,10 @@ VS_OUTER_THRUST = 22  # collective of the outer loop at the last control step [N
 VS_VEL_PREV = 23  # (3) world velocity of the body origin at the previous physics step [m/s]
 VS_OMEGA_PREV = 26  # (3) body rate at the previous physics step [rad/s]
 VS_FLAP_WORLD = 29  # (3) state part of the flapping moment over this step, world [N m]
-VS_LEN = 32
+VS_GYRO_BIAS = 32  # (3) true gyro bias now (the IMU error model) [rad/s]
+VS_ACCEL_BIAS = 35  # (3) true accelerometer bias now [m/s^2]
+VS_MEKF_P = 38  # (36) MEKF error covariance (dtheta [rad], db [rad/s]), row-major
+VS_LEN = 74
 
 # --- meas: what the controller saw (last control step) ----------------------------------------
 MS_GYRO = 0  # (3) gyro with noise and bias [rad/s]
@@ -131,7 +146,7 @@ MS_QMEAS = 10  # (4) attitude sensor with noise
 MS_QEST = 14  # (4) estimator output (= sensor without an estimator)
 MS_POS = 18  # (3) position sensor, world [m]
 MS_VEL = 21  # (3) velocity sensor, world [m/s]
-MS_BIAS = 24  # (3) the complementary filter's gyro-bias estimate [rad/s]
+MS_BIAS = 24  # (3) the estimator's gyro-bias estimate [rad/s]
 MS_LEN = 27
 
 # --- sring: raw readings of one physics step's state ------------------------------------------

@@ -12,6 +12,7 @@ import numpy as np
 from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2, stack_zeros
 from quad_ctrl.sim import layout as L
+from quad_ctrl.sim.mekf import mekf_init, mekf_update
 from quad_ctrl.sim.noise import normal
 
 __all__ = ["measure", "sample_sensors"]
@@ -95,11 +96,37 @@ def sample_sensors(
 
 
 @kernel
+def _imu_reading(
+    x: np.ndarray,
+    m: np.ndarray,
+    bias: np.ndarray,
+    std: float,
+    noisy: bool,
+    rng: np.ndarray,
+    k: int,
+    out: np.ndarray,
+) -> None:
+    """One IMU reading: out = M x + b + std w (3 axes, :mod:`quad_ctrl.vehicle.imus`; M (9))."""
+    for j in range(3):
+        n = normal(rng, k) * std if (noisy and std > 0.0) else 0.0
+        out[j] = m[3 * j] * x[0] + m[3 * j + 1] * x[1] + m[3 * j + 2] * x[2] + bias[j] + n
+
+
+@kernel
+def _bias_walk(bias: np.ndarray, step: float, rng: np.ndarray, k: int) -> None:
+    """One bias random-walk step: b <- b + step v, v standard normal (no draw at step 0)."""
+    if step > 0.0:
+        for j in range(3):
+            bias[j] += normal(rng, k) * step
+
+
+@kernel
 def measure(
     k: int,
     i: int,
     vi: np.ndarray,
     vf: np.ndarray,
+    vs: np.ndarray,
     meas: np.ndarray,
     sring: np.ndarray,
     rng: np.ndarray,
@@ -108,21 +135,37 @@ def measure(
 
     Gyro with white noise and bias, accelerometer with white noise, the attitude sensor rotated
     by a white rotation vector, position and velocity as read, each noise std per sample (drawn
-    once per control period); with L.VI_EST the complementary filter
+    once per control period); with L.VI_IMU the IMU error model of :mod:`quad_ctrl.vehicle.imus`
+    (gyro and accelerometer M x + b + noise, each bias a random walk stepped after the sample,
+    its draws after all the white ones); with L.VI_EST = 1 the complementary filter
     (:func:`~quad_ctrl.controllers._kernels.cf_update`, with its gyro-bias estimate in
-    ``meas[L.MS_BIAS]``) gives the attitude.
+    ``meas[L.MS_BIAS]``), with 2 the MEKF (:func:`quad_ctrl.sim.mekf.mekf_update`), gives the
+    attitude.
     """
     ns = sring.shape[1]
     slot = (i - vi[k, L.VI_SDELAY]) % ns
     src = sring[k, slot]
     noisy = vi[k, L.VI_NOISE] != 0
+    imu = vi[k, L.VI_IMU] != 0
     sg, sa, sq = vf[k, L.VF_GYRO_STD], vf[k, L.VF_ACCEL_STD], vf[k, L.VF_ATT_STD]
-    for j in range(3):
-        n = normal(rng, k) * sg if (noisy and sg > 0.0) else 0.0
-        meas[k, L.MS_GYRO + j] = src[L.SR_GYRO + j] + n + vf[k, L.VF_GYRO_BIAS + j]
-    for j in range(3):
-        n = normal(rng, k) * sa if (noisy and sa > 0.0) else 0.0
-        meas[k, L.MS_ACCEL + j] = src[L.SR_ACCEL + j] + n
+    if imu:
+        _imu_reading(
+            src[L.SR_GYRO : L.SR_GYRO + 3], vf[k, L.VF_GYRO_M : L.VF_GYRO_M + 9],
+            vs[k, L.VS_GYRO_BIAS : L.VS_GYRO_BIAS + 3], sg, noisy, rng, k,
+            meas[k, L.MS_GYRO : L.MS_GYRO + 3],
+        )  # fmt: skip
+        _imu_reading(
+            src[L.SR_ACCEL : L.SR_ACCEL + 3], vf[k, L.VF_ACCEL_M : L.VF_ACCEL_M + 9],
+            vs[k, L.VS_ACCEL_BIAS : L.VS_ACCEL_BIAS + 3], sa, noisy, rng, k,
+            meas[k, L.MS_ACCEL : L.MS_ACCEL + 3],
+        )  # fmt: skip
+    else:
+        for j in range(3):
+            n = normal(rng, k) * sg if (noisy and sg > 0.0) else 0.0
+            meas[k, L.MS_GYRO + j] = src[L.SR_GYRO + j] + n + vf[k, L.VF_GYRO_BIAS + j]
+        for j in range(3):
+            n = normal(rng, k) * sa if (noisy and sa > 0.0) else 0.0
+            meas[k, L.MS_ACCEL + j] = src[L.SR_ACCEL + j] + n
     v0, v1, v2 = 0.0, 0.0, 0.0
     if noisy and sq > 0.0:
         v0, v1, v2 = normal(rng, k) * sq, normal(rng, k) * sq, normal(rng, k) * sq
@@ -139,13 +182,22 @@ def measure(
     for j in range(3):
         n = normal(rng, k) * sv if (noisy and sv > 0.0) else 0.0
         meas[k, L.MS_VEL + j] = src[L.SR_VEL + j] + n
-    if vi[k, L.VI_EST] != 0:
+    if imu and noisy:
+        _bias_walk(vs[k, L.VS_GYRO_BIAS : L.VS_GYRO_BIAS + 3], vf[k, L.VF_GYRO_RW], rng, k)
+        _bias_walk(vs[k, L.VS_ACCEL_BIAS : L.VS_ACCEL_BIAS + 3], vf[k, L.VF_ACCEL_RW], rng, k)
+    est = vi[k, L.VI_EST]
+    if est != 0:
         if i == 0:
             for j in range(4):
                 meas[k, L.MS_QEST + j] = qm[j]
             for j in range(3):
                 meas[k, L.MS_BIAS + j] = 0.0
-        else:
+            if est == 2:
+                mekf_init(
+                    vs[k, L.VS_MEKF_P : L.VS_MEKF_P + 36], vf[k, L.VF_MEKF_P0Q],
+                    vf[k, L.VF_MEKF_P0B],
+                )  # fmt: skip
+        elif est == 1:
             K.cf_update(
                 meas[k, L.MS_QEST : L.MS_QEST + 4],
                 meas[k, L.MS_GYRO : L.MS_GYRO + 3],
@@ -157,6 +209,14 @@ def measure(
                 meas[k, L.MS_BIAS : L.MS_BIAS + 3],
                 vf[k, L.VF_K_BIAS],
             )
+        else:
+            mekf_update(
+                meas[k, L.MS_QEST : L.MS_QEST + 4], meas[k, L.MS_BIAS : L.MS_BIAS + 3],
+                vs[k, L.VS_MEKF_P : L.VS_MEKF_P + 36], meas[k, L.MS_GYRO : L.MS_GYRO + 3],
+                meas[k, L.MS_ACCEL : L.MS_ACCEL + 3], qm, vf[k, L.VF_DT], vf[k, L.VF_MEKF_NV2],
+                vf[k, L.VF_MEKF_NU2], vf[k, L.VF_MEKF_RA], vf[k, L.VF_MEKF_RQ],
+                vf[k, L.VF_K_ACC] > 0.0, vf[k, L.VF_K_ATT] > 0.0,
+            )  # fmt: skip
         for j in range(4):
             meas[k, L.MS_QUAT + j] = meas[k, L.MS_QEST + j]
     else:

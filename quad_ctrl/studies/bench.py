@@ -216,6 +216,7 @@ def bench(
         ):
             out.update(part())
             bar.update(1)
+        out.update(_mekf_figures(repeats))
     return out
 
 
@@ -380,3 +381,18 @@ def _render(
         "render_size": [width, height],
         "render_tiles_per_frame": n_tiles,
     }
+
+
+def _mekf_figures(repeats: int) -> dict[str, Any]:
+    """``mekf_ratio``: ``sensor_noise`` (composite, single run), estimator ``mekf`` / ``none``.
+
+    Closed-loop steps/s with the MEKF over steps/s without an estimator, interleaved, median.
+    """
+    base = load_scenario(scenarios_dir() / "sensor_noise.toml")
+    sc = {e: scenario_from_data({**base.raw, "sensors": {**base.raw["sensors"], "estimator": e}},
+                                base.source) for e in ("mekf", "none")}  # fmt: skip
+    L.run_loop([(sc["mekf"], "composite")])  # compile and warm
+    r, c, b = _ratio(lambda: _time_group([(sc["mekf"], "composite")]),
+                     lambda: _time_group([(sc["none"], "composite")]), repeats)  # fmt: skip
+    return {"mekf_ratio": round(r, 4), "mekf_steps_per_s": round(c, 1),
+            "mekf_baseline_steps_per_s": round(b, 1)}  # fmt: skip

@@ -36,6 +36,10 @@ NOISE_KEYS = (
     "gyro_noise_density",
     "attitude_noise_density",
     "accel_noise_density",
+    "gyro_bias_random_walk",
+    "accel_bias_std",
+    "accel_bias_random_walk",
+    "imu",  # a preset would fill the noise keys again
 )
 
 
@@ -159,6 +163,7 @@ def gain_scenario(sc: Scenario, probe: Probe, duration: float) -> Scenario:
         for k in NOISE_KEYS:
             sens.pop(k, None)
         sens.pop("gyro_bias", None)
+        sens.pop("accel_bias", None)
     raw["disturbances"] = windowed_sinusoid(probe, duration)
     return scenario_from_data(raw, sc.source)
 

@@ -60,6 +60,11 @@ def linearize(sc: Scenario, label: str) -> LinearLoop | str:
         if isinstance(est, str):
             return f"the estimator is not linearised: {est}"
         law = with_estimator(law, est)
+    elif sc.file.sensors.estimator == "mekf":
+        return (
+            "the estimator is not linearised: the MEKF's gain follows its covariance (a "
+            "time-varying filter), and a loop without it would not be the loop flown"
+        )
     return LinearLoop(plant, law)
 
 
