@@ -213,6 +213,11 @@ def test_resume_reuses_only_the_same_group(tmp_path):
         ),
         (lambda s: s.replace('sweep = "mini_sweep.toml"', 'sweep = "absent"'), "sweeps[0].sweep"),
         (lambda s: s + "\nbogus = 1\n", "bogus"),
+        (
+            lambda s: s.replace('controllers = ["hinf", "pid"]', 'vehicles = ["nope"]'),
+            "groups[0].vehicles",
+        ),
+        (lambda s: s + '\n[studies]\nfigures = ["x.png"]\n', "studies.figures"),
         (lambda s: s.replace('name = "small"', 'name = "a/b"'), "name"),
     ],
 )

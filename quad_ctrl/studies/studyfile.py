@@ -43,7 +43,7 @@ def read_study_file(path: str | Path, what: str, max_bytes: int, model: type[M])
         raise
 
 
-def base_scenario_path(study: Path, base: str, src: str) -> Path:
+def base_scenario_path(study: Path, base: str, src: str, key: str = "base") -> Path:
     """The scenario file a study's ``base`` names (ConfigError if none).
 
     A path beside the study file or as given wins over a shipped name (as for ``run``); a
@@ -62,8 +62,8 @@ def base_scenario_path(study: Path, base: str, src: str) -> Path:
     if there is not None:
         kind = "a folder" if there.is_dir() else "a pipe, device or socket"
         raise ConfigError(
-            f"{src}: base: {escape_text(there)!r} is {kind}, not a scenario file; not read"
+            f"{src}: {key}: {escape_text(there)!r} is {kind}, not a scenario file; not read"
         )
     raise ConfigError(
-        f"{src}: base: scenario {escape_text(base)!r} not found (shipped: {', '.join(shipped)})"
+        f"{src}: {key}: scenario {escape_text(base)!r} not found (shipped: {', '.join(shipped)})"
     )

@@ -196,10 +196,14 @@ def _groups(sf: SuiteFile, path: Path, src: str) -> list[Group]:
     seen: dict[str, int] = {}
     for gi, g in enumerate(sf.groups):
         for name in g.scenarios:
-            where = f"{src}: groups[{gi}].scenarios"
-            scen_path = base_scenario_path(path, name, f"{where}: {escape_text(name)}")
+            scen_path = base_scenario_path(path, name, src, key=f"groups[{gi}].scenarios")
             for vehicle in g.vehicles or (None,):
-                sc = load_scenario(scen_path, vehicle=vehicle)
+                try:
+                    sc = load_scenario(scen_path, vehicle=vehicle)
+                except ConfigError as exc:
+                    if vehicle is None:
+                        raise
+                    raise ConfigError(f"{src}: groups[{gi}].vehicles: {exc}") from None
                 labels = g.controllers or tuple(c.label for c in sc.controllers)
                 for lab in labels:
                     try:
@@ -241,7 +245,10 @@ def _sweeps(sf: SuiteFile, path: Path, src: str) -> list[SweepCell]:
         sfile = base.file if e.runs is None else base.file.model_copy(update={"runs": e.runs})
         base_path = base_scenario_path(found, base.file.base, escape_text(found))
         for vehicle in e.vehicles or (None,):
-            sc = base.base if vehicle is None else load_scenario(base_path, vehicle=vehicle)
+            try:
+                sc = base.base if vehicle is None else load_scenario(base_path, vehicle=vehicle)
+            except ConfigError as exc:
+                raise ConfigError(f"{src}: sweeps[{si}].vehicles: {exc}") from None
             vname = _vehicle_name(sc)
             key = f"{_slug(sfile.name)}@{_slug(vname)}"
             if key in seen:
