@@ -245,9 +245,9 @@ def test_every_test_the_docs_name_exists():
         for p in (ROOT / "tests").glob("test_*.py")
         for m in re.findall(r"def (test_\w+)", p.read_text())
     }
-    hostile = {
-        p.stem.removeprefix("test_hostile_"): set(re.findall(r"def test_(\w+)", p.read_text()))
-        for p in (ROOT / "tests").glob("test_hostile_*.py")
+    by_file = {
+        p.stem.removeprefix("test_"): set(re.findall(r"def test_(\w+)", p.read_text()))
+        for p in (ROOT / "tests").glob("test_*.py")
     }
     texts = [README, PAPER_DOC.read_text(), (ROOT / "docs" / "reference.md").read_text()]
     named = 0
@@ -259,7 +259,7 @@ def test_every_test_the_docs_name_exists():
     for group, name in re.findall(r"`(\w*)::(\w+)`", README):
         current = group or current
         if name != "*":
-            assert name in hostile[current], (current, name)
+            assert name in by_file[current], (current, name)
             named += 1
     assert named >= 5
 

@@ -1,4 +1,4 @@
-"""Hostile tests: foreign files, temporaries, atomic outputs, the folder lock and signals.
+"""The output folder under attack: foreign files, temporaries, atomicity, the lock, signals.
 
 Each test is an attack that broke the code before issue 14 (ownership, atomicity, concurrent
 writers, signals); they hold the promises of the README's reliability section.

@@ -1,4 +1,4 @@
-"""Hostile tests of hygiene: MuJoCo's log, terminal escapes in messages, reproducible .rrd."""
+"""Hygiene: MuJoCo's log, terminal escapes in messages, reproducible .rrd."""
 
 import json
 

@@ -1,4 +1,4 @@
-"""Hostile tests: installed plugins whose import raises, and scheduler addresses (loopback only)."""
+"""Installed plugins whose import raises, and scheduler addresses (loopback only)."""
 
 import http.server
 import json

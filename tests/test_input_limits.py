@@ -1,4 +1,4 @@
-"""Hostile tests of inputs and resources: valid-then-crash scenarios, caps, non-regular files,
+"""Inputs and resources under attack: valid-then-crash scenarios, caps, non-regular files,
 plot inputs, numeric flags, and ranges given to the dm_control environment."""
 
 import json

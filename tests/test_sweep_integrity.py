@@ -1,4 +1,4 @@
-"""Hostile tests of sweep integrity: changed sweeps, damaged chunks, kills at random points."""
+"""Sweep integrity: changed sweeps, damaged chunks, kills at random points."""
 
 import os
 import random

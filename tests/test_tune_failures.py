@@ -1,4 +1,4 @@
-"""Hostile-user and newcomer failures of ``quad-ctrl tune`` found by trial, one test each."""
+"""Failures of ``quad-ctrl tune`` found by trial, one test each."""
 
 from __future__ import annotations
 
