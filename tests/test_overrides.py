@@ -88,3 +88,25 @@ def test_a_sweep_with_set_changes_its_base_and_says_so(tmp_path):
     assert a != b  # the other gain flew
     # resuming the changed sweep into the first folder is refused (another base)
     assert main(["sweep", str(sweep), "--out", str(tmp_path / "a"), "--resume", *args]) == 2
+
+
+def test_bench_and_tune_take_set_as_run_does(tmp_path, capsys):
+    from quad_ctrl.studies.bench import bench
+    from quad_ctrl.studies.tune import load_tune
+
+    r = bench(str(PAPER), repeats=1, duration=0.05, extras=False,
+              overrides=["controllers.composite.a=3.0"])  # fmt: skip
+    assert r["overrides"] == ["controllers.composite.a=3.0"] and r["ratio"] > 0
+    with pytest.raises(ConfigError, match="no_such"):
+        bench(str(PAPER), repeats=1, duration=0.05, extras=False, overrides=["no_such=1"])
+    tf = tmp_path / "t.toml"
+    tf.write_text(
+        f'name = "t"\nbase = "{PAPER}"\ncontroller = "hinf"\nseed = 0\n'
+        "[parameters.a]\nlow = 1.0\nhigh = 3.0\n"
+        '[draws]\nn_train = 2\nn_test = 2\n[objective]\nmetric = "iae"\n'
+        '[search]\nmethod = "random"\npopulation = 2\ngenerations = 1\n'
+    )
+    t = load_tune(tf, overrides=["duration=0.3"])
+    assert t.base.file.duration == 0.3 and t.base.overrides == ("duration=0.3",)
+    assert main(["tune", str(tf), "--set", "bogus_key=1", "--out", str(tmp_path / "o")]) == 2
+    assert "bogus_key" in capsys.readouterr().err

@@ -19,6 +19,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         repeats=args.repeats,
         duration=args.duration,
         controller=args.controller,
+        overrides=args.overrides,
         extras=not args.loop_only,
     )
     if args.scaling:

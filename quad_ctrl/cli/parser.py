@@ -102,6 +102,7 @@ def _parser() -> argparse.ArgumentParser:
         tu, "tunes", "continue from the last complete generation (the same tune only; does not "
         "imply --force)",
     )  # fmt: skip
+    _set_option(tu)
     cp = sub.add_parser("compare", help="finished run folders side by side: a table and figures")
     cp.add_argument("run_dir", nargs="+", metavar="RUN_DIR", help="run folders (1-64)")
     cp.add_argument("--out", metavar="DIR", help="output folder (default: runs/compare/)")
@@ -202,6 +203,7 @@ def _parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="closed-loop speed against bare mj_step")
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.add_argument("--scenario", default="paper", help="scenario (default: paper)")
+    _set_option(b)
     b.add_argument(
         "--repeats", type=_bounded("--repeats", 1, 100, integer=True), default=5,
         help="interleaved repetitions (the median of the per-repeat ratios), 1-100",

@@ -15,7 +15,7 @@ def _cmd_tune(args: argparse.Namespace) -> int:
     from quad_ctrl.studies.tune import load_tune, tune
     from quad_ctrl.studies.tune.figures import cost_label, stat_label
 
-    t = load_tune(args.tune)
+    t = load_tune(args.tune, overrides=args.overrides)
     print_vehicle_notes(t.base)
     if args.scheduler is not None:
         require_cluster(args.scheduler)  # before any folder is made

@@ -164,6 +164,7 @@ def bench(
     extras: bool = True,
     batch_runs: int = 256,
     batch_duration: float = 1.0,
+    overrides: tuple[str, ...] | list[str] = (),
 ) -> dict[str, Any]:
     """Return the speed figures (see the module docstring) as a JSON-ready dict.
 
@@ -175,10 +176,11 @@ def bench(
         extras: also the plugin, batch, recording and render figures.
         batch_runs: runs per batch.
         batch_duration: simulated time of each batched run [s].
+        overrides: ``--set KEY=VALUE`` texts applied to the scenario before validation.
     """
     from quad_ctrl.progress import progress
 
-    sc = _with(load_scenario(scenario_path), duration=duration)
+    sc = _with(load_scenario(scenario_path, overrides=overrides), duration=duration)
     labels = [c.label for c in sc.controllers]
     if controller not in labels:
         raise ConfigError(
@@ -199,6 +201,7 @@ def bench(
             "ratio": round(ratio, 4),
             "scenario": str(scenario_path),
             "controller": controller,
+            **({"overrides": list(overrides)} if overrides else {}),
             "integrator": sc.file.physics.integrator,
             "timestep": sc.file.physics.timestep,
             "control_period": sc.file.control.period,

@@ -125,6 +125,7 @@ def _write(od: Any, t: Tune, tr: Any, found: dict, best: Any, res: TuneResult, c
         "name": tf.name,
         "tune": {"source": t.source, "parsed": tf.model_dump(mode="json", by_alias=True)},
         "base_scenario": t.base.source,
+        **({"overrides": list(t.base.overrides)} if t.base.overrides else {}),
         "controller": tr.space.label,
         "controller_name": tr.space.base.controller(tr.space.label).name,
         "seed": tf.seed,

@@ -268,7 +268,7 @@ class Tune:
     source: str
 
 
-def load_tune(path: str | Path) -> Tune:
+def load_tune(path: str | Path, *, overrides: tuple[str, ...] | list[str] = ()) -> Tune:
     """Read and validate a tune file (ConfigError naming the file, key and value)."""
     from quad_ctrl.studies.studyfile import base_scenario_path, read_study_file
 
@@ -278,7 +278,7 @@ def load_tune(path: str | Path) -> Tune:
     vehicle = tf.vehicle
     if vehicle is not None and vehicle.endswith(".xml") and not Path(vehicle).is_absolute():
         vehicle = str(p.parent / vehicle)  # a path beside the tune file
-    base = load_scenario(base_path, vehicle=vehicle)
+    base = load_scenario(base_path, vehicle=vehicle, overrides=overrides)
     labels = [c.label for c in base.controllers]
     if tf.controller not in labels:
         raise ConfigError(
