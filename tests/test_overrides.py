@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from conftest import PAPER
+from conftest import PAPER, ROOT
 
 from quad_ctrl import ConfigError, load_scenario
 from quad_ctrl.cli import main
@@ -110,3 +110,31 @@ def test_bench_and_tune_take_set_as_run_does(tmp_path, capsys):
     assert t.base.file.duration == 0.3 and t.base.overrides == ("duration=0.3",)
     assert main(["tune", str(tf), "--set", "bogus_key=1", "--out", str(tmp_path / "o")]) == 2
     assert "bogus_key" in capsys.readouterr().err
+
+
+def test_vehicle_takes_the_names_its_folder_carries(tmp_path):
+    """``--vehicle x.xml`` drops the scenario's ``[vehicle.names]`` and takes ``x.names.toml``."""
+    from quad_ctrl.sim.runner import run
+
+    src = (ROOT / "models" / "quadrotor" / "quadrotor.xml").read_text()
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    (plain / "quad.xml").write_text(src)
+    renamed = tmp_path / "renamed"
+    renamed.mkdir()
+    text = src
+    for i in range(1, 5):
+        text = text.replace(f'<general name="rotor{i}"', f'<general name="m{i}"')
+    text = text.replace('<gyro name="gyro"', '<gyro name="g0"')
+    (renamed / "quad.xml").write_text(text)
+    with pytest.raises(ConfigError, match="rotor1"):
+        load_scenario("step_reference", vehicle=str(renamed / "quad.xml"))
+    (renamed / "quad.names.toml").write_text('rotors = ["m1", "m2", "m3", "m4"]\ngyro = "g0"\n')
+    a = run(load_scenario("step_reference", vehicle=str(plain / "quad.xml")), "hinf")
+    sc = load_scenario("step_reference", vehicle=str(renamed / "quad.xml"))
+    assert sc.file.vehicle.names is not None and sc.file.vehicle.names.gyro == "g0"
+    b = run(sc, "hinf")
+    assert a.metrics.iae == b.metrics.iae and a.termination == b.termination == "completed"
+    (renamed / "quad.names.toml").write_text("rotors = [")
+    with pytest.raises(ConfigError, match=r"quad\.names\.toml"):
+        load_scenario("step_reference", vehicle=str(renamed / "quad.xml"))

@@ -82,7 +82,9 @@ def scenario_from_data(
     disturbances, gust coefficients, ``plant.payload_mass_fraction``.
 
     ``vehicle`` (a shipped name or a path, relative to the working directory) replaces
-    ``[vehicle] model`` and drops ``[vehicle.names]`` (they name another file's elements).
+    ``[vehicle] model`` and drops ``[vehicle.names]`` (they name another file's elements); a
+    path takes the names its folder carries in ``<stem>.names.toml``
+    (:mod:`quad_ctrl.scenario.names_file`).
 
     Every error is collected (top level, each controller table, each disturbance table) and
     raised as one :class:`ConfigError` whose ``messages`` list them all.
@@ -93,6 +95,12 @@ def scenario_from_data(
         veh = dict(raw.get("vehicle", {})) if isinstance(raw.get("vehicle"), dict) else {}
         veh.pop("names", None)
         veh["model"] = str(Path(vehicle).resolve()) if _looks_like_path(vehicle) else vehicle
+        if _looks_like_path(vehicle):  # the file's own names, if its folder carries them
+            from quad_ctrl.scenario.names_file import sidecar_names
+
+            own = sidecar_names(Path(veh["model"]))
+            if own is not None:
+                veh["names"] = own
         raw = {**raw, "vehicle": veh}
     data = _tuplify(raw)
     errors: list[str] = []
