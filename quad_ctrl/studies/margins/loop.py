@@ -66,6 +66,14 @@ class LinearLoop:
         """Control period T [s]."""
         return self.plant.dt
 
+    def loop_gain(self, axis: int) -> Any:
+        """L of body axis ``axis`` (0, 1, 2) broken at the plant input (:func:`loop_gain`)."""
+        return loop_gain(self, axis)
+
+    def closed_loop(self) -> Any:
+        """The closed loop d -> z = [Y; omega; u] (:func:`closed_loop`)."""
+        return closed_loop(self)
+
     def initial_state(self, theta0: F64) -> F64:
         """Closed-loop state of a run from rest at attitude offset ``theta0`` [rad] (3,).
 
