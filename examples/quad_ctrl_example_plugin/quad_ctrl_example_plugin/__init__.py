@@ -17,7 +17,7 @@ import numpy as np
 from pydantic import Field
 
 from quad_ctrl import Command, Controller, ControllerParams, Observation
-from quad_ctrl.controllers.jit import kernel
+from quad_ctrl.controllers.jit import kernel, stack_empty
 from quad_ctrl.controllers.kernel_api import (
     OBS_GYRO,
     OBS_QUAT,
@@ -25,6 +25,7 @@ from quad_ctrl.controllers.kernel_api import (
     OUT_TORQUE,
     CompiledLaw,
 )
+from quad_ctrl.controllers.rotation_kernels import error_quat
 
 
 @kernel
@@ -32,21 +33,17 @@ def qpd_law(obs, params, state, out):
     """The compiled form: params = (kp, kd); stateless.
 
     ``kernel`` is ``numba.njit(cache=True)`` without numba's runtime (no reference counting,
-    no allocation: temporaries would come from ``quad_ctrl.controllers.jit.stack_empty``),
-    as the loop's own kernels; a plain ``@numba.njit`` law works too, a little slower.
+    no allocation: the error quaternion lives on the stack, ``stack_empty``), as the loop's own
+    kernels; a plain ``@numba.njit`` law works too, a little slower. The quaternion algebra is
+    quad_ctrl's public rotation kernel (``quad_ctrl.controllers.rotation_kernels``).
     """
-    q = obs[OBS_QUAT : OBS_QUAT + 4]
-    r = obs[OBS_QUAT_REF : OBS_QUAT_REF + 4]
-    # q_err = conj(r) * q
-    w = r[0] * q[0] + r[1] * q[1] + r[2] * q[2] + r[3] * q[3]
-    v0 = r[0] * q[1] - q[0] * r[1] - (r[2] * q[3] - r[3] * q[2])
-    v1 = r[0] * q[2] - q[0] * r[2] - (r[3] * q[1] - r[1] * q[3])
-    v2 = r[0] * q[3] - q[0] * r[3] - (r[1] * q[2] - r[2] * q[1])
-    sign = -1.0 if w < 0 else 1.0
+    qe = stack_empty(4)
+    error_quat(obs[OBS_QUAT : OBS_QUAT + 4], obs[OBS_QUAT_REF : OBS_QUAT_REF + 4], qe)
+    sign = -1.0 if qe[0] < 0 else 1.0
     kp, kd = params[0], params[1]
-    out[OUT_TORQUE] = -kp * sign * v0 - kd * obs[OBS_GYRO]
-    out[OUT_TORQUE + 1] = -kp * sign * v1 - kd * obs[OBS_GYRO + 1]
-    out[OUT_TORQUE + 2] = -kp * sign * v2 - kd * obs[OBS_GYRO + 2]
+    out[OUT_TORQUE] = -kp * sign * qe[1] - kd * obs[OBS_GYRO]
+    out[OUT_TORQUE + 1] = -kp * sign * qe[2] - kd * obs[OBS_GYRO + 1]
+    out[OUT_TORQUE + 2] = -kp * sign * qe[3] - kd * obs[OBS_GYRO + 2]
 
 
 class QuaternionPDParams(ControllerParams):
@@ -72,13 +69,14 @@ class QuaternionPD(Controller):
         q0, q1, q2, q3 = obs.quat_wxyz.T
         r0, r1, r2, r3 = obs.quat_ref_wxyz.T
         # q_err = conj(r) * q (w, x, y, z), batched, component by component (a few numpy
-        # calls on (B,) columns: their fixed cost is what a batch of vehicles amortises)
-        w = r0 * q0 + r1 * q1 + r2 * q2 + r3 * q3
+        # calls on (B,) columns: their fixed cost is what a batch of vehicles amortises), in
+        # the order of operations of the compiled error_quat, so both forms agree bit for bit
+        w = r0 * q0 - (-r1) * q1 - (-r2) * q2 - (-r3) * q3
         kps = np.where(w < 0, self.params.kp, -self.params.kp)  # -kp sgn(w)
         tau = np.empty((q0.shape[0], 3))
-        tau[:, 0] = kps * (r0 * q1 - q0 * r1 - (r2 * q3 - r3 * q2))
-        tau[:, 1] = kps * (r0 * q2 - q0 * r2 - (r3 * q1 - r1 * q3))
-        tau[:, 2] = kps * (r0 * q3 - q0 * r3 - (r1 * q2 - r2 * q1))
+        tau[:, 0] = kps * (r0 * q1 + (-r1) * q0 + (-r2) * q3 - (-r3) * q2)
+        tau[:, 1] = kps * (r0 * q2 - (-r1) * q3 + (-r2) * q0 + (-r3) * q1)
+        tau[:, 2] = kps * (r0 * q3 + (-r1) * q2 - (-r2) * q1 + (-r3) * q0)
         tau -= self.params.kd * obs.gyro_body
         return Command(torque_body=tau)
 
