@@ -20,6 +20,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         duration=args.duration,
         controller=args.controller,
         extras=not args.loop_only,
+        setup_large=args.setup,
     )
     if args.json:
         print(strictjson.dumps(res))

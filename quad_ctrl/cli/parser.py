@@ -200,6 +200,9 @@ def _parser() -> argparse.ArgumentParser:
         help="the scenario's controller label of the single-run figures (default: composite)",
     )
     b.add_argument("--loop-only", action="store_true", help="skip the recording/render figures")
+    b.add_argument(
+        "--setup", action="store_true", help="also setup_s_per_run at 4,096 runs (~15 s more)"
+    )
     for command in sub.choices.values():  # --quiet also after the command name
         command.add_argument(
             "-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help="no progress"

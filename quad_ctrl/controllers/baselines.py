@@ -21,11 +21,11 @@ from __future__ import annotations
 from typing import Annotated
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
 from quad_ctrl.controllers.base import Command, Controller, ControllerParams, Observation
+from quad_ctrl.controllers.gain_checks import care_gain
 from quad_ctrl.controllers.kernel_api import CompiledLaw
 from quad_ctrl.controllers.laws import geometric_law, lqr_law, pid_law
 from quad_ctrl.controllers.registry import CONTROLLERS
@@ -191,10 +191,11 @@ def lqr_system(p: LQRParams) -> tuple[F64, F64, F64, F64]:
 
 
 def lqr_gain(p: LQRParams) -> F64:
-    """K (3 x 6) = R^-1 B^T P with P from scipy's CARE solver."""
-    a, b, q, r = lqr_system(p)
-    pm = scipy.linalg.solve_continuous_are(a, b, q, r)
-    return np.linalg.solve(r, b.T @ pm)
+    """K (3 x 6) = R^-1 B^T P with P from scipy's CARE solver (the system of :func:`lqr_system`).
+
+    Solved once per distinct problem (:func:`quad_ctrl.controllers.gain_checks.care_gain`).
+    """
+    return care_gain(p.inertia_nominal, p.q_att, p.q_rate, p.r)
 
 
 @CONTROLLERS.register("lqr")

@@ -15,7 +15,7 @@ import numpy as np
 
 from quad_ctrl.errors import ConfigError
 
-__all__ = ["achieved", "zoh_bound"]
+__all__ = ["achieved", "care_gain", "rate_gains", "zoh_bound"]
 
 
 def _jsonable(v: Any) -> Any:
@@ -58,27 +58,72 @@ def achieved(name: str, body: dict[str, Any], j: np.ndarray) -> dict[str, Any] |
 
 
 def _lqr_gain(body: dict[str, Any], j: np.ndarray) -> np.ndarray:
-    import scipy.linalg
-
-    a = np.zeros((6, 6))
-    a[0:3, 3:6] = np.eye(3)
-    b = np.zeros((6, 3))
-    b[3:6, :] = np.diag(1.0 / j)
-    q = np.diag([*body["q_att"], *body["q_rate"]])
-    r = np.diag(body["r"])
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore", RuntimeWarning)  # extreme weights: checked below
-        pm = scipy.linalg.solve_continuous_are(a, b, q, r)
-        gain = np.linalg.solve(r, b.T @ pm)
+        gain = care_gain(j, body["q_att"], body["q_rate"], body["r"])
     if not np.all(np.isfinite(gain)):
         raise np.linalg.LinAlgError("the Riccati solution is not finite")
     return gain
 
 
-def zoh_bound(
-    name: str, body: dict[str, Any], j_plant: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, str] | None:
-    """Largest stable control period per axis 2 J_j / c_j [s], the rate gains c_j, the key."""
+#: solved Riccati problems by their exact input bits (:func:`care_gain`), at most _CARE_MAX
+_CARE: dict[bytes, np.ndarray] = {}
+_CARE_MAX = 4096
+
+
+def care_gain(j: Any, q_att: Any, q_rate: Any, r: Any) -> np.ndarray:
+    """The hover LQR gain K (3 x 6) = R^-1 B^T P, P from scipy's CARE, solved once per input.
+
+    The linearisation theta' = omega, J omega' = u (A = [[0, I], [0, 0]], B = [0; J^-1]),
+    Q = diag(q_att, q_rate), R = diag(r); ``j`` the diagonal inertia [kg m^2]. Each distinct
+    problem (keyed on the exact bits of its 12 numbers) is solved once per process: a solve
+    that raised no warning, no floating-point event and no error is kept and a copy of it
+    returned later; any other is solved again on every call under the caller's own warning
+    and ``np.errstate`` settings, so a cached answer is exactly what a fresh solve gives.
+    """
+    vals = np.asarray([*j, *q_att, *q_rate, *r], dtype=float)
+    if vals.shape != (12,):
+        raise ValueError(f"care_gain: 3 inertias and 9 weights, got {vals.size} numbers")
+    key = vals.tobytes()
+    hit = _CARE.get(key)
+    if hit is not None:
+        return hit.copy()
+    events: list[Any] = []
+    gain: np.ndarray | None = None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            with np.errstate(all="call", call=lambda *a: events.append(a)):
+                gain = _solve_care(vals)
+        except Exception:  # refused (LinAlgError, ...): raised again below, as the caller sees it
+            gain = None
+    if gain is None or caught or events:
+        return _solve_care(vals)  # as a fresh solve: its warnings, errors and errstate
+    if len(_CARE) >= _CARE_MAX:
+        _CARE.clear()
+    _CARE[key] = gain
+    return gain.copy()
+
+
+def _solve_care(vals: np.ndarray) -> np.ndarray:
+    import scipy.linalg
+
+    j, q_att, q_rate, r = vals[0:3], vals[3:6], vals[6:9], vals[9:12]
+    a = np.zeros((6, 6))
+    a[0:3, 3:6] = np.eye(3)
+    b = np.zeros((6, 3))
+    b[3:6, :] = np.diag(1.0 / j)
+    q = np.diag([*q_att, *q_rate])
+    rm = np.diag(r)
+    pm = scipy.linalg.solve_continuous_are(a, b, q, rm)
+    return np.linalg.solve(rm, b.T @ pm)
+
+
+def rate_gains(name: str, body: dict[str, Any]) -> tuple[np.ndarray, str] | None:
+    """The rate gains c_j per axis [N m s/rad] of a law's raw table and the key that sets them.
+
+    None for a law without one, or gains the parameter class will refuse.
+    """
     from quad_ctrl.controllers.tuning import _DEFAULT_J
 
     j_nom = np.asarray(body.get("inertia_nominal", _DEFAULT_J.get(name, (1, 1, 1))), dtype=float)
@@ -97,20 +142,42 @@ def zoh_bound(
         return None
     if c.shape != (3,) or not np.all(c > 0) or not np.all(np.isfinite(c)):
         return None
+    return c, key
+
+
+def zoh_bound(
+    name: str, body: dict[str, Any], j_plant: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, str] | None:
+    """Largest stable control period per axis 2 J_j / c_j [s], the rate gains c_j, the key."""
+    return _bound(rate_gains(name, body), j_plant)
+
+
+def _bound(
+    rate: tuple[np.ndarray, str] | None, j_plant: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, str] | None:
+    if rate is None:
+        return None
+    c, key = rate
     with np.errstate(over="ignore"):  # a tiny rate gain: an unbounded (inf) period is right
         return 2.0 * j_plant / c, c, key
 
 
 def _check_zoh(
-    name: str,
-    body: dict[str, Any],
+    rate: tuple[np.ndarray, str] | None,
     j_plant: np.ndarray,
     period: float,
     where: Where,
     tuned: bool,
     vehicle: str,
 ) -> None:
-    res = zoh_bound(name, body, j_plant)
+    """Refuse rate gains (:func:`rate_gains`) beyond the ZOH bound on the plant ``j_plant``."""
+    if rate is None:
+        return
+    # the bound 2 J / c per axis in Python floats (the same IEEE operations as numpy's): a
+    # period within it passes here, one beyond it is reported from numpy's arrays below
+    if period <= min(2.0 * float(j) / float(c) for j, c in zip(j_plant, rate[0], strict=True)):
+        return
+    res = _bound(rate, j_plant)
     if res is None:
         return
     bound, gains, key = res

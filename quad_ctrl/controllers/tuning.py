@@ -46,7 +46,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from quad_ctrl.controllers.gain_checks import _check_zoh, _jsonable, achieved, zoh_bound
+from quad_ctrl.controllers.gain_checks import (
+    _check_zoh,
+    _jsonable,
+    achieved,
+    rate_gains,
+    zoh_bound,
+)
 from quad_ctrl.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -162,6 +168,55 @@ def resolve_controller(
     """
     if name not in TUNABLE:
         return table, None
+    body, record, tuned, rate = _resolved_gains(name, table, vehicle, where)
+    if plant_inertia is not None:
+        _check_zoh(
+            rate,
+            np.asarray(plant_inertia, dtype=float),
+            period,
+            where,
+            tuned,
+            vehicle.model if vehicle is not None else "quadrotor",
+        )
+    return body, record
+
+
+#: resolved gains by their exact inputs (:func:`_resolved_gains`), at most _GAINS_MAX
+_GAINS: dict[tuple[Any, ...], tuple[Any, dict[str, Any], dict[str, Any], bool, Any]] = {}
+_GAINS_MAX = 1024
+
+
+def _resolved_gains(
+    name: str, table: dict[str, Any], vehicle: VehicleInfo | None, where: Where
+) -> tuple[dict[str, Any], dict[str, Any], bool, tuple[np.ndarray, str] | None]:
+    """(raw table, record, tuned, rate gains) of a table, solved once per distinct input.
+
+    :func:`resolve_controller` up to the plant's ZOH bound (checked by the caller, per plant,
+    against the rate gains of :func:`~quad_ctrl.controllers.gain_checks.rate_gains`). A
+    function of the controller name, the table's exact items and the vehicle (the one loaded
+    object, kept with the answer so that its ``id`` stays its own); refusals are not kept
+    (their messages name the file).
+    """
+    try:
+        key: tuple[Any, ...] | None = (name, repr(sorted(table.items())), id(vehicle))
+    except TypeError:  # keys that do not sort: not kept
+        key = None
+    hit = _GAINS.get(key) if key is not None else None
+    if hit is not None:
+        return dict(hit[1]), hit[2], hit[3], hit[4]
+    body, record, tuned = _resolve_gains(name, table, vehicle, where)
+    rate = rate_gains(name, body)
+    if key is not None:
+        if len(_GAINS) >= _GAINS_MAX:
+            _GAINS.clear()
+        _GAINS[key] = (vehicle, dict(body), record, tuned, rate)
+    return body, record, tuned, rate
+
+
+def _resolve_gains(
+    name: str, table: dict[str, Any], vehicle: VehicleInfo | None, where: Where
+) -> tuple[dict[str, Any], dict[str, Any], bool]:
+    """:func:`resolve_controller` up to the ZOH bound: (raw table, record, whether tuned)."""
     body = dict(table)
     tuned = "bandwidth" in body or "damping" in body
     for k in ("observer_fraction", "integral_ratio"):
@@ -238,17 +293,7 @@ def resolve_controller(
     ach = achieved(name, body, np.asarray(j_nom, dtype=float))
     if ach is not None:
         record["achieved"] = ach
-    if plant_inertia is not None:
-        _check_zoh(
-            name,
-            body,
-            np.asarray(plant_inertia, dtype=float),
-            period,
-            where,
-            tuned,
-            vehicle.model if vehicle is not None else "quadrotor",
-        )
-    return body, record
+    return body, record, tuned
 
 
 def _gain_keys(name: str) -> tuple[str, ...]:

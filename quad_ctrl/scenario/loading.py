@@ -146,6 +146,11 @@ def scenario_from_data(
         except ConfigError as exc:
             errors += exc.messages
             continue
+        key = _params_key(name, cls, body, tuning)
+        hit = _PARAMS.get(key) if key is not None else None
+        if hit is not None and hit[0] is cls and hit[2] is tuning:
+            ctrls.append(ControllerSpec(label, name, cls, hit[1], tuning))
+            continue
         try:
             with quiet_stdout():  # a plugin's validators are plugin code
                 params = cls.Params.model_validate(body)
@@ -167,6 +172,10 @@ def scenario_from_data(
                 f"Params: {error_text(exc)}"
             )
             continue
+        if key is not None:
+            if len(_PARAMS) >= _PARAMS_MAX:
+                _PARAMS.clear()
+            _PARAMS[key] = (cls, params, tuning)  # kept: their id()s stay their own
         ctrls.append(ControllerSpec(label, name, cls, params, tuning))
     d_tables = top.disturbances if top is not None else data.get("disturbances", ())
     dists = []
@@ -226,6 +235,32 @@ def scenario_from_data(
     return Scenario(
         top, tuple(ctrls), tuple(dists), source=source, text=text, raw=raw, vehicle_info=vinfo
     )
+
+
+#: built-in controllers' validated parameters by the exact table they were validated from
+_PARAMS: dict[tuple[Any, ...], tuple[type, Any, Any]] = {}
+_PARAMS_MAX = 1024
+
+
+def _params_key(
+    name: str, cls: type, body: dict[str, Any], tuning: dict[str, Any] | None
+) -> tuple[Any, ...] | None:
+    """What a built-in controller's ``Params`` depend on, or None (not kept).
+
+    Built-in parameter classes are frozen and a function of the table (exact items, so
+    ``1`` and ``1.0`` differ). A resolved table is named by its tuning record: the one object
+    :func:`quad_ctrl.controllers.tuning.resolve_controller` returns for the same input (kept
+    with the answer, so that its ``id`` stays its own). A plugin's validators are its own code,
+    run every time, and refusals are never kept (their messages name the file).
+    """
+    if CONTROLLERS.origin(name) != "quad_ctrl":
+        return None
+    if tuning is not None:
+        return (name, id(cls), "record", id(tuning))
+    try:
+        return (name, id(cls), repr(sorted(body.items())))
+    except TypeError:
+        return None
 
 
 def load_scenario(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -67,9 +68,9 @@ class Scenario:
     def __post_init__(self) -> None:
         self.drag  # noqa: B018  (a drag the vehicle cannot fly is refused at load)
 
-    @property
+    @functools.cached_property
     def drag(self) -> DragModel:
-        """The run's aerodynamic drag (:class:`quad_ctrl.vehicle.aero.DragModel`)."""
+        """The run's aerodynamic drag (:class:`quad_ctrl.vehicle.aero.DragModel`), made once."""
         from quad_ctrl.vehicle.aero import resolve_drag
 
         gusts = [

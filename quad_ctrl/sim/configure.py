@@ -6,6 +6,7 @@ Each function takes the group (:class:`quad_ctrl.sim.loop._Group`) whose arrays 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -23,10 +24,12 @@ from quad_ctrl.sim.setup import Member, initial_state
 from quad_ctrl.vehicle.quadmodel import QuadModel
 
 __all__ = [
+    "ModelFacts",
     "allocate",
     "assign_slots",
     "configure_outer",
     "configure_vehicle",
+    "model_facts",
     "sensor_age",
     "site_position",
 ]
@@ -127,6 +130,54 @@ def sensor_age(sc: Scenario) -> int:
     return (1 if latency == "one_step" else 0) + round(sf.sensors.delay / sf.physics.timestep)
 
 
+@dataclass
+class ModelFacts:
+    """What configuring a vehicle reads of its compiled model (the same for every vehicle on it).
+
+    Attributes:
+        quad: the model's QuadModel; mixer: its Mixer (rotors only).
+        imu: the gyro's site id; site_r: that site's rotation (3, 3) from the loop's kernel.
+        rotor_lo, rotor_hi, rotor_gain: per rotor ctrl range (0, inf unlimited) and gain.
+        falloc: (3, 4) body-z force per rotor thrust; hover: rotor thrusts by collective [N].
+    """
+
+    quad: QuadModel
+    mixer: Mixer | None
+    imu: int
+    site_r: F64
+    rotor_lo: F64
+    rotor_hi: F64
+    rotor_gain: F64
+    falloc: F64
+    hover: dict[float, F64]
+
+
+def model_facts(g: Any, m: Any) -> ModelFacts:
+    """The :class:`ModelFacts` of model ``m`` of group ``g``, read once per model.
+
+    A group's models do not change while its vehicles are configured, and a batch on one base
+    shares one model: its numbers are read once, not once per vehicle.
+    """
+    memo = g.__dict__.setdefault("_model_facts", {})
+    hit = memo.get(id(m))
+    if hit is not None and hit[0] is m:
+        return hit[1]
+    q = QuadModel.from_model(m)
+    mixer = Mixer.from_model(m) if g.rotors else None
+    imu = int(m.sensor("gyro").objid[0])
+    site_r = np.empty((3, 3))
+    K.quat_to_mat(np.array(m.site_quat[imu], dtype=float), site_r)  # the loop's rotation kernel
+    lo, hi, gain, falloc = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros((3, 4))
+    if mixer is not None:
+        for j, aid in enumerate(g.quad.rotor_ids):
+            lo[j], hi[j] = m.actuator_ctrlrange[aid] if m.actuator_ctrllimited[aid] else (0, np.inf)
+            gain[j] = m.actuator_gainprm[aid, 0]
+            falloc[:, j] = mixer.alloc[0, j] * np.array([0.0, 0.0, 1.0])
+    facts = ModelFacts(q, mixer, imu, site_r, lo, hi, gain, falloc, {})
+    memo[id(m)] = (m, facts)
+    return facts
+
+
 def configure_vehicle(g: Any, k: int, mem: Member) -> None:
     """Vehicle k's configuration, actuators and initial state in group ``g``."""
     sc, sf = mem.scenario, mem.scenario.file
@@ -157,9 +208,11 @@ def configure_vehicle(g: Any, k: int, mem: Member) -> None:
     else:
         vf[L.VF_Z_REF] = float(m.key("hover").qpos[2]) if q.mount == "free" else 0.0
     vf[L.VF_K_ACC], vf[L.VF_K_ATT], vf[L.VF_K_BIAS] = s.k_acc, s.k_att, s.k_bias
+    mf = model_facts(g, m)
+    qm, mixer = mf.quad, mf.mixer
     tau = sf.rotors.time_constant
     if tau is None:
-        tau = float(QuadModel.from_model(m).rotor_time_constant_mjcf) if g.rotors else 0.0
+        tau = float(qm.rotor_time_constant_mjcf) if g.rotors else 0.0
     vf[L.VF_LAG_E] = math.exp(-g.h / tau) if tau > 0 else 0.0
     vf[L.VF_GYRO_STD], vf[L.VF_ATT_STD] = std["gyro"], std["attitude"]
     vf[L.VF_ACCEL_STD] = std["accel"]
@@ -169,17 +222,12 @@ def configure_vehicle(g: Any, k: int, mem: Member) -> None:
     vf[L.VF_T_AFTER] = sf.acceptance.max_att_err_after
     lim = getattr(sf.vehicle, "torque_limit", None)
     vf[L.VF_TORQUE_LIM] = np.inf if lim is None else float(lim)
-    vf[L.VF_COM_BODY : L.VF_COM_BODY + 3] = getattr(
-        QuadModel.from_model(m), "com_body", np.zeros(3)
-    )
+    vf[L.VF_COM_BODY : L.VF_COM_BODY + 3] = getattr(qm, "com_body", np.zeros(3))
     if q.mount != "free":
         vf[L.VF_STAND_POS : L.VF_STAND_POS + 3] = m.body_pos[q.body_id]
-    imu = int(m.sensor("gyro").objid[0])
-    vf[L.VF_SITE_POS : L.VF_SITE_POS + 3] = m.site_pos[imu]
-    vf[L.VF_SITE_QUAT : L.VF_SITE_QUAT + 4] = m.site_quat[imu]
-    site_r = np.empty((3, 3))
-    K.quat_to_mat(np.array(m.site_quat[imu], dtype=float), site_r)  # the loop's rotation kernel
-    vf[L.VF_SITE_R : L.VF_SITE_R + 9] = site_r.ravel()
+    vf[L.VF_SITE_POS : L.VF_SITE_POS + 3] = m.site_pos[mf.imu]
+    vf[L.VF_SITE_QUAT : L.VF_SITE_QUAT + 4] = m.site_quat[mf.imu]
+    vf[L.VF_SITE_R : L.VF_SITE_R + 9] = mf.site_r.ravel()
     # disturbances, then the per-run gyro bias, from the scenario's generator (file order)
     rng = np.random.default_rng(sf.seed)
     sc.disturbance_models(rng)  # the generator's draws (a plugin's error: named, refused)
@@ -191,15 +239,16 @@ def configure_vehicle(g: Any, k: int, mem: Member) -> None:
     # actuators: nothing from the keyframe's controls (ideal torque flies no rotor thrust)
     g.ctrl[k, :] = 0.0
     vs[L.VS_EFF : L.VS_EFF + 4] = 1.0
-    if g.rotors:
-        mixer = Mixer.from_model(m)
+    if mixer is not None:
         g.alloc[k], g.alloc_inv[k] = mixer.alloc, mixer.alloc_inv
-        for j, aid in enumerate(q.rotor_ids):
-            lo, hi = m.actuator_ctrlrange[aid] if m.actuator_ctrllimited[aid] else (0, np.inf)
-            vf[L.VF_ROTOR_LO + j], vf[L.VF_ROTOR_HI + j] = lo, hi
-            vf[L.VF_ROTOR_GAIN + j] = m.actuator_gainprm[aid, 0]
-            g.falloc[k, :, j] = mixer.alloc[0, j] * np.array([0.0, 0.0, 1.0])
-        f0, _ = mixer.allocate(vf[L.VF_THRUST], np.zeros(3))
+        vf[L.VF_ROTOR_LO : L.VF_ROTOR_LO + 4] = mf.rotor_lo
+        vf[L.VF_ROTOR_HI : L.VF_ROTOR_HI + 4] = mf.rotor_hi
+        vf[L.VF_ROTOR_GAIN : L.VF_ROTOR_GAIN + 4] = mf.rotor_gain
+        g.falloc[k] = mf.falloc
+        thrust_n = float(vf[L.VF_THRUST])
+        if thrust_n not in mf.hover:
+            mf.hover[thrust_n] = mixer.allocate(thrust_n, np.zeros(3))[0]
+        f0 = mf.hover[thrust_n]
         vs[L.VS_F_CMD : L.VS_F_CMD + 4] = f0
         vs[L.VS_F_ACT : L.VS_F_ACT + 4] = f0
         vs[L.VS_THRUST] = vf[L.VF_THRUST]

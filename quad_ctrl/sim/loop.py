@@ -89,22 +89,33 @@ def run_loop(
     out: list[Outcome | None] = [None] * len(runs)
     with quiet_stdout():
         members = [member(sc, lab, force_python, budget) for sc, lab in runs]
-        groups: dict[Any, list[int]] = {}
         for idx, m in enumerate(members):
             if m.error is not None:
                 out[idx] = failed_before_start(m)
-                continue
-            key = structure(m) if batch else ("alone", idx)
-            groups.setdefault(key, []).append(idx)
-        for idxs in groups.values():
-            law = members[idxs[0]].law
-            size = len(idxs) if law is None else max(1, budget // law_bytes(law))
-            for c0 in range(0, len(idxs), size):  # a batch's law state within the budget
-                part = idxs[c0 : c0 + size]
-                res = _run_group([members[j] for j in part], record, nthread, poll)
-                for j, r in zip(part, res, strict=True):
-                    out[j] = r
+        for part in batches(members, batch, budget):
+            res = _run_group([members[j] for j in part], record, nthread, poll)
+            for j, r in zip(part, res, strict=True):
+                out[j] = r
     return [r for r in out if r is not None]
+
+
+def batches(members: Sequence[Member], batch: bool, budget: int) -> list[list[int]]:
+    """The runs of each batch :func:`run_loop` steps, as indices into ``members``.
+
+    Members that failed before their run are left out; the others are grouped by
+    :func:`~quad_ctrl.sim.setup.structure` (``batch`` False: one run per batch), and a
+    group is split so that a batch's compiled-law state stays within ``budget`` [bytes].
+    """
+    groups: dict[Any, list[int]] = {}
+    for idx, m in enumerate(members):
+        if m.error is None:
+            groups.setdefault(structure(m) if batch else ("alone", idx), []).append(idx)
+    out = []
+    for idxs in groups.values():
+        law = members[idxs[0]].law
+        size = len(idxs) if law is None else max(1, budget // law_bytes(law))
+        out += [idxs[c0 : c0 + size] for c0 in range(0, len(idxs), size)]
+    return out
 
 
 def _run_group(

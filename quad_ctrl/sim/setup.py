@@ -37,9 +37,24 @@ __all__ = [
 F64 = NDArray[np.float64]
 
 
+#: initial states by the exact bits of the ``[initial]`` numbers (many runs share one)
+_INITIAL: dict[tuple[bytes | None, ...], tuple[F64, F64]] = {}
+
+
 def initial_state(scenario: Scenario) -> tuple[F64, F64]:
     """(quat_wxyz (4,), omega_body (3,) [rad/s]) from the scenario's ``[initial]`` table."""
     ini = scenario.file.initial
+    parts = (ini.euler_zyx, ini.omega_body, ini.euler_rates_zyx)
+    key = tuple(None if v is None else np.asarray(v, dtype=float).tobytes() for v in parts)
+    hit = _INITIAL.get(key)
+    if hit is None:
+        if len(_INITIAL) >= 4096:
+            _INITIAL.clear()
+        hit = _INITIAL[key] = _initial_state(ini)
+    return hit[0].copy(), hit[1].copy()
+
+
+def _initial_state(ini: Any) -> tuple[F64, F64]:
     q0 = rotations.euler_zyx_to_quat(ini.euler_zyx)
     if ini.omega_body is not None:
         w0 = np.array(ini.omega_body, dtype=float)
@@ -106,7 +121,7 @@ def structure(m: Member) -> tuple[Any, ...]:
     return (
         sf.vehicle.mount,
         sf.vehicle.actuation,
-        tuple(sorted((k, repr(v)) for k, v in kw.items())),
+        _key_text(kw),
         m.scenario.n_sub,
         lkey,
     )
@@ -141,7 +156,7 @@ def member(sc: Scenario, label: str, force_python: bool, budget: int | None = No
         if law is not None and not isinstance(law, KA.CompiledLaw):
             raise TypeError(f"compiled() must return a CompiledLaw or None, got {law!r:.60}")
         if law is not None:
-            check_compiled_law(law)
+            _check_law(law)
             if law_bytes(law) > budget:
                 raise MemoryError(
                     f"its compiled law declares state_size = {law.state_size} and "
@@ -154,6 +169,44 @@ def member(sc: Scenario, label: str, force_python: bool, budget: int | None = No
     return Member(sc, label, inst, law, inertia=ci)
 
 
+#: compiled-law functions that passed check_compiled_law (kept: their id() stays theirs)
+_LAWS_OK: dict[int, Any] = {}
+
+
+def _check_law(law: KA.CompiledLaw) -> None:
+    """:func:`~quad_ctrl.plugin_guard.check_compiled_law`, once per law function.
+
+    The check compiles ``law.update`` for the contract's signature and reads its return type:
+    a function of the function object alone (its parameters and state sizes are checked per
+    run by the caller).
+    """
+    fn = law.update
+    if _LAWS_OK.get(id(fn)) is fn:
+        return
+    check_compiled_law(law)
+    if len(_LAWS_OK) >= 256:
+        _LAWS_OK.clear()
+    _LAWS_OK[id(fn)] = fn
+
+
+#: repr of each VehicleInfo met (part of the structure keys), by id (the object kept)
+_VEHICLE_REPR: dict[int, tuple[Any, str]] = {}
+
+
+def _key_text(kw: dict[str, Any]) -> str:
+    """``repr(sorted(kw.items()))`` with the vehicle's repr computed once per object."""
+    v = kw.get("vehicle")
+    if v is None:
+        return repr(sorted(kw.items()))
+    hit = _VEHICLE_REPR.get(id(v))
+    if hit is None or hit[0] is not v:
+        if len(_VEHICLE_REPR) >= 256:
+            _VEHICLE_REPR.clear()
+        hit = _VEHICLE_REPR[id(v)] = (v, repr(v))
+    return "[" + ", ".join(f"({k!r}, {hit[1] if k == 'vehicle' else repr(x)})"
+                           for k, x in sorted(kw.items())) + "]"  # fmt: skip
+
+
 def _base_kwargs(sc: Scenario) -> dict[str, Any]:
     kw = model_kwargs(sc)
     kw.pop("inertia", None)
@@ -161,18 +214,29 @@ def _base_kwargs(sc: Scenario) -> dict[str, Any]:
     return kw
 
 
-_BASE_MODELS: dict[str, mujoco.MjModel] = {}
+#: compiled base models and their QuadModel by structure key (never changed after compiling:
+#: whoever sets per-run numbers on one works on a copy)
+_BASE_MODELS: dict[str, tuple[mujoco.MjModel, QuadModel, bool]] = {}
+
+
+def _base(sc: Scenario) -> tuple[mujoco.MjModel, QuadModel, bool]:
+    """(base model, its QuadModel, whether the body's principal axes are its body axes)."""
+    kw = _base_kwargs(sc)
+    key = repr(sc.file.vehicle.mount) + _key_text(kw)
+    hit = _BASE_MODELS.get(key)
+    if hit is None:
+        if len(_BASE_MODELS) > 32:
+            _BASE_MODELS.clear()
+        m = build_model(sc.file.vehicle.mount, **kw)
+        q = QuadModel.from_model(m)
+        aligned = bool(np.all(np.abs(m.body_iquat[q.body_id] - [1.0, 0.0, 0.0, 0.0]) < 1e-15))
+        hit = _BASE_MODELS[key] = (m, q, aligned)
+    return hit
 
 
 def base_model(sc: Scenario) -> mujoco.MjModel:
     """The scenario's model with the MJCF's own inertia (compiled once per process and key)."""
-    kw = _base_kwargs(sc)
-    key = repr((sc.file.vehicle.mount, sorted(kw.items())))
-    if key not in _BASE_MODELS:
-        if len(_BASE_MODELS) > 32:
-            _BASE_MODELS.clear()
-        _BASE_MODELS[key] = build_model(sc.file.vehicle.mount, **kw)
-    return _BASE_MODELS[key]
+    return _base(sc)[0]
 
 
 def fast_inertia(sc: Scenario) -> F64 | None:
@@ -182,9 +246,12 @@ def fast_inertia(sc: Scenario) -> F64 | None:
     vehicle but x2_class and micro): ``[plant] inertia``, or the MJCF's moments times
     ``inertia_scale``. Otherwise it compiles the plant's own model (None).
     """
-    base = base_model(sc)
-    b = QuadModel.from_model(base).body_id
-    if not np.all(np.abs(base.body_iquat[b] - [1.0, 0.0, 0.0, 0.0]) < 1e-15):
+    return _fast_inertia(sc, *_base(sc))
+
+
+def _fast_inertia(sc: Scenario, base: mujoco.MjModel, q: QuadModel, aligned: bool) -> F64 | None:
+    b = q.body_id
+    if not aligned:
         return None
     plant = sc.file.plant
     if plant.inertia is not None:
@@ -226,11 +293,13 @@ def plant_models(
     bases: set[int] = set()
     all_fast = True
     made: dict[str, mujoco.MjModel] = {}
+    mine: list[bool] = []  # the run's model is its base (a fast plant)
     for sc in scenarios:
-        base = base_model(sc)
-        b = QuadModel.from_model(base).body_id
-        j = fast_inertia(sc)
+        base, q, aligned = _base(sc)
+        b = q.body_id
+        j = _fast_inertia(sc, base, q, aligned)
         bases.add(id(base))
+        mine.append(j is not None)
         all_fast = all_fast and j is not None
         if j is not None:
             out.append(base)
@@ -243,8 +312,8 @@ def plant_models(
             principal.append(np.array(made[key].body_inertia[b], dtype=float))
     one_base = all_fast and len(bases) == 1
     if not (batched and one_base):  # each run its own model: copy the fast ones
-        for k, (sc, m) in enumerate(zip(scenarios, out, strict=True)):
-            if m is base_model(sc):  # a fast plant: its own copy with its inertia
+        for k, m in enumerate(out):
+            if mine[k]:  # a fast plant: its own copy with its inertia
                 mk = copy.copy(m)
                 b = QuadModel.from_model(mk).body_id
                 mk.body_inertia[b] = principal[k]

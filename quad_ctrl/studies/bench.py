@@ -19,6 +19,10 @@ Every bare baseline steps without MuJoCo's timer callback, as the loop does
 ``ratio``, ``bare_steps_per_s`` the same stepping with the callback as ``import mujoco``
 installs it (the ceiling before 0.4.0).
 
+``setup_s_per_run`` (``setup_cpu_s_per_run``: the process's CPU time) is the set-up of the
+shipped ``paper_mc`` and ``gust_mc`` sweeps per run at 256 runs (and 4,096 with ``--setup``):
+draw, validate, resolve, up to the loop's first step (:mod:`quad_ctrl.studies.setup_speed`).
+
 Beside them, the start-up figures (``startup_s``, ``import_s``, ``startup_ratio``,
 ``startup_cold_s``, ``startup_cold_ratio``: :mod:`quad_ctrl.studies.startup`).
 """
@@ -164,6 +168,7 @@ def bench(
     extras: bool = True,
     batch_runs: int = 256,
     batch_duration: float = 1.0,
+    setup_large: bool = False,
 ) -> dict[str, Any]:
     """Return the speed figures (see the module docstring) as a JSON-ready dict.
 
@@ -175,6 +180,7 @@ def bench(
         extras: also the plugin, batch, recording and render figures.
         batch_runs: runs per batch.
         batch_duration: simulated time of each batched run [s].
+        setup_large: also ``setup_s_per_run`` at 4,096 runs (``--setup``).
     """
     from quad_ctrl.progress import progress
 
@@ -185,7 +191,7 @@ def bench(
             f"bench: --controller {controller!r} is not a controller of {sc.source}; its "
             f"controllers: {', '.join(labels)}"
         )
-    with progress(6 if extras else 1, "bench", unit="part") as bar:
+    with progress(7 if extras else 1, "bench", unit="part") as bar:
         L.run_loop([(sc, controller)])  # compile and warm caches
         ratio, closed, bare = _ratio(
             lambda: _time_group([(sc, controller)]), lambda: _bare_single(sc, controller), repeats
@@ -213,6 +219,7 @@ def bench(
             lambda: _rrd_overhead(scenario_path, repeats=max(2, repeats // 2)),
             lambda: _render(scenario_path),
             lambda: startup_figures(max(3, repeats // 2)),
+            lambda: _setup_figures(setup_large),
         ):
             out.update(part())
             bar.update(1)
@@ -380,3 +387,10 @@ def _render(
         "render_size": [width, height],
         "render_tiles_per_frame": n_tiles,
     }
+
+
+def _setup_figures(large: bool) -> dict[str, Any]:
+    """``setup_s_per_run`` (:func:`quad_ctrl.studies.setup_speed.setup_figures`)."""
+    from quad_ctrl.studies.setup_speed import setup_figures
+
+    return setup_figures(large)

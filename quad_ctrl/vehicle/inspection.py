@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
-from collections.abc import Mapping
+import threading
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -32,15 +34,41 @@ def inspect_vehicle(
         base_dir: folder of relative paths (the scenario file's).
         mount: the mount ``added`` describes.
     """
-    label, path = resolve_vehicle(model, base_dir)
     given = {k: v for k, v in (names or {}).items() if v is not None}
-    return _inspect(
-        label,
-        str(path),
-        json.dumps({k: list(v) if k == "rotors" else v for k, v in given.items()}, sort_keys=True),
-        model_sha256(path),
-        mount,
+    names_json = json.dumps(
+        {k: list(v) if k == "rotors" else v for k, v in given.items()}, sort_keys=True
     )
+    scope = getattr(_SCOPE, "answers", None)
+    key = (str(model), names_json, str(base_dir), mount)
+    if scope is not None and key in scope:
+        return scope[key]
+    label, path = resolve_vehicle(model, base_dir)
+    info = _inspect(label, str(path), names_json, model_sha256(path), mount)
+    if scope is not None:
+        scope[key] = info
+    return info
+
+
+_SCOPE = threading.local()
+
+
+@contextlib.contextmanager
+def vehicles_read_once() -> Iterator[None]:
+    """Within: :func:`inspect_vehicle` reads each vehicle's files once, not once per call.
+
+    The same arguments get the same :class:`VehicleInfo` as the first call of the block (one
+    set-up of many runs of one vehicle, e.g. a sweep's chunk, flies the files as they were at
+    its start); outside it every call checks the files again. Per thread; nested blocks share
+    the outermost one's answers.
+    """
+    if getattr(_SCOPE, "answers", None) is not None:
+        yield
+        return
+    _SCOPE.answers = {}
+    try:
+        yield
+    finally:
+        _SCOPE.answers = None
 
 
 @functools.lru_cache(maxsize=32)

@@ -58,6 +58,7 @@ class MjcfFiles:
         asset_paths: every asset file named, by base name, where it was looked for.
         sha256: SHA-256 of the model text then every include, depth first (``vehicle.sha256``).
         total_bytes: bytes read.
+        text_paths: the model file and every include read, in the order hashed.
     """
 
     path: Path
@@ -67,6 +68,7 @@ class MjcfFiles:
     asset_paths: dict[str, Path] = field(default_factory=dict)
     sha256: str = ""
     total_bytes: int = 0
+    text_paths: list[Path] = field(default_factory=list)
 
 
 def _parse(blob: bytes, path: Path) -> ET.Element:
@@ -112,6 +114,7 @@ class _Reader:
 
     def walk(self, path: Path, blob: bytes, chain: tuple[Path, ...]) -> None:
         self.hash.update(blob)
+        self.files.text_paths.append(path)
         root = _parse(blob, path)
         for el in root.iter():
             tag = el.tag if isinstance(el.tag, str) else ""

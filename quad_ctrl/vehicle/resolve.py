@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -13,8 +15,9 @@ from quad_ctrl.vehicle.constants import SHIPPED_VEHICLES
 def shipped_vehicles() -> dict[str, Path]:
     """Shipped vehicles by name -> their MJCF (``models/<name>/<name>.xml``)."""
     out = {}
+    root = models_dir()
     for name in SHIPPED_VEHICLES:
-        p = models_dir() / name / f"{name}.xml"
+        p = root / name / f"{name}.xml"
         if p.is_file():
             out[name] = p
     return out
@@ -40,10 +43,12 @@ def resolve_vehicle(
     if model is None:
         model = "quadrotor"
     text = str(model)
+    if text in SHIPPED_VEHICLES and "/" not in text and not text.endswith(".xml"):
+        own = models_dir() / text / f"{text}.xml"  # shipped_vehicles()'s entry, if it is there
+        if own.is_file():
+            scene = own.parent / "scene.xml"
+            return text, scene if scene.is_file() else own
     shipped = shipped_vehicles()
-    if text in shipped and "/" not in text and not text.endswith(".xml"):
-        scene = shipped[text].parent / "scene.xml"
-        return text, scene if scene.is_file() else shipped[text]
     p = Path(text).expanduser()
     if not p.is_absolute() and base_dir is not None:
         p = Path(base_dir) / p
@@ -59,14 +64,49 @@ def resolve_vehicle(
     return str(p), p
 
 
+#: model_sha256's answers: file -> (the stat signature of every file hashed, the hash)
+_SHA: dict[str, tuple[tuple[tuple[int, ...], ...], list[Path], str]] = {}
+#: a file changed less than this long before it was hashed is hashed again next time [ns]
+_RACY_NS = 2_000_000_000
+
+
+def _signature(p: Path) -> tuple[int, ...]:
+    st = os.stat(p)
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
+
+
 def model_sha256(path: Path) -> str:
     """SHA-256 of an MJCF's text: the file, then every file it includes (depth first).
 
-    Read bounded (:func:`quad_ctrl.vehicle.mjcf_files.read_mjcf`, assets not read).
+    Read bounded (:func:`quad_ctrl.vehicle.mjcf_files.read_mjcf`, assets not read). The hash
+    is kept with each file's (device, inode, size, mtime, ctime) and reused while none of them
+    changed; files changed within :data:`_RACY_NS` of being hashed are never reused (a write
+    inside one tick of the file system's coarse clock leaves mtime and ctime as they were), so
+    a reused hash is the hash a fresh read gives.
     """
     from quad_ctrl.vehicle.mjcf_files import read_mjcf
 
-    return read_mjcf(path, assets=False).sha256
+    key = str(Path(path).absolute())
+    hit = _SHA.get(key)
+    if hit is not None:
+        sigs, paths, sha = hit
+        try:
+            if tuple(_signature(p) for p in paths) == sigs:
+                return sha
+        except OSError:
+            pass
+        del _SHA[key]
+    t0 = time.time_ns()
+    files = read_mjcf(path, assets=False)
+    try:
+        sigs = tuple(_signature(p) for p in files.text_paths)
+    except OSError:
+        return files.sha256
+    if all(max(s[3], s[4]) < t0 - _RACY_NS for s in sigs):
+        if len(_SHA) >= 64:
+            _SHA.clear()
+        _SHA[key] = (sigs, list(files.text_paths), files.sha256)
+    return files.sha256
 
 
 @dataclass(frozen=True)

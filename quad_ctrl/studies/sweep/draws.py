@@ -4,19 +4,19 @@ from __future__ import annotations
 
 import copy
 import itertools
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from quad_ctrl.errors import ConfigError, PluginError
 from quad_ctrl.scenario import Scenario, scenario_from_data
-from quad_ctrl.scenario.keypath import set_key
+from quad_ctrl.scenario.keypath import _PART, set_key
 
 if TYPE_CHECKING:
     from quad_ctrl.studies.sweep.schema import Sweep
 
-__all__ = ["PluginFault", "draw", "scenario_for"]
+__all__ = ["PluginFault", "draw", "run_labels", "run_scenarios", "scenario_for"]
 
 
 class PluginFault(str):
@@ -59,9 +59,60 @@ def draw(sweep: Sweep, limit: int | None = None) -> list[dict[str, float]]:
     return out
 
 
+def run_labels(sweep: Sweep) -> set[str] | None:
+    """The controller labels a sweep's runs need, or None for all of the base's.
+
+    The labels it runs (``controllers``) and any a parameter key names
+    (``controllers.<label>.``): the others are neither tuned nor validated per run.
+    """
+    if not sweep.file.controllers:
+        return None
+    named = {p.key.split(".")[1].split("[")[0] for p in sweep.file.parameters
+             if p.key.startswith("controllers.") and p.key.count(".") >= 2}  # fmt: skip
+    return set(sweep.file.controllers) | named
+
+
+def _copy_paths(raw: dict[str, Any], keys: list[str]) -> dict[str, Any]:
+    """``raw`` with every table and list on the way to each key path copied, the rest shared.
+
+    What :func:`scenario_for` then changes (``set_key`` on those paths, the top level) is the
+    copy's own; ``raw`` stays as it was, and the result equals a deep copy with the same
+    changes (the loader never changes its data).
+    """
+    top = dict(raw)
+    for key in keys:
+        node: Any = top
+        for part in key.split("."):
+            m = _PART.fullmatch(part)
+            if m is None or not isinstance(node, dict) or m.group(1) not in node:
+                break
+            name, idx = m.group(1), m.group(2)
+            child = node[name]
+            if isinstance(child, dict | list):
+                child = node[name] = copy.copy(child)
+            if idx is not None:
+                if not isinstance(child, list) or int(idx) >= len(child):
+                    break
+                item = child[int(idx)]
+                if isinstance(item, dict | list):
+                    item = child[int(idx)] = copy.copy(item)
+                child = item
+            node = child
+    return top
+
+
 def scenario_for(sweep: Sweep, params: dict[str, float]) -> Scenario | str:
-    """The base scenario with ``params`` applied, or the validation message if they are invalid."""
-    raw = copy.deepcopy(sweep.base.raw)
+    """The base scenario with ``params`` applied, or the validation message if they are invalid.
+
+    Only the controllers of :func:`run_labels` are kept (a sweep of ``composite`` solves no
+    LQR Riccati equation); what each costs is computed once per distinct input
+    (:mod:`quad_ctrl.scenario.loading`).
+    """
+    raw = _copy_paths(sweep.base.raw, [*params, "initial"])
+    keep = run_labels(sweep)
+    ctrls = raw.get("controllers")
+    if keep is not None and isinstance(ctrls, dict) and keep & set(ctrls):
+        raw["controllers"] = {k: v for k, v in ctrls.items() if k in keep}
     if sweep.file.duration is not None:
         raw["duration"] = sweep.file.duration
     if any(k.startswith("initial.omega_body") for k in params):
@@ -82,3 +133,45 @@ def scenario_for(sweep: Sweep, params: dict[str, float]) -> Scenario | str:
         return PluginFault(str(exc).split(": ", 1)[-1])
     except ConfigError as exc:
         return str(exc).split(": ", 1)[-1]
+
+
+def _model_swept(sweep: Sweep) -> bool:
+    """Whether a swept key changes the compiled model (then each run's model is checked)."""
+    model_tables = ("plant.", "physics.", "rotors.", "sensors.", "vehicle.")
+    return any(p.key.startswith(model_tables) for p in sweep.file.parameters)
+
+
+def run_scenarios(
+    sweep: Sweep, idxs: list[int], params: list[dict[str, float]]
+) -> tuple[list[Scenario], list[int], dict[int, str]]:
+    """The scenarios of runs ``idxs``: (valid scenarios, their run indices, {run: message}).
+
+    Each run's scenario (:func:`scenario_for`), and when a swept key changes the model, what
+    MuJoCo's compiler says of it (:func:`quad_ctrl.sim.dryrun.check_model`: a refusal is an
+    invalid run, not a crash). Everything a chunk computes before the loop; the vehicle's
+    files are read once for all of them (:func:`quad_ctrl.vehicle.inspection.vehicles_read_once`).
+    """
+    from quad_ctrl.plugin_guard import quiet_stdout
+    from quad_ctrl.sim.dryrun import check_model
+    from quad_ctrl.vehicle.inspection import vehicles_read_once
+
+    scenarios: list[Scenario] = []
+    valid: list[int] = []
+    invalid: dict[int, str] = {}
+    compile_each = _model_swept(sweep)
+    # the chunk's runs fly the vehicle files as read at its start; stdout goes to stderr once
+    # for all of them (what each run's plugin code prints does so anyway)
+    with vehicles_read_once(), quiet_stdout():
+        for i in idxs:
+            sc = scenario_for(sweep, params[i])
+            if not isinstance(sc, str) and compile_each:
+                try:
+                    check_model(sc)
+                except ConfigError as exc:
+                    sc = str(exc).split(": ", 1)[-1]
+            if isinstance(sc, str):
+                invalid[i] = sc
+            else:
+                scenarios.append(sc)
+                valid.append(i)
+    return scenarios, valid, invalid

@@ -16,7 +16,6 @@ from quad_ctrl import signals
 from quad_ctrl.batch import run_many
 from quad_ctrl.errors import ConfigError, escape_text
 from quad_ctrl.progress import progress as progress_bar
-from quad_ctrl.scenario import Scenario
 from quad_ctrl.studies.sweep.chunks import (
     _chunk_key,
     _chunk_ok,
@@ -25,7 +24,7 @@ from quad_ctrl.studies.sweep.chunks import (
     _sweep_jobs,
     sweep_identity,
 )
-from quad_ctrl.studies.sweep.draws import PluginFault, draw, scenario_for
+from quad_ctrl.studies.sweep.draws import PluginFault, draw, run_scenarios
 from quad_ctrl.studies.sweep.scheduler import WORKER_POLL_S, WORKER_WAIT_S, WorkerWatch
 from quad_ctrl.studies.sweep.schema import METRICS, Sweep, total_runs
 
@@ -224,12 +223,6 @@ def _meaningful(path: Any, key: str, same: bool, sweep: Sweep, params: list[Any]
     return True
 
 
-def _model_swept(sweep: Sweep) -> bool:
-    """Whether a swept key changes the compiled model (then each run's model is compiled)."""
-    model_tables = ("plant.", "physics.", "rotors.", "sensors.", "vehicle.")
-    return any(p.key.startswith(model_tables) for p in sweep.file.parameters)
-
-
 def _run_chunk(
     sweep: Sweep,
     label: str,
@@ -245,24 +238,7 @@ def _run_chunk(
     ``extra``: further columns of each run's metrics row (:func:`quad_ctrl.batch.outcome_row`)
     besides :data:`METRICS` (``quad-ctrl tune`` stores what its acceptance criteria judge).
     """
-    scenarios: list[Scenario] = []
-    valid: list[int] = []
-    invalid: dict[int, str] = {}
-    compile_each = _model_swept(sweep)
-    for i in idxs:
-        sc = scenario_for(sweep, params[i])
-        if not isinstance(sc, str) and compile_each:
-            from quad_ctrl.sim.dryrun import check_model
-
-            try:
-                check_model(sc)  # MuJoCo's compiler refuses it: an invalid run, not a crash
-            except ConfigError as exc:
-                sc = str(exc).split(": ", 1)[-1]
-        if isinstance(sc, str):
-            invalid[i] = sc
-        else:
-            scenarios.append(sc)
-            valid.append(i)
+    scenarios, valid, invalid = run_scenarios(sweep, idxs, params)
     res = (
         dict(
             zip(
