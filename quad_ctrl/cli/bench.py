@@ -21,6 +21,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         controller=args.controller,
         overrides=args.overrides,
         extras=not args.loop_only,
+        setup_large=args.setup,
     )
     if args.scaling:
         from quad_ctrl.studies.scaling import scaling_table

@@ -225,6 +225,9 @@ def _parser() -> argparse.ArgumentParser:
         help="also the scaling table: vehicle-steps/s at B = 1, 64, 256, 1024, 4096 on the paper "
         "and gust scenarios (0.5 s runs) beside bare batched MuJoCo (several minutes)",
     )
+    b.add_argument(
+        "--setup", action="store_true", help="also setup_s_per_run at 4,096 runs (~15 s more)"
+    )
     for command in sub.choices.values():  # --quiet also after the command name
         command.add_argument(
             "-q", "--quiet", action="store_true", default=argparse.SUPPRESS, help="no progress"
