@@ -13,9 +13,9 @@ The version is ``quad_ctrl.__version__``, the one place it is kept (pyproject.to
 import os as _os
 import sys as _sys
 
-# Headless by default: MuJoCo picks its GL backend when first imported (EGL works without a
-# display, on Mesa's CPU renderer too). A user's own MUJOCO_GL wins.
-_os.environ.setdefault("MUJOCO_GL", "egl")
+# MUJOCO_GL is not set here: EGL loaded beside CUDA torch's triton segfaults (issue 24). What
+# renders selects EGL right before its first renderer (quad_ctrl.headless_gl); a user's own
+# MUJOCO_GL wins.
 
 
 def _launched_as_cli() -> bool:
@@ -64,6 +64,7 @@ _LAZY = {
     "Simulation": "quad_ctrl.sim.runner",
     "run": "quad_ctrl.sim.runner",
     "run_scenario": "quad_ctrl.sim.runner",
+    "run_many": "quad_ctrl.batch",
     "Scenario": "quad_ctrl.scenario",
     "load_scenario": "quad_ctrl.scenario",
     "parse_scenario": "quad_ctrl.scenario",
@@ -118,6 +119,7 @@ __all__ = [
     "load_tune",
     "parse_scenario",
     "run",
+    "run_many",
     "run_scenario",
     "tune",
 ]

@@ -34,39 +34,37 @@ from __future__ import annotations
 
 import collections
 import copy
-import dataclasses
 import os
 from typing import Any
 
 import mujoco
 import numpy as np
-from dm_control.mujoco import Physics
-from dm_control.rl import control
-from dm_control.suite import base
-from dm_control.utils import rewards
 from dm_env import specs
 from numpy.typing import NDArray
 
-from quad_ctrl.resources import MAX_PHYSICS_STEPS
+from quad_ctrl.env_task import (
+    TASK_KEYS,
+    TaskOptions,
+    attitude_reward,
+    check_scenario_argument,
+    check_seed,
+    check_time_limit,
+    draw_episode,
+    episode_scenario,
+)
+from quad_ctrl.headless_gl import dm_control_without_renderer
 from quad_ctrl.rotations import geodesic_angle
 from quad_ctrl.scenario import Scenario, load_scenario
 from quad_ctrl.sim.session import Session
 from quad_ctrl.sim.setup import plant_models
 from quad_ctrl.vehicle.quadmodel import QuadModel
 
+with dm_control_without_renderer():  # quad_ctrl renders through mujoco.Renderer only
+    from dm_control.mujoco import Physics
+    from dm_control.rl import control
+    from dm_control.suite import base
+
 __all__ = ["AttitudeTask", "QuadEnvironment", "QuadPhysics", "check_action", "load"]
-
-
-def _number(name: str, value: Any, *, low: float = 0.0, inf: bool = False, unit: str = "") -> float:
-    """``value`` as a float >= ``low`` (finite unless ``inf``); ValueError naming it."""
-    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, (bool, np.bool_)
-    )
-    v = float(value) if ok else float("nan")
-    if not ok or np.isnan(v) or v < low or (v == float("inf") and not inf):
-        rng = f">= {low:g}{unit}" + (" (inf: none)" if inf else ", finite")
-        raise ValueError(f"{name}: must be a number {rng}, got {value!r}")
-    return v
 
 
 def check_action(action: Any, shape: tuple[int, ...], what: str) -> NDArray[np.float64]:
@@ -137,26 +135,15 @@ class AttitudeTask(base.Task):
         inertia_scale_range: tuple[float, float] = (1.0, 1.0),
         random: Any = None,
     ) -> None:
-        try:
-            lo, hi = (_number("inertia_scale_range", v) for v in inertia_scale_range)
-        except (TypeError, ValueError):
-            lo, hi = 0.0, -1.0
-        if not (0 < lo <= hi < float("inf")):  # refused here, not at the first reset
-            raise ValueError(
-                "inertia_scale_range: must be (low, high) with 0 < low <= high, finite; got "
-                f"{inertia_scale_range!r}"
-            )
-        max_initial_angle = _number("max_initial_angle", max_initial_angle, unit=" rad")
-        if max_initial_angle > np.pi:
-            raise ValueError(
-                f"max_initial_angle: must be at most pi [rad] (a cone about the identity), "
-                f"got {max_initial_angle!r}"
-            )
-        max_initial_rate = _number("max_initial_rate", max_initial_rate, unit=" rad/s")
+        self.options = TaskOptions.checked(
+            max_initial_angle=max_initial_angle,
+            max_initial_rate=max_initial_rate,
+            inertia_scale_range=inertia_scale_range,
+        )
         super().__init__(random=random)
         self.scenario = scenario
-        self.max_initial_angle = max_initial_angle
-        self.max_initial_rate = max_initial_rate
+        self.max_initial_angle = self.options.max_initial_angle
+        self.max_initial_rate = self.options.max_initial_rate
         self.inertia_scale_range = inertia_scale_range
         self.rotors = scenario.file.vehicle.actuation == "rotors"
         self._dist: tuple[np.ndarray, np.ndarray] | None = None
@@ -196,23 +183,16 @@ class AttitudeTask(base.Task):
         m = physics.model.ptr
         if self._plant_inertia is None:
             self._plant_inertia = m.body_inertia[q.body_id].copy()  # the scenario's plant
-        scale = self.random.uniform(*self.inertia_scale_range)
-        m.body_inertia[q.body_id] = self._plant_inertia * scale
+        draw = draw_episode(self.random, self.options)  # (quad_ctrl.env_task: shared draws)
+        m.body_inertia[q.body_id] = self._plant_inertia * draw.inertia_scale
         physics.forget_quad()
         mujoco.mj_setConst(m, physics.data.ptr)  # before the state is set: it uses data as scratch
         with physics.reset_context():
             mujoco.mj_resetDataKeyframe(m, physics.data.ptr, m.key("hover").id)
-            axis = self.random.normal(size=3)
-            axis /= np.linalg.norm(axis)
-            ang = self.random.uniform(0.0, self.max_initial_angle)
-            quat = np.concatenate([[np.cos(ang / 2)], np.sin(ang / 2) * axis])
+            quat = draw.quat0_wxyz
             physics.data.qpos[q.qpos_quat_adr : q.qpos_quat_adr + 4] = quat
-            physics.data.qvel[q.qvel_rot_adr : q.qvel_rot_adr + 3] = self.random.uniform(
-                -self.max_initial_rate, self.max_initial_rate, 3
-            )
-        seed = int(self.random.randint(0, 2**31 - 1))
-        sc = self.scenario
-        episode = dataclasses.replace(sc, file=sc.file.model_copy(update={"seed": seed}))
+            physics.data.qvel[q.qvel_rot_adr : q.qvel_rot_adr + 3] = draw.omega0_body
+        episode = episode_scenario(self.scenario, draw.seed)
         d = physics.data.ptr
         physics.session = Session(
             episode,
@@ -252,19 +232,14 @@ class AttitudeTask(base.Task):
         return collections.OrderedDict(gyro=ses.gyro, quat=ses.quat, accel=ses.accel)
 
     def get_reward(self, physics: QuadPhysics) -> float:
-        """Attitude regulation reward in [0, 1]."""
+        """Attitude regulation reward in [0, 1] (:func:`quad_ctrl.env_task.attitude_reward`)."""
         q = physics.quad()
-        err = physics.attitude_error()
-        w = float(np.linalg.norm(physics.data.qvel[q.qvel_rot_adr : q.qvel_rot_adr + 3]))
-        att = rewards.tolerance(err, bounds=(0.0, 0.05), margin=0.5, sigmoid="gaussian")
-        rate = rewards.tolerance(
-            w, bounds=(0.0, 0.5), margin=10.0, sigmoid="linear", value_at_margin=0.5
-        )
-        return float(att * (0.8 + 0.2 * rate))
+        quat = physics.data.qpos[q.qpos_quat_adr : q.qpos_quat_adr + 4]
+        return float(attitude_reward(quat, physics.data.qvel[q.qvel_rot_adr : q.qvel_rot_adr + 3]))
 
 
 #: the keywords of :class:`AttitudeTask` that :func:`load` passes on
-_TASK_KEYS = ("inertia_scale_range", "max_initial_angle", "max_initial_rate")
+_TASK_KEYS = TASK_KEYS
 
 
 class QuadEnvironment(control.Environment):
@@ -314,28 +289,14 @@ def load(
     Raises:
         ConfigError: the scenario is invalid. ValueError: an argument is out of range.
     """
-    if seed is not None and (
-        isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer))
-    ):
-        raise ValueError(f"seed: must be an int or None, got {seed!r}")
-    if not isinstance(scenario, (str, os.PathLike)) or not str(scenario):
-        raise ValueError(
-            f"scenario: must be a shipped scenario name or a scenario file, got {scenario!r}"
-        )
+    check_seed(seed)
+    check_scenario_argument(scenario)
     unknown = sorted(set(task_kwargs) - set(_TASK_KEYS))
     if unknown:
         raise TypeError(f"unknown argument {unknown[0]!r}; valid: {', '.join(_TASK_KEYS)}")
     sc = load_scenario(scenario)  # a path, or a shipped name (the CLI's rule)
     sf = sc.file
-    if time_limit is not None:
-        time_limit = _number(
-            "time_limit", time_limit, low=sf.control.period, inf=True, unit=" s (a control period)"
-        )
-        if time_limit != float("inf") and time_limit / sf.physics.timestep > MAX_PHYSICS_STEPS:
-            raise ValueError(
-                f"time_limit: {time_limit!r} s is over {MAX_PHYSICS_STEPS:.0e} physics steps of "
-                f"{sf.physics.timestep} s (the cap of a run)"
-            )
+    time_limit = check_time_limit(sf, time_limit)
     # the loop's own model of the plant (it steps rotor lag, delays and noise itself)
     model = copy.copy(plant_models([sc], batched=False)[0][0])
     if sf.vehicle.actuation == "torque" and sf.vehicle.torque_limit is not None:

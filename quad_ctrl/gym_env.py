@@ -21,7 +21,8 @@ the same physics, task, reward, randomisation and time limit.
 * seeding: ``reset(seed=s)`` seeds the task's random state with ``s``, so its episode equals
   the first episode of ``quad_ctrl.env.load(scenario, seed=s)``; ``reset()`` draws the next one.
 * ``render_mode="rgb_array"``: the track camera with the video's overlays (test stand,
-  disturbance arrow, reference axes); needs an OpenGL context (``MUJOCO_GL=egl``).
+  disturbance arrow, reference axes); needs an OpenGL context (EGL, selected at the first
+  render unless ``MUJOCO_GL`` is set: :mod:`quad_ctrl.headless_gl`).
 
 * construction arguments are checked as :func:`quad_ctrl.env.load` checks them (ValueError
   naming the argument and value); ``width``/``height`` are ints 1-4096 [px].
@@ -46,13 +47,62 @@ from dm_env import specs
 from numpy.typing import NDArray
 
 from quad_ctrl.env import check_action, load
+from quad_ctrl.env_task import episode_time
+from quad_ctrl.headless_gl import use_headless_gl
 
-__all__ = ["ENV_ID", "AttitudeEnv"]
+__all__ = ["ENV_ID", "VEC_ENV_ID", "AttitudeEnv", "attitude_spaces", "to_physical"]
 
 #: the id under which :class:`AttitudeEnv` is registered with Gymnasium
 ENV_ID = "quad_ctrl/Attitude-v0"
+#: the id of the vector environment (:class:`quad_ctrl.vector_env.AttitudeVecEnv`)
+VEC_ENV_ID = "quad_ctrl/AttitudeVec-v0"
 #: accelerometer range [m/s^2] (16 g)
 ACCEL_RANGE = 16 * 9.80665
+
+
+def attitude_spaces(omega_max: float, rotors: bool, n: int) -> tuple[spaces.Box, spaces.Dict]:
+    """(action space, observation space) of one vehicle (see the module's description).
+
+    Args:
+        omega_max: the scenario's ``limits.omega_max`` [rad/s] (the gyro's bound is twice it).
+        rotors: rotor thrusts (in [0, 1]) rather than body torques (in [-1, 1]).
+        n: the action's length (3 torques or 4 thrusts).
+    """
+    if rotors:  # thrust = low + a (high - low), a in [0, 1]
+        action = spaces.Box(0.0, 1.0, (n,), dtype=np.float32)
+    else:  # torque = a * limit, a in [-1, 1]
+        action = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
+    w_max = 2.0 * omega_max
+    obs = spaces.Dict(
+        {
+            "gyro": spaces.Box(-w_max, w_max, (3,), dtype=np.float64),
+            "quat": spaces.Box(-1.0, 1.0, (4,), dtype=np.float64),
+            "accel": spaces.Box(-ACCEL_RANGE, ACCEL_RANGE, (3,), dtype=np.float64),
+        }
+    )
+    return action, obs
+
+
+def to_physical(
+    a: NDArray[np.float64], space: spaces.Box, rotors: bool, low: Any, high: Any
+) -> NDArray[np.float64]:
+    """Normalised actions (..., n), clipped into ``space``, in N m (torque) or N (thrust).
+
+    ``low``/``high`` are the actuators' bounds: ``low + a (high - low)`` for rotors, ``a high``
+    for torques.
+    """
+    a = np.clip(a, space.low, space.high)
+    if rotors:
+        return low + a * (high - low)
+    return a * high
+
+
+def clipped_observation(readings: Any, space: spaces.Dict) -> dict[str, NDArray[np.float64]]:
+    """The readings (a mapping of arrays) as float64, clipped into the observation space."""
+    return {
+        k: np.clip(np.asarray(readings[k], dtype=np.float64), sp.low, sp.high)
+        for k, sp in space.spaces.items()
+    }
 
 
 class AttitudeEnv(gymnasium.Env):
@@ -101,18 +151,8 @@ class AttitudeEnv(gymnasium.Env):
         self._low = np.array(spec.minimum, dtype=np.float64)
         self._high = np.array(spec.maximum, dtype=np.float64)
         self.rotors = task.rotors
-        n = spec.shape[0]
-        if self.rotors:  # thrust = low + a (high - low), a in [0, 1]
-            self.action_space = spaces.Box(0.0, 1.0, (n,), dtype=np.float32)
-        else:  # torque = a * limit, a in [-1, 1]
-            self.action_space = spaces.Box(-1.0, 1.0, (n,), dtype=np.float32)
-        w_max = 2.0 * sf.limits.omega_max
-        self.observation_space = spaces.Dict(
-            {
-                "gyro": spaces.Box(-w_max, w_max, (3,), dtype=np.float64),
-                "quat": spaces.Box(-1.0, 1.0, (4,), dtype=np.float64),
-                "accel": spaces.Box(-ACCEL_RANGE, ACCEL_RANGE, (3,), dtype=np.float64),
-            }
+        self.action_space, self.observation_space = attitude_spaces(
+            sf.limits.omega_max, self.rotors, spec.shape[0]
         )
         self.metadata = {**self.metadata, "render_fps": 1.0 / sf.control.period}
         self.render_mode = render_mode
@@ -132,22 +172,17 @@ class AttitudeEnv(gymnasium.Env):
         Args:
             action: a normalised action (clipped into the action space first).
         """
-        space = self.action_space
-        a = np.clip(check_action(action, space.shape, "AttitudeEnv"), space.low, space.high)
-        if self.rotors:
-            return self._low + a * (self._high - self._low)
-        return a * self._high
+        a = check_action(action, self.action_space.shape, "AttitudeEnv")
+        return to_physical(a, self.action_space, self.rotors, self._low, self._high)
 
     def _obs(self, ts: Any) -> dict[str, NDArray[np.float64]]:
-        return {
-            k: np.clip(np.asarray(ts.observation[k], dtype=np.float64), sp.low, sp.high)
-            for k, sp in self.observation_space.spaces.items()
-        }
+        return clipped_observation(ts.observation, self.observation_space)
 
     def _info(self, action_physical: NDArray[np.float64] | None) -> dict[str, Any]:
         physics = self._env.physics
+        h = float(physics.model.opt.timestep)
         info: dict[str, Any] = {
-            "time": float(physics.data.time),
+            "time": float(episode_time(round(float(physics.data.time) / h), h)),
             "attitude_error": physics.attitude_error(),
         }
         if action_physical is not None:
@@ -197,6 +232,7 @@ class AttitudeEnv(gymnasium.Env):
 
         physics = self._env.physics
         if self._renderer is None:
+            use_headless_gl()  # EGL unless the user chose MUJOCO_GL (quad_ctrl.headless_gl)
             model = physics.model.ptr
             configure_scene(model)
             try:
@@ -234,3 +270,5 @@ class AttitudeEnv(gymnasium.Env):
 
 if ENV_ID not in gymnasium.registry:
     gymnasium.register(id=ENV_ID, entry_point="quad_ctrl.gym_env:AttitudeEnv")
+if VEC_ENV_ID not in gymnasium.registry:
+    gymnasium.register(id=VEC_ENV_ID, vector_entry_point="quad_ctrl.vector_env:AttitudeVecEnv")

@@ -26,6 +26,7 @@ from PIL import Image, ImageDraw, ImageFont
 
 from quad_ctrl import signals
 from quad_ctrl.errors import OutputError
+from quad_ctrl.headless_gl import use_headless_gl
 from quad_ctrl.progress import progress as _progress
 from quad_ctrl.rotations import quat_to_matrix
 from quad_ctrl.scenario import Scenario
@@ -242,6 +243,7 @@ def render_frames(
     n = spec.n_frames(sf.duration)
     qa = quad.qpos_quat_adr
     scale = torque_scale(results)
+    use_headless_gl()  # EGL unless the user chose MUJOCO_GL (quad_ctrl.headless_gl)
     try:
         renderer = mujoco.Renderer(model, height=spec.height, width=spec.width)
     except Exception as exc:  # no GL context, or a size beyond the framebuffer

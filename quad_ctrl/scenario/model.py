@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import math
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -117,6 +117,49 @@ class Scenario:
             f"valid: {', '.join(c.label for c in self.controllers)}"
         )
 
+    def replace(self, changes: Mapping[str, Any]) -> Scenario:
+        """A validated variant with each dotted key set to its value, in the given order.
+
+        The keys are the scenario file's (``plant.inertia_scale``, ``plant.inertia_scale[2]``,
+        ``controllers.hinf.a``, ``disturbances[0].scale``): the same key paths, set the same
+        way, as ``--set KEY=VALUE`` and sweep parameters (:mod:`quad_ctrl.scenario.keypath`).
+        The variant is validated like a file, and records the changes after this scenario's
+        own under ``overrides`` (as ``KEY=VALUE``, so a run's ``summary.json`` lists them).
+
+        Example: ``load_scenario("paper").replace({"plant.inertia_scale": 1.2})``.
+
+        Raises:
+            ConfigError: a key that is not a key path or cannot be set (naming the key), or a
+                value the file's validation refuses (naming the key and the value).
+        """
+        import copy
+        import dataclasses
+
+        from quad_ctrl.errors import ConfigError, escape_text
+        from quad_ctrl.scenario.keypath import KEY_PATH, set_key
+        from quad_ctrl.scenario.loading import scenario_from_data
+
+        if not isinstance(changes, Mapping):
+            raise ConfigError(
+                f"{self.source}: replace: give a mapping of key paths to values, e.g. "
+                f"{{'plant.inertia_scale': 1.2}}, got {type(changes).__name__}"
+            )
+        raw = copy.deepcopy(self.raw)
+        texts = []
+        for key, value in changes.items():
+            if not isinstance(key, str) or not KEY_PATH.fullmatch(key):
+                raise ConfigError(
+                    f"{self.source}: replace: key {escape_text(str(key))!r} is not a dotted "
+                    "scenario key (e.g. plant.inertia_scale, controllers.hinf.a)"
+                )
+            plain = _plain(value)
+            set_key(raw, key, plain, src=f"{self.source}: replace {key}")
+            texts.append(f"{key}={_toml_value(plain)}")
+        sc = scenario_from_data(raw, f"{self.source} (with replace)")
+        return dataclasses.replace(
+            sc, source=self.source, text=self.text, overrides=(*self.overrides, *texts)
+        )
+
     def disturbance_tracks(self, t: Any, rng: Any) -> tuple[Any, Any]:
         """The summed disturbance torques at times ``t`` [s]: (body (N, 3), world (N, 3)) [N m].
 
@@ -191,3 +234,31 @@ class Scenario:
         ]
         data["name"] = self.name
         return data
+
+
+def _plain(value: Any) -> Any:
+    """A value as parsed TOML holds it: lists for sequences, Python numbers for numpy's."""
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
+        return _plain(value.tolist())  # a numpy array or scalar
+    return value
+
+
+def _toml_value(value: Any) -> str:
+    """``value`` written as TOML (the VALUE of a recorded ``KEY=VALUE``)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        if math.isfinite(value):
+            return repr(value)
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    if isinstance(value, str):
+        import json
+
+        return json.dumps(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + "}"
+    return repr(value)

@@ -150,7 +150,7 @@ class CBatch:
             self._address = 0
 
     def __del__(self) -> None:
-        if getattr(self, "_address", 0):
+        if getattr(self, "_address", 0) and callable(_delete):  # not at interpreter exit
             self.close()
 
     # -- views ------------------------------------------------------------------------------------
@@ -217,11 +217,13 @@ class CBatch:
         arr = ctypes.cast(ptr, ctypes.POINTER(ctypes.c_double))
         return np.ctypeslib.as_array(arr, shape=(self.nsim, size.value))
 
-    def set_const(self) -> None:
-        """mj_setConst on each simulation's model."""
+    def set_const(self, ids: Sequence[int] | None = None) -> None:
+        """mj_setConst on each simulation's model (``ids``: on those simulations only)."""
         if self._models:
             raise ValueError("mjb_setConst: the batch runs on caller models (set_models)")
-        self.check(_set_const(self.address, 0, 0), "mjb_setConst")
+        ptr, nid, _keep = self._ids(ids)
+        if nid >= 0:
+            self.check(_set_const(self.address, ptr, nid), "mjb_setConst")
 
     def set_models(self, models: Sequence[mujoco.MjModel]) -> None:
         """Run simulation i on ``models[i]`` (kept alive by the batch object).
@@ -242,16 +244,32 @@ class CBatch:
         _set_models(self.address, ctypes.addressof(ptrs))
 
     # -- calls ------------------------------------------------------------------------------------
-    def reset(self, keyframe: int) -> None:
-        """Every simulation to keyframe ``keyframe``, then the forward stages."""
+    def _ids(self, ids: Sequence[int] | None) -> tuple[int, int, object]:
+        """(pointer, count, owner) of a C int array of simulation ids; (0, 0): all of them."""
+        if ids is None:
+            return 0, 0, None
+        sel = [int(k) for k in ids]
+        if any(not 0 <= k < self.nsim for k in sel):
+            raise ValueError(f"simulation ids {sel} are not all in [0, {self.nsim})")
+        arr = (ctypes.c_int * max(len(sel), 1))(*sel)
+        return (ctypes.addressof(arr), len(sel), arr) if sel else (0, -1, arr)
+
+    def reset(self, keyframe: int, ids: Sequence[int] | None = None) -> None:
+        """Every simulation (``ids``: those) to keyframe ``keyframe``, then the forward stages."""
         if not -1 <= keyframe < self.model.nkey:
             raise ValueError(f"mjb_reset: keyframe {keyframe} is not in [-1, {self.model.nkey})")
-        keys = (ctypes.c_int * self.nsim)(*([int(keyframe)] * self.nsim))
-        self.check(_reset(self.address, 0, 0, ctypes.addressof(keys), _STAGE_ACC), "mjb_reset")
+        ptr, nid, _keep = self._ids(ids)
+        if nid < 0:
+            return
+        keys = (ctypes.c_int * self.nsim)(*([int(keyframe)] * self.nsim))  # per sim or per id
+        self.check(_reset(self.address, ptr, nid, ctypes.addressof(keys), _STAGE_ACC), "mjb_reset")
 
-    def forward(self) -> None:
-        """mj_forward on every simulation."""
-        self.check(_forward(self.address, 0, 0, _STAGE_ACC), "mjb_forward")
+    def forward(self, ids: Sequence[int] | None = None) -> None:
+        """mj_forward on every simulation (``ids``: on those only)."""
+        ptr, nid, _keep = self._ids(ids)
+        if nid < 0:
+            return
+        self.check(_forward(self.address, ptr, nid, _STAGE_ACC), "mjb_forward")
 
     def step(self) -> None:
         """One mj_step of every simulation."""

@@ -25,6 +25,7 @@ from quad_ctrl.vehicle.quadmodel import QuadModel
 __all__ = [
     "allocate",
     "assign_slots",
+    "clear_vehicle",
     "configure_outer",
     "configure_vehicle",
     "sensor_age",
@@ -72,14 +73,33 @@ def allocate(g: Any, record: bool) -> None:
     g.cparams = np.zeros((n, np_))
     g.cstate = np.zeros((n, ns))
     g.acc = np.zeros((n, L.AC_LEN))
-    g.acc[:, L.AC_LAST_OUT] = -1.0
-    g.acc[:, L.AC_POS_LAST_OUT] = -1.0
-    g.acc[:, L.AC_ALT_MIN] = np.inf
+    for col, value in _ACC_START:
+        g.acc[:, col] = value
     rows = g.n_max // g.nsub if record else 0
     g.log = np.zeros((n, rows, L.LG_LEN))
     g.status = np.zeros((n, L.ST_LEN), dtype=np.int64)
     g.pos0 = np.zeros((n, 3))
     g.settling = [None] * n  # each vehicle's quad_ctrl.settling.SettlingRule
+
+
+#: the streamed metrics' values before a run's first control step (the others start at zero)
+_ACC_START = ((L.AC_LAST_OUT, -1.0), (L.AC_POS_LAST_OUT, -1.0), (L.AC_ALT_MIN, np.inf))
+
+#: the per-vehicle arrays :func:`allocate` makes (leading axis B), all zero at the start
+_ROWS = ("vi", "vf", "vs", "meas", "sring", "rring", "rng", "falloc", "alloc", "alloc_inv",
+         "faults", "obs", "out", "cparams", "cstate", "acc", "status", "pos0")  # fmt: skip
+
+
+def clear_vehicle(g: Any, k: int) -> None:
+    """Vehicle k's rows of the loop's arrays as :func:`allocate` made them.
+
+    Before :func:`configure_vehicle` runs again for the vehicle: an agent's new episode.
+    """
+    for name in _ROWS:
+        getattr(g, name)[k] = 0
+    for col, value in _ACC_START:
+        g.acc[k, col] = value
+    g.settling[k] = None
 
 
 def track_key(sc: Scenario) -> str:

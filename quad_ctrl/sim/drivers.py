@@ -45,6 +45,7 @@ from quad_ctrl.sim.layout import (
     OK,
     ST_CODE,
     VI_EXTERNAL,
+    VI_I0,
     VI_NSUB,
 )
 from quad_ctrl.sim.mjtrap import trapped_step
@@ -144,23 +145,29 @@ def advance(law: Any, k: int, i: int, resume: bool, t_now: float, a: Any) -> int
 
     ``a`` is the loop's tuple of arrays (see :class:`quad_ctrl.sim.loop.Loop`). Returns OK,
     NEED_COMMAND (a Python law must fill ``out[k]``) or a termination code.
+
+    The vehicle's own step is ``i - vi[k, VI_I0]`` (its episode began at loop step
+    ``VI_I0``, a control step: 0 for a run, later for an agent's autoreset); the windows' origins
+    ``i0``/``row0`` are shifted alike, so the windows are still indexed by the loop's step.
     """
     (qpos, qvel, ctrl, qfrc, xfrc, warn, adr, vi, vf, vs, meas, sring, rring, rng, falloc,
      alloc, alloc_inv, faults, track, i0, ref, row0, obs, out, cparams, cstate, acc, log,
      status, observer) = a  # fmt: skip
+    off = vi[k, VI_I0]
+    ik, i0k, row0k = i - off, i0 - off, row0 - off // vi[k, VI_NSUB]
     if not resume:
         code = pre_step(
-            k, i, t_now, qpos, qvel, warn, adr, vi, vf, vs, meas, sring, rng, falloc, xfrc,
-            ref, row0, obs, out, status,
+            k, ik, t_now, qpos, qvel, warn, adr, vi, vf, vs, meas, sring, rng, falloc, xfrc,
+            ref, row0k, obs, out, status,
         )  # fmt: skip
         if code != OK:
             return code
-        if i % vi[k, VI_NSUB] == 0:
+        if ik % vi[k, VI_NSUB] == 0:
             if vi[k, VI_EXTERNAL] != 0:
                 return NEED_COMMAND
             law(obs[k], cparams[k], cstate[k], out[k])
     return post_step(
-        k, i, qpos, qvel, ctrl, qfrc, xfrc, adr, vi, vf, vs, meas, track, i0, ref, row0, out,
+        k, ik, qpos, qvel, ctrl, qfrc, xfrc, adr, vi, vf, vs, meas, track, i0k, ref, row0k, out,
         obs, alloc, alloc_inv, rring, faults, acc, log, status, observer,
     )  # fmt: skip
 

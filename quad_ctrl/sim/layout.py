@@ -57,7 +57,8 @@ VI_STEP = 13  # streamed step metrics: 0 none, 1 attitude step, 2 position step
 VI_TRACK = 14  # the vehicle's slot of ``track`` (runs with the same disturbances share one)
 VI_REF = 15  # the vehicle's slot of ``ref`` (runs with the same reference share one)
 VI_REF_STEP = 16  # rows of ``ref`` per control step: 1, or 0 when the window is one constant row
-VI_LEN = 17
+VI_I0 = 17  # loop step at which the vehicle's episode began (0 for a run; an agent's autoreset)
+VI_LEN = 18
 
 # --- vf: per-vehicle float configuration -------------------------------------------------------
 VF_H = 0  # physics step [s]

@@ -141,7 +141,14 @@ class _Group:
         poll: Callable[[], None] | None,
         *,
         agent: tuple[mujoco.MjModel, mujoco.MjData] | None = None,
+        agents: bool = False,
     ) -> None:
+        """The group of ``members``; ``agent`` and ``agents`` are the environments' forms.
+
+        ``agent``: a Session's B = 1 model and data. ``agents``: B vehicles commanded from
+        outside (:class:`quad_ctrl.sim.agents.AgentBatch`), always an mjBatch whose plant
+        inertia is per vehicle (expanded) when the vehicles share one base model.
+        """
         mjbinding.probe()  # once per process: the C binding reads what the Python binding wrote
         self.members = members
         self.poll = poll
@@ -156,7 +163,7 @@ class _Group:
             self.principal = [np.array(agent[0].body_inertia[q_a.body_id])]
         else:
             self.models, self.principal, one_base = plant_models(
-                [mem.scenario for mem in members], batched=n > 1
+                [mem.scenario for mem in members], batched=n > 1 or agents
             )
         # the plant's body-frame diagonal (reported): the principal moments when the principal
         # axes are the body axes (every shared base), else the compiled model's own
@@ -175,13 +182,13 @@ class _Group:
         law = members[0].law
         self.law = law
         self.external = law is None
-        if agent is not None:
+        if agent is not None or agents:
             self.has_observer = False
             self.pyctrl = None
         else:
             spec0 = sc0.controller(members[0].label)
             self.has_observer = bool(spec0.cls.has_observer)
-        if agent is not None:
+        if agent is not None or agents:
             pass
         elif self.external and n == 1:  # a numpy controller (a batch: one per shard)
             self.pyctrl: Controller | None = new_controller(spec0, self.period, n)
@@ -193,7 +200,7 @@ class _Group:
             raise PluginCallError(f"in its compiled law: {error_text(exc)}") from exc
         self.shards: list[Shard] | None = None
         m = self.model
-        if n == 1:
+        if n == 1 and not agents:
             self.data = mujoco.MjData(m) if agent is None else agent[1]
             d = self.data
             if agent is None:
@@ -206,7 +213,8 @@ class _Group:
             self.time = np.zeros(1)
         else:
             self.data = None
-            same = one_base and all(np.array_equal(p, self.principal[0]) for p in self.principal)
+            same = not agents and one_base
+            same = same and all(np.array_equal(p, self.principal[0]) for p in self.principal)
             if same:
                 # one plant for all: the batch runs one model, made as a single run's is
                 # (expanded fields are applied before every step and cost more)
@@ -216,7 +224,7 @@ class _Group:
                 self.model, self.models = m, [m] * n
             self.shards = make_shards(self, nthread, same, one_base and not same)
             stage_state(self, self.shards)
-            if self.external:
+            if self.external and not agents:
                 for sh in self.shards:
                     sh.pyctrl = new_controller(spec0, self.period, sh.k1 - sh.k0)
         allocate(self, record)

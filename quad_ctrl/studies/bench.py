@@ -41,6 +41,7 @@ import numpy as np
 
 from quad_ctrl import signals
 from quad_ctrl.errors import ConfigError
+from quad_ctrl.headless_gl import use_headless_gl
 from quad_ctrl.paths import scenarios_dir
 from quad_ctrl.scenario import Scenario, load_scenario, scenario_from_data
 from quad_ctrl.sim import loop as L
@@ -216,6 +217,7 @@ def bench(
         ):
             out.update(part())
             bar.update(1)
+        out.update(_env_figures(scenario_path, repeats))
     return out
 
 
@@ -350,6 +352,7 @@ def _render(
     mujoco.mj_resetDataKeyframe(model, data, 0)
     best_bare, best_ours = 0.0, 0.0
     first = next(iter(results.values()))
+    use_headless_gl()  # EGL unless the user chose MUJOCO_GL (quad_ctrl.headless_gl)
     for _ in range(2):
         with mujoco.Renderer(model, height=height, width=width) as r:
             r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False
@@ -380,3 +383,10 @@ def _render(
         "render_size": [width, height],
         "render_tiles_per_frame": n_tiles,
     }
+
+
+def _env_figures(scenario_path: str, repeats: int) -> dict[str, Any]:
+    """``env_steps_per_s`` and ``vector_env_steps_per_s`` (:mod:`quad_ctrl.studies.env_speed`)."""
+    from quad_ctrl.studies.env_speed import env_figures
+
+    return env_figures(scenario_path, repeats=max(3, repeats // 2))
