@@ -58,7 +58,8 @@ VI_TRACK = 14  # the vehicle's slot of ``track`` (runs with the same disturbance
 VI_REF = 15  # the vehicle's slot of ``ref`` (runs with the same reference share one)
 VI_REF_STEP = 16  # rows of ``ref`` per control step: 1, or 0 when the window is one constant row
 VI_IMU = 17  # 1: the IMU error model (bias random walk, accelerometer bias, scale, misalignment)
-VI_LEN = 18
+VI_I0 = 18  # loop step at which the vehicle's episode began (0 for a run; an agent's autoreset)
+VI_LEN = 19
 
 # --- vf: per-vehicle float configuration -------------------------------------------------------
 VF_H = 0  # physics step [s]
