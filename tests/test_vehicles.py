@@ -285,7 +285,7 @@ def test_four_rotors_needed_and_six_refused(tmp_path):
         build_model("free", vehicle=_user(tmp_path), names={**NAMES, "rotors": ["thrust1"]})
 
 
-def test_crazyflie_wrench_form_is_refused_naming_the_form(tmp_path):
+def test_crazyflie_wrench_form_named_as_rotors_is_refused_naming_the_form(tmp_path):
     cf = tmp_path / "cf2_like.xml"
     cf.write_text("""
 <mujoco>
@@ -300,9 +300,12 @@ def test_crazyflie_wrench_form_is_refused_naming_the_form(tmp_path):
   </actuator>
   <sensor><gyro name="gyro" site="imu"/></sensor>
 </mujoco>""")
+    # the wrench form is read as such (actuation = "wrench", tests/test_wrench.py); named as
+    # four rotors it is refused naming the form and the way to fly it
+    rotors = {"rotors": ["body_thrust", "x_moment", "y_moment", "rotor4"]}
     with pytest.raises(ConfigError, match="'wrench' form of Menagerie's Crazyflie") as exc:
-        build_model("free", vehicle=cf)
-    assert "'micro'" in str(exc.value)
+        build_model("free", vehicle=cf, names=rotors)
+    assert "'micro'" in str(exc.value) and "actuation = 'wrench'" in str(exc.value)
 
 
 def test_unparsable_and_missing_files(tmp_path):

@@ -41,6 +41,9 @@ def _resolve_vehicle(
         info = inspect_vehicle(veh.model, names, base_dir=base, mount=veh.mount)
     except ConfigError as exc:
         raise ConfigError.from_messages([f"{where}: {m}" for m in exc.messages]) from None
+    form_error = _form_error(veh.actuation, info.form)
+    if form_error is not None:
+        raise ConfigError(f"{_where(source, text, ('vehicle', 'actuation'))}: {form_error}")
     plant = top.plant
     if plant.payload_mass_fraction is not None:
         plant = plant.model_copy(update={"payload_mass": plant.payload_mass_fraction * info.mass})
@@ -56,6 +59,23 @@ def _resolve_vehicle(
         )
         rate = rate.model_copy(update={"inertia": tuple(j)})
     return top.model_copy(update={"plant": plant, "rate_loop": rate}), info
+
+
+def _form_error(actuation: str, form: str) -> str | None:
+    """Why ``[vehicle] actuation`` cannot drive a vehicle of this actuator form (None: it can)."""
+    if actuation == "wrench" and form != "wrench":
+        return (
+            "vehicle.actuation = 'wrench' needs a file whose actuators are one body thrust and "
+            "three body moments (gear 0 0 1 0 0 0, 0 0 0 1 0 0, ...); this vehicle has four "
+            "rotors: use actuation = 'rotors'"
+        )
+    if actuation == "rotors" and form == "wrench":
+        return (
+            "vehicle.actuation = 'rotors': this vehicle's actuators are one body thrust and "
+            "three body moments (the wrench form of Menagerie's Crazyflie cf2.xml), not four "
+            "rotors: use actuation = 'wrench'"
+        )
+    return None
 
 
 def _plant_inertia(top: ScenarioFile, vinfo: Any) -> tuple[float, float, float]:

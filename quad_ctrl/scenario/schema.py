@@ -20,6 +20,7 @@ from quad_ctrl.scenario.schema_flight import (
     Reference,
 )
 from quad_ctrl.scenario.schema_vehicle import (
+    ROTOR_KEYS,
     Control,
     Fault,
     Initial,
@@ -184,23 +185,38 @@ class ScenarioFile(_Strict):
                     f"stand the pivot is fixed (mount is {self.vehicle.mount!r})"
                 )
         if self.faults and self.vehicle.actuation != "rotors":
-            raise ValueError("@faults: rotor faults need actuation = 'rotors'")
+            raise ValueError(
+                "@faults: rotor faults need actuation = 'rotors' (actuation is "
+                f"{self.vehicle.actuation!r}"
+                + (
+                    "; a wrench-form vehicle has no rotors)"
+                    if self.vehicle.actuation == "wrench"
+                    else ")"
+                )
+            )
+        if self.vehicle.actuation == "wrench":
+            for key in ROTOR_KEYS:
+                if key in self.rotors.model_fields_set:
+                    raise ValueError(
+                        f"@rotors.{key}: describes rotors (motor lag, command delay, rotor "
+                        f"mixer); actuation = 'wrench' drives a body thrust and three moments "
+                        f"directly (got {getattr(self.rotors, key)!r}): remove it"
+                    )
         for f in self.faults:
             if f.t >= self.duration:
                 raise ValueError(
                     f"@faults: fault at t = {f.t} s is after duration = {self.duration} s"
                 )
-        if self.altitude is not None and (
-            self.vehicle.mount != "free" or self.vehicle.actuation != "rotors"
-        ):
+        if self.altitude is not None and (self.vehicle.mount != "free" or not self.vehicle.mixed):
             raise ValueError(
-                "@altitude: the altitude hold needs mount = 'free' and actuation = 'rotors'"
+                "@altitude: the altitude hold needs mount = 'free' and actuation = 'rotors' "
+                "or 'wrench'"
             )
         flies_position = self.reference.type in POSITION_REFERENCES
-        if flies_position and (self.vehicle.mount != "free" or self.vehicle.actuation != "rotors"):
+        if flies_position and (self.vehicle.mount != "free" or not self.vehicle.mixed):
             raise ValueError(
                 f"@reference.type: {self.reference.type!r} is a position reference; it needs "
-                "mount = 'free' and actuation = 'rotors'"
+                "mount = 'free' and actuation = 'rotors' or 'wrench'"
             )
         if flies_position and self.altitude is not None:
             raise ValueError(
@@ -241,7 +257,7 @@ class ScenarioFile(_Strict):
             )
         if (
             self.vehicle.mount == "free"
-            and self.vehicle.actuation == "rotors"
+            and self.vehicle.mixed
             and self.altitude is None
             and not flies_position
         ):
@@ -249,9 +265,9 @@ class ScenarioFile(_Strict):
                 "@altitude: free flight through rotors with an attitude reference needs an "
                 "[altitude] table (altitude hold)"
             )
-        if self.vehicle.collective_thrust is not None and self.vehicle.actuation != "rotors":
+        if self.vehicle.collective_thrust is not None and not self.vehicle.mixed:
             raise ValueError(
-                "@vehicle.collective_thrust: applies only to actuation = 'rotors' "
+                "@vehicle.collective_thrust: applies only to actuation = 'rotors' or 'wrench' "
                 f"(got {self.vehicle.collective_thrust})"
             )
         return self

@@ -13,6 +13,14 @@ from pydantic import Field, model_validator
 from quad_ctrl.scenario.schema_common import NonNeg, Positive, Vec3, _Strict
 from quad_ctrl.scenario.schema_sensors import NOISE_SENSORS, Sensors  # noqa: F401 (re-exported)
 
+#: the actuations whose command goes through the mixer: a collective thrust and body torque
+#: mapped onto four actuators (the rotors, or a wrench-form file's thrust and three moments)
+MIXER_ACTUATIONS = ("rotors", "wrench")
+
+
+#: ``[rotors]`` keys that describe rotors (refused with ``actuation = "wrench"``)
+ROTOR_KEYS = ("time_constant", "delay", "mixer")
+
 
 class Physics(_Strict):
     """``[physics]``: the MuJoCo integration."""
@@ -73,11 +81,14 @@ class Vehicle(_Strict):
     mount: Literal["stand", "free"] = Field(
         description="'stand': ball joint at the CoM (pure attitude); 'free': free flight"
     )
-    actuation: Literal["torque", "rotors"] = Field(
-        description="'torque': ideal body torque at the CoM; 'rotors': four thrust rotors + mixer"
+    actuation: Literal["torque", "rotors", "wrench"] = Field(
+        description="'torque': ideal body torque at the CoM; 'rotors': four thrust rotors + "
+        "mixer; 'wrench': a file whose actuators are one body thrust and three body moments "
+        "(Menagerie's Crazyflie 2 cf2.xml), each clipped to its ctrlrange"
     )
     collective_thrust: Positive | None = Field(
-        default=None, description="collective thrust for 'rotors' [N]; default: hover m g"
+        default=None,
+        description="collective thrust for 'rotors' and 'wrench' [N]; default: hover m g",
     )
     drag: Literal["vehicle", "mjcf_fluid", "off"] | None = Field(
         default=None,
@@ -101,6 +112,11 @@ class Vehicle(_Strict):
                 "by their thrust range)"
             )
         return self
+
+    @property
+    def mixed(self) -> bool:
+        """The command goes through the mixer (``actuation`` in :data:`MIXER_ACTUATIONS`)."""
+        return self.actuation in MIXER_ACTUATIONS
 
 
 class Plant(_Strict):

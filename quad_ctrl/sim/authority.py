@@ -34,7 +34,7 @@ def authority_report(scenario: Scenario) -> dict[str, Any] | None:
     from quad_ctrl.vehicle.quadmodel import QuadModel
 
     sf = scenario.file
-    if sf.vehicle.actuation != "rotors":
+    if not sf.vehicle.mixed:
         return None
     info = getattr(scenario, "vehicle_info", None)
     model = build_model(

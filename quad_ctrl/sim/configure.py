@@ -138,7 +138,9 @@ def configure_vehicle(g: Any, k: int, mem: Member) -> None:
     vi, vf, vs = g.vi[k], g.vf[k], g.vs[k]
     vi[L.VI_NSUB], vi[L.VI_NSTEPS] = g.nsub, sc.n_steps
     vi[L.VI_ROTORS] = 1 if g.rotors else 0
-    vi[L.VI_MIXER] = 1 if sf.rotors.mixer == "prioritized" else 0
+    # a wrench vehicle's channels are independent: the pseudo-inverse and clip (mixer 0) is
+    # exact, the prioritized mixer's common collective shift assumes rotors
+    vi[L.VI_MIXER] = 1 if sf.rotors.mixer == "prioritized" and not g.wrench else 0
     vi[L.VI_ALT] = 1 if sf.altitude is not None else 0
     vi[L.VI_EST] = {"none": 0, "complementary": 1, "mekf": 2}[sf.sensors.estimator]
     vi[L.VI_SDELAY] = sensor_age(sc)

@@ -166,7 +166,10 @@ class _Group:
         ]
         self.model = self.models[0]
         self.quad = QuadModel.from_model(self.model)
-        self.rotors = sc0.file.vehicle.actuation == "rotors"
+        # the mixer path (rotors, or a wrench-form vehicle's thrust and moments: no lag, delay
+        # or faults, each channel clipped to its range)
+        self.rotors = sc0.file.vehicle.mixed
+        self.wrench = sc0.file.vehicle.actuation == "wrench"
         self.nsub = sc0.n_sub
         self.period = sc0.file.control.period
         self.h = float(self.model.opt.timestep)

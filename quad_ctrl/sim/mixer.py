@@ -1,4 +1,11 @@
-"""Rotor allocation from the compiled model: (collective thrust, body torque) -> rotor thrusts."""
+"""Rotor allocation from the compiled model: (collective thrust, body torque) -> rotor thrusts.
+
+The same allocation drives a wrench-form vehicle (``actuation = "wrench"``,
+:mod:`quad_ctrl.vehicle.wrench`): its four actuators (thrust, moment_x, moment_y, moment_z)
+are the columns of A, per unit ctrl, so f = A^+ [T; tau] is their ctrl and the clip to their
+ctrlranges saturates each channel on its own (A is diagonal when the site is at the CoM: a
+clipped moment does not change the thrust or the other moments).
+"""
 
 from __future__ import annotations
 
@@ -11,6 +18,8 @@ from numpy.typing import ArrayLike, NDArray
 from quad_ctrl.controllers._kernels import mix
 from quad_ctrl.errors import MixerError
 from quad_ctrl.vehicle import ROTORS
+from quad_ctrl.vehicle.constants import WRENCH
+from quad_ctrl.vehicle.quadmodel import _meta
 
 __all__ = ["Mixer", "allocation_matrix"]
 
@@ -58,8 +67,15 @@ class Mixer:
     hi: NDArray[np.float64]
 
     @classmethod
-    def from_model(cls, model: mujoco.MjModel, rotor_names: tuple[str, ...] = ROTORS) -> Mixer:
-        """Build from the compiled model's rotor sites, gears and ctrlranges."""
+    def from_model(cls, model: mujoco.MjModel, rotor_names: tuple[str, ...] | None = None) -> Mixer:
+        """Build from the compiled model's rotor sites, gears and ctrlranges.
+
+        ``rotor_names`` default: ``rotor1..4``, or a wrench-form vehicle's ``thrust``,
+        ``moment_x..z`` (the form built into the model's metadata).
+        """
+        if rotor_names is None:
+            wrench = (_meta(model) or {}).get("form") == "wrench"
+            rotor_names = WRENCH if wrench else ROTORS
         alloc = allocation_matrix(model, rotor_names)
         if np.linalg.matrix_rank(alloc) < 4:
             raise MixerError(

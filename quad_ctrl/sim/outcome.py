@@ -167,7 +167,7 @@ def metrics_from_acc(
         dt: control period [s].
         band: settling band used [rad].
         observer: the law estimates the disturbance (observer_rms is reported).
-        rotors: rotor actuation (saturation figures are reported).
+        rotors: the mixer's actuation (rotors or wrench: saturation figures are reported).
         step: the reference has a step (overshoot and rise time are reported).
         position: a position reference (position tracking figures are reported).
         settling: the run's :class:`quad_ctrl.settling.SettlingRule` (None: from t = 0).
@@ -295,6 +295,6 @@ def group_outcome(g: Any, k: int, wall: float, error: str) -> Outcome:
         plant_inertia=g.inertias[k].copy(),
         controller_inertia=None if mem.inertia is None else mem.inertia.copy(),
         has_observer=g.has_observer,
-        rotors=g.rotors,
+        rotors=g.rotors and not g.wrench,  # per-rotor outputs (f1..f4): rotors only
         wall_time_s=wall,
     )

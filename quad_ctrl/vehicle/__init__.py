@@ -21,8 +21,9 @@ element and the fix: not found or not parsable, no free-floating body, other joi
 rotor actuators, a rotor that is not a site-transmission thrust motor, a ctrlrange allowing
 negative thrust, an allocation of rank < 4 (which rotors carry which yaw sign), missing or
 misnamed elements (the ``[vehicle.names]`` key and the names the file has). Menagerie's
-Crazyflie form (one body thrust and three body moments, ``cf2.xml``) is refused naming the
-form: the testbed's mixer, saturation, motor lag and rotor faults need four rotors.
+Crazyflie form (one body thrust and three body moments, ``cf2.xml``) is read as the wrench
+form (:mod:`~quad_ctrl.vehicle.wrench`, flown with ``actuation = "wrench"``): its actuators are
+named ``thrust``, ``moment_x/y/z`` and stand where the rotors would (``QuadModel.rotor_ids``).
 
 Modules, one job each:
 
@@ -33,6 +34,7 @@ Modules, one job each:
 :mod:`~quad_ctrl.vehicle.mjcf`                     loading and compiling a file; missing assets
 :mod:`~quad_ctrl.vehicle.geometry`                 site frames, allocation, composite inertia
 :mod:`~quad_ctrl.vehicle.checks`                   the refusals: names, body, rotors, rank, sensors
+:mod:`~quad_ctrl.vehicle.wrench`                   the wrench form: thrust and moments, limits
 :mod:`~quad_ctrl.vehicle.checked`                  the first compile of a file, checked and cached
 :mod:`~quad_ctrl.vehicle.build`                    the MjSpec edits and :func:`build_model`
 :mod:`~quad_ctrl.vehicle.quadmodel`                :class:`QuadModel`, :class:`VehicleInfo`

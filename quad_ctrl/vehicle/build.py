@@ -28,6 +28,7 @@ from quad_ctrl.vehicle.constants import (
     ROTORS,
     SENSORS,
     TORQUES,
+    WRENCH,
     Mount,
 )
 from quad_ctrl.vehicle.geometry import _quat2mat
@@ -135,11 +136,19 @@ def _build(
     for key in list(spec.keys):
         spec.delete(key)
     body = spec.body(ck.body)
-    # rename the rotors and sensors to the canonical names (two phases: permutations are fine)
+    # rename the rotors (or the wrench form's actuators) and sensors to the canonical names
+    # (two phases: permutations are fine)
+    canon = WRENCH if ck.form == "wrench" else ROTORS
     for i, n in enumerate(ck.rotor_names):
         spec.actuator(n).name = f"__qc_rotor{i}"
     for i in range(4):
-        spec.actuator(f"__qc_rotor{i}").name = ROTORS[i]
+        spec.actuator(f"__qc_rotor{i}").name = canon[i]
+    for i, (lo, hi, source) in enumerate(ck.wrench_limits):
+        if source != "ctrlrange":  # a moment range from the file's rotor figures
+            act = spec.actuator(canon[i])
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            act.ctrlrange = [lo, hi]
+            added.append(f"ctrlrange [{lo:.4g}, {hi:.4g}] of {canon[i]} ({source})")
     present = {k: v for k, v in ck.sensor_names.items() if v is not None}
     for k, v in present.items():
         spec.sensor(v).name = f"__qc_{k}"
@@ -239,7 +248,11 @@ def _build(
         msg = whole_steps_error(value, h)
         if msg is not None:
             raise ValueError(f"{what}: {msg}")
-    for name in ROTORS:
+    if ck.form == "wrench" and ((rotor_time_constant or 0.0) > 0 or rotor_delay > 0):
+        raise ValueError(
+            f"{ck.path}: a wrench-form vehicle has no rotors: no rotor time constant or delay"
+        )
+    for name in ROTORS if ck.form == "rotors" else ():
         act = spec.actuator(name)
         if rotor_time_constant is not None:
             if rotor_time_constant > 0:
@@ -296,6 +309,11 @@ def _build(
         "warnings": list(ck.warnings),
         "rotor_time_constants_mjcf": list(ck.tau_mjcf),
         "rotor_dyntype_mjcf": ck.dyn_mjcf,
+        **(
+            {"form": "wrench", "wrench_limits": [list(v) for v in ck.wrench_limits]}
+            if ck.form == "wrench"
+            else {}
+        ),
         "com_body": ck.com.tolist(),
         "imu_site": imu_site,
         "imu_pos_body": imu_pos.tolist(),
@@ -318,7 +336,7 @@ def _build(
     key.qpos = qpos.tolist()
     ctrl = np.zeros(m1.nu)
     act_state = np.zeros(m1.na)
-    for i, name in enumerate(ROTORS):
+    for i, name in enumerate(canon):
         a = mujoco.mj_name2id(m1, mujoco.mjtObj.mjOBJ_ACTUATOR, name)
         ctrl[a] = ck.hover_ctrl[i]
         if m1.actuator_dyntype[a] != mujoco.mjtDyn.mjDYN_NONE:

@@ -21,11 +21,20 @@ from quad_ctrl.vehicle.checks import (
     _names,
     _rank_message,
 )
-from quad_ctrl.vehicle.constants import _DYN_NAMES, _SENSOR_KIND, F64, ROTORS, SENSORS, TORQUES
+from quad_ctrl.vehicle.constants import (
+    _DYN_NAMES,
+    _SENSOR_KIND,
+    F64,
+    ROTORS,
+    SENSORS,
+    TORQUES,
+    WRENCH,
+)
 from quad_ctrl.vehicle.geometry import _allocation, _composite, _site_in_body
 from quad_ctrl.vehicle.mjcf import _compile, _drop_missing_assets, _load_spec
 from quad_ctrl.vehicle.quadmodel import VehicleInfo
 from quad_ctrl.vehicle.resolve import _Resolved, model_sha256, resolve_vehicle
+from quad_ctrl.vehicle.wrench import is_wrench_form, wrench_actuators
 
 
 @dataclass(frozen=True)
@@ -46,6 +55,8 @@ class _Checked:
     dyn_mjcf: str
     warnings: tuple[str, ...]
     size: float
+    form: str = "rotors"
+    wrench_limits: tuple[tuple[float, float, str], ...] = ()
 
 
 @functools.lru_cache(maxsize=32)
@@ -60,7 +71,21 @@ def _check_file(label: str, path: Path, sha: str, names_json: str) -> _Checked:
     _check_finite(m, path)
     body = _find_body(spec, m, nm, path)
     bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body)
-    ids = _check_rotors(m, nm, bid, path)
+    # the wrench form (Menagerie's cf2.xml): recognised by the gears when no rotors are named
+    wrench = (
+        "rotors" not in nm["_given"]
+        and mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, ROTORS[0]) < 0
+        and is_wrench_form(m)
+    )
+    limits: tuple[tuple[float, float, str], ...] = ()
+    if wrench:
+        ids, limits = wrench_actuators(m, bid, path)
+        nm["rotors"] = tuple(
+            mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or "" for a in ids
+        )
+    else:
+        ids = _check_rotors(m, nm, bid, path)
+    canon = WRENCH if wrench else ROTORS
     mass, com, _ = _composite(m, bid)
     if mass <= 0:
         raise ConfigError(f"{path}: body {body!r} has no mass")
@@ -72,7 +97,7 @@ def _check_file(label: str, path: Path, sha: str, names_json: str) -> _Checked:
         sid = _check_sensor(m, key, nm[key], bid, nm, path)
         sensors[key] = None if sid is None else nm[key]
     # canonical names must not be taken by other elements of the file
-    mapping = {nm["rotors"][i]: ROTORS[i] for i in range(4)}
+    mapping = {nm["rotors"][i]: canon[i] for i in range(4)}
     for new in mapping.values():
         other = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, new)
         if other >= 0 and (
@@ -80,7 +105,8 @@ def _check_file(label: str, path: Path, sha: str, names_json: str) -> _Checked:
         ):
             raise ConfigError(
                 f"{path}: actuator {new!r} is not one of the rotors ([vehicle.names] rotors = "
-                f"{list(nm['rotors'])}), but the testbed names rotor {new[-1]} so; rename it"
+                f"{list(nm['rotors'])}), but the testbed names "
+                f"{'rotor ' + new[-1] if not wrench else 'a wrench actuator'} so; rename it"
             )
     for key, old in sensors.items():
         other = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, key)
@@ -114,8 +140,11 @@ def _check_file(label: str, path: Path, sha: str, names_json: str) -> _Checked:
     # hover thrusts: least-norm allocation of [m g, 0, 0, 0], within the limits
     g = float(np.linalg.norm(m.opt.gravity))
     f = np.linalg.pinv(alloc) @ np.array([mass * g, 0.0, 0.0, 0.0])
-    lo = np.array([m.actuator_ctrlrange[a, 0] for a in ids])
-    hi = np.array([m.actuator_ctrlrange[a, 1] for a in ids])
+    if wrench:
+        lo, hi = np.array([v[0] for v in limits]), np.array([v[1] for v in limits])
+    else:
+        lo = np.array([m.actuator_ctrlrange[a, 0] for a in ids])
+        hi = np.array([m.actuator_ctrlrange[a, 1] for a in ids])
     if np.any(f > hi + 1e-9):
         warnings.append(
             f"the rotors cannot hover the vehicle: hover needs {np.max(f):.4g} N on a rotor, the "
@@ -144,6 +173,8 @@ def _check_file(label: str, path: Path, sha: str, names_json: str) -> _Checked:
         dyn_mjcf="/".join(sorted(dyns)),
         warnings=tuple(warnings),
         size=size,
+        form="wrench" if wrench else "rotors",
+        wrench_limits=limits,
     )
 
 

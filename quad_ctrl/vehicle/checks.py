@@ -22,6 +22,7 @@ from quad_ctrl.vehicle.constants import (
     NAME_KEYS,
 )
 from quad_ctrl.vehicle.geometry import _in_vehicle, _site_in_body
+from quad_ctrl.vehicle.wrench import is_wrench_form
 
 
 def _names(names: Mapping[str, Any] | None, src: str) -> dict[str, Any]:
@@ -103,18 +104,6 @@ def _find_body(spec: mujoco.MjSpec, m: mujoco.MjModel, nm: dict[str, Any], path:
     return name
 
 
-def _is_wrench_form(m: mujoco.MjModel) -> bool:
-    """One actuator of pure force plus three of pure moment (Menagerie's cf2.xml)."""
-    force = moment = 0
-    for a in range(m.nu):
-        g = np.asarray(m.actuator_gear[a])
-        if np.allclose(g[3:], 0) and np.any(g[:3] != 0):
-            force += 1
-        elif np.allclose(g[:3], 0) and np.any(g[3:] != 0):
-            moment += 1
-    return force == 1 and moment >= 3
-
-
 def _thrust_like(m: mujoco.MjModel) -> list[str]:
     out = []
     for a in range(m.nu):
@@ -132,13 +121,14 @@ def _check_rotors(m: mujoco.MjModel, nm: dict[str, Any], body_id: int, path: Pat
     for i, n in enumerate(names):
         a = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, n)
         if a < 0:
-            if _is_wrench_form(m):
+            if is_wrench_form(m):
                 raise ConfigError(
                     f"{path}: the file drives the body with one body-thrust and three body-moment "
-                    "actuators (the 'wrench' form of Menagerie's Crazyflie cf2.xml), not four "
-                    "rotors: quad_ctrl needs four rotor thrust actuators (its mixer, rotor "
-                    "saturation, motor lag and rotor faults act on rotors); the shipped vehicle "
-                    "'micro' is a Crazyflie 2.x-class quadrotor with four rotors"
+                    "actuators (the 'wrench' form of Menagerie's Crazyflie cf2.xml), not the "
+                    "four rotors [vehicle.names] rotors names: remove [vehicle.names] rotors "
+                    "and fly it with [vehicle] actuation = 'wrench' (no rotor lag, delay or "
+                    "rotor faults), or use the shipped 'micro', a Crazyflie 2.x-class "
+                    "quadrotor with four rotors"
                 )
             thrust = _thrust_like(m)
             hint = f"; the file's actuators: {_list(acts)}" + (

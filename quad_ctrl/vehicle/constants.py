@@ -20,6 +20,17 @@ ROTORS = ("rotor1", "rotor2", "rotor3", "rotor4")
 TORQUES = ("torque_x", "torque_y", "torque_z")
 
 
+#: canonical names of a wrench-form vehicle's four actuators (``actuation = "wrench"``): the
+#: body thrust along body z [N per ctrl] and the moments about body x, y, z [N m per ctrl]
+WRENCH = ("thrust", "moment_x", "moment_y", "moment_z")
+
+
+#: custom numerics of a wrench-form file giving its rotor figures, used for the moment limits
+#: when a moment actuator has no ctrlrange: the arm (CoM to a rotor, X layout) [m] and the
+#: yaw torque per newton of rotor thrust [m]
+WRENCH_FIGURES = ("quad_ctrl_arm", "quad_ctrl_yaw_coefficient")
+
+
 SENSORS = ("gyro", "accel", "quat", "pos", "vel")
 
 

@@ -8,13 +8,15 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from quad_ctrl.vehicle.build import _build
 from quad_ctrl.vehicle.checked import _check_file
-from quad_ctrl.vehicle.constants import SHIPPED_VEHICLES, Mount
+from quad_ctrl.vehicle.constants import SHIPPED_VEHICLES, WRENCH_FIGURES, Mount
 from quad_ctrl.vehicle.quadmodel import QuadModel, VehicleInfo
 from quad_ctrl.vehicle.resolve import _Resolved, model_sha256, resolve_vehicle
+from quad_ctrl.vehicle.wrench import wrench_summary
 
 
 def inspect_vehicle(
@@ -67,6 +69,10 @@ def _inspect(label: str, path: str, names_json: str, sha: str, mount: str) -> Ve
     assert q.thrust_max is not None
     assert q.rotor_pos_body is not None
     arm = float(np.max(np.linalg.norm(q.rotor_pos_body[:, :2] - q.com_body[:2], axis=1)))
+    wrench = q.form == "wrench"
+    if wrench:  # no rotor sites: the arm is the file's own figure, if it states one
+        i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_NUMERIC, WRENCH_FIGURES[0])
+        arm = float(m.numeric_data[m.numeric_adr[i]]) if i >= 0 else 0.0
     return VehicleInfo(
         model=label,
         path=path,
@@ -91,9 +97,11 @@ def _inspect(label: str, path: str, names_json: str, sha: str, mount: str) -> Ve
         added=q.added,
         warnings=ck.warnings,
         shipped=label in SHIPPED_VEHICLES,
-        rotor_layout=_rotor_layout(q, ck.rotor_names),
+        rotor_layout=() if wrench else _rotor_layout(q, ck.rotor_names),
         fluid_density=float(m.opt.density),
         fluid_viscosity=float(m.opt.viscosity),
+        form=q.form,
+        wrench=tuple(wrench_summary(m, q.wrench_limits, ck.rotor_names)) if wrench else (),
     )
 
 

@@ -13,7 +13,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from quad_ctrl.vehicle.constants import _META, F64, ROTORS, TORQUES
+from quad_ctrl.vehicle.constants import _META, F64, ROTORS, TORQUES, WRENCH
 from quad_ctrl.vehicle.geometry import _allocation, _composite, _site_in_body
 
 
@@ -76,6 +76,11 @@ class QuadModel:
         k_flap: rotor flapping moment per airspeed [N m/(m/s)] (None: not stated).
         drag_coefficient: linear drag force per airspeed per body axis (3,) [N/(m/s)]
             (None: not stated).
+        form: ``"rotors"`` (four rotor actuators ``rotor1..4``) or ``"wrench"`` (one body
+            thrust and three body moments, :mod:`quad_ctrl.vehicle.wrench`; ``rotor_ids`` are
+            then the ids of thrust, moment_x..z, the four actuators the mixer drives, their
+            yaw coefficients 0 and their thrust limits those of the thrust channel only).
+        wrench_limits: per wrench actuator (lo, hi, source) in ctrl units (empty for rotors).
     """
 
     model: mujoco.MjModel
@@ -115,6 +120,8 @@ class QuadModel:
     rotor_time_constant: float = 0.0
     k_flap: float | None = None
     drag_coefficient: F64 | None = None
+    form: str = "rotors"
+    wrench_limits: tuple[tuple[float, float, str], ...] = ()
 
     @classmethod
     def from_model(cls, model: mujoco.MjModel) -> QuadModel:
@@ -133,7 +140,10 @@ class QuadModel:
         else:
             raise ValueError("the quadrotor joint must be free or ball")
         mass, com, j_full = _composite(model, bid)
-        rotor_ids = tuple(int(model.actuator(n).id) for n in ROTORS)
+        form = str(meta.get("form", "rotors"))
+        rotor_ids = tuple(
+            int(model.actuator(n).id) for n in (WRENCH if form == "wrench" else ROTORS)
+        )
         pos, axis, yaw, tmin, tmax = [], [], [], [], []
         for a in rotor_ids:
             site = int(model.actuator_trnid[a, 0])
@@ -141,7 +151,7 @@ class QuadModel:
             g = np.asarray(model.actuator_gear[a], dtype=float)
             pos.append(p)
             axis.append(r[:, 2])
-            yaw.append(g[5] / g[2])
+            yaw.append(g[5] / g[2] if form == "rotors" else 0.0)
             lo, hi = (
                 model.actuator_ctrlrange[a] if model.actuator_ctrllimited[a] else (-np.inf, np.inf)
             )
@@ -205,6 +215,10 @@ class QuadModel:
             rotor_time_constant=max(taus_now),
             k_flap=_k_flap(model),
             drag_coefficient=_drag(model),
+            form=form,
+            wrench_limits=tuple(
+                (float(v[0]), float(v[1]), str(v[2])) for v in meta.get("wrench_limits", ())
+            ),
         )
 
     def hover_thrust(self) -> float:
@@ -257,6 +271,8 @@ class VehicleInfo:
             yaw coefficient is a CCW rotor) and the signed yaw coefficient [m].
         fluid_density [kg/m^3], fluid_viscosity [Pa s]: the file's ``<option>`` fluid (used as
             the drag only with ``[vehicle] drag = "mjcf_fluid"``).
+        form: ``"rotors"`` or ``"wrench"`` (:mod:`quad_ctrl.vehicle.wrench`); wrench: per
+            wrench actuator its role, gear, ctrlrange, limit [N or N m] and the limit's source.
     """
 
     model: str
@@ -279,6 +295,8 @@ class VehicleInfo:
     rotor_layout: tuple[dict[str, Any], ...] = ()
     fluid_density: float = 0.0
     fluid_viscosity: float = 0.0
+    form: str = "rotors"
+    wrench: tuple[dict[str, Any], ...] = ()
 
     def __hash__(self) -> int:
         return hash(
@@ -293,11 +311,35 @@ class VehicleInfo:
             "mass": self.mass,
             "inertia": list(self.inertia),
             "added": list(self.added),
-            **({} if self.shipped else {"rotor_layout": [dict(r) for r in self.rotor_layout]}),
+            **(
+                {}
+                if self.shipped or self.form == "wrench"
+                else {"rotor_layout": [dict(r) for r in self.rotor_layout]}
+            ),
+            **(
+                {
+                    "actuation_form": "wrench",
+                    "wrench_actuators": [dict(w) for w in self.wrench],
+                    "torque_authority_hover": list(self.authority_hover),
+                }
+                if self.form == "wrench"
+                else {}
+            ),
         }
 
     def layout_text(self) -> str:
         """The rotor layout as read, one line (printed once for a file not shipped)."""
+        if self.form == "wrench":
+            shown = [
+                f"{w['actuator']} = {w['file_actuator']!r}, limit "
+                f"[{w['limit'][0]:.4g}, {w['limit'][1]:.4g}] {'N' if i == 0 else 'N m'} "
+                f"({w['limit_source']})"
+                for i, w in enumerate(self.wrench)
+            ]
+            return (
+                "wrench form as read (one body thrust and three body moments, no rotors; "
+                f"role = actuator in the file, limit and its source): {'; '.join(shown)}"
+            )
         parts = [
             f"rotor{r['index']} = {r['actuator']!r} at "
             f"({', '.join(f'{v:+.4g}' for v in r['position_body'])}) m, {r['spin']}"
