@@ -46,6 +46,7 @@ from quad_ctrl.env_task import (
     TASK_KEYS,
     TaskOptions,
     attitude_reward,
+    check_actuation,
     check_scenario_argument,
     check_seed,
     check_time_limit,
@@ -296,6 +297,7 @@ def load(
         raise TypeError(f"unknown argument {unknown[0]!r}; valid: {', '.join(_TASK_KEYS)}")
     sc = load_scenario(scenario)  # a path, or a shipped name (the CLI's rule)
     sf = sc.file
+    check_actuation(sf, scenario)
     time_limit = check_time_limit(sf, time_limit)
     # the loop's own model of the plant (it steps rotor lag, delays and noise itself)
     model = copy.copy(plant_models([sc], batched=False)[0][0])

@@ -160,6 +160,19 @@ def check_scenario_argument(scenario: Any) -> None:
         )
 
 
+def check_actuation(sf: Any, scenario: Any) -> None:
+    """ValueError for an actuation the environments' action spaces do not cover.
+
+    Their actions are body torques (``torque``) or rotor thrusts (``rotors``); a ``wrench``
+    vehicle (one body thrust and three moments) would be flown as torques without its thrust.
+    """
+    if sf.vehicle.actuation == "wrench":
+        raise ValueError(
+            f"scenario {scenario}: vehicle.actuation = 'wrench' is not an RL action space here "
+            "(actions are body torques or rotor thrusts); use 'torque' or 'rotors'"
+        )
+
+
 def check_time_limit(sf: Any, time_limit: Any) -> float | None:
     """The episode length [s] (None: the scenario's duration), checked against the file.
 

@@ -45,6 +45,7 @@ from quad_ctrl.env import check_action
 from quad_ctrl.env_task import (
     TaskOptions,
     attitude_reward,
+    check_actuation,
     check_scenario_argument,
     check_time_limit,
     draw_episode,
@@ -120,6 +121,7 @@ class AttitudeVecEnv(VectorEnv):
         self.options = TaskOptions.checked(**task_kwargs)
         sc = load_scenario(scenario)
         sf = sc.file
+        check_actuation(sf, scenario)
         limit = check_time_limit(sf, time_limit)
         self.time_limit = sf.duration if limit is None else limit
         self._step_limit = step_limit(self.time_limit, sf.control.period, sf.physics.timestep)
