@@ -152,7 +152,10 @@ def _case(cmd: str, phase: str, tmp: Path) -> tuple[list[str], object, dict[str,
             "list": ["list", "--json"],
             "validate": ["validate", str(sc)],
             "bench": ["bench", "--repeats", "1", "--duration", "1"],
+            "report": ["report", str(tmp / "rep.toml"), "--out", str(out)],
+            "compare": ["compare", str(tmp / "r"), "--out", str(out)],
         }[cmd]
+        (tmp / "rep.toml").write_text(REPORT.format(sc=sc))
         (tmp / "s.toml").write_text(SWEEP.format(base=PAPER))
         (tmp / "t.toml").write_text(TUNE.format(base=sc))
         return args, 0.25, env
@@ -198,6 +201,11 @@ def _case(cmd: str, phase: str, tmp: Path) -> tuple[list[str], object, dict[str,
         return ["plot", str(tmp / "r"), "--out", str(out)], "o/.*partial*", env
     if cmd == "bench":
         return ["bench", "--repeats", "3", "--duration", "2"], 4.0, env
+    if cmd == "report":  # inside the first group's run folder (its lock is held)
+        (tmp / "rep.toml").write_text(REPORT.format(sc=sc))
+        return ["report", str(tmp / "rep.toml"), "--out", str(out)], "o/runs/*/.quad_ctrl.lock", env
+    if cmd == "compare":
+        return ["compare", str(tmp / "r"), "--out", str(out)], "o/.*partial*", env
     raise AssertionError(f"no case for {cmd} {phase}")
 
 
@@ -211,7 +219,12 @@ PHASES = {
     "list": ["plugin import hanging"],
     "validate": [],
     "bench": ["bench"],
+    "report": ["groups"],
+    "compare": ["figures"],
 }  # fmt: skip
+#: the suite of the report cases: one group (the test scenario), its margins and figures
+REPORT = 'name = "r"\n[[groups]]\nscenarios = ["{sc}"]\n'
+
 CASES = [
     (cmd, phase, sig)
     for cmd in _subcommands()

@@ -18,6 +18,7 @@ The rules, each enforced or applied by one function:
 from __future__ import annotations
 
 import re
+import textwrap
 from collections.abc import Sequence
 from typing import Any
 
@@ -116,6 +117,8 @@ def equal_curves(
 
 #: most lines of equal-curve notes in one legend (the rest are counted)
 MAX_EQUAL_NOTES = 4
+#: characters per line of a legend note (a long group is wrapped, not widened)
+NOTE_WIDTH = 48
 
 
 def equal_groups(labels: Sequence[str], pairs: list[tuple[str, str]]) -> list[list[str]]:
@@ -164,7 +167,8 @@ def note_equal_curves(
     groups = equal_groups(list(curves), pairs)
     for g in groups[:MAX_EQUAL_NOTES]:
         handles.append(Line2D([], [], linestyle="none"))
-        labels.append(f"{' = '.join(g)} (within {EQUAL_TOL:g} of the axis range)")
+        note = f"{' = '.join(g)} (within {EQUAL_TOL:g} of the axis range)"
+        labels.append(textwrap.fill(note, NOTE_WIDTH, break_long_words=False))
     if len(groups) > MAX_EQUAL_NOTES:
         handles.append(Line2D([], [], linestyle="none"))
         labels.append(f"and {len(groups) - MAX_EQUAL_NOTES} more groups of equal curves")
