@@ -129,4 +129,11 @@ METRIC_DEFINITIONS: list[dict[str, str]] = [
         "unit": "s",
         "definition": "position step: 10-90 % rise time of s (= rise_time)",
     },
+    {
+        "name": "touchdown_speed",
+        "unit": "m/s",
+        "definition": "[vehicle] ground only: max(0, -v_z) of the body at the first control step "
+        "whose lowest landing-gear point is at or below the floor (z <= 0), after the first "
+        "step it was more than 0.01 m above it (take-off); absent if no such contact",
+    },
 ]

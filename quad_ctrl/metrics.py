@@ -23,6 +23,7 @@ __all__ = [
     "quat_to_rotvec",
     "rise_time",
     "settling_time_after",
+    "touchdown_speed",
     "tracking_rms_att",
     "tracking_rms_pos",
 ]
@@ -242,10 +243,31 @@ class Metrics:
     position_settling_band: float | None = None
     position_overshoot: float | None = None
     position_rise_time: float | None = None
+    touchdown_speed: float | None = None
 
     def to_json(self) -> dict[str, Any]:
-        """Plain dict (None for missing values)."""
-        return asdict(self)
+        """Plain dict (None for missing values; ``touchdown_speed`` only when measured)."""
+        d = asdict(self)
+        if d["touchdown_speed"] is None:  # ground runs only: earlier outputs stay identical
+            del d["touchdown_speed"]
+        return d
+
+
+def touchdown_speed(gear_low_z: F64, vel_z: F64, clearance: float = 0.01) -> float | None:
+    """Descent speed [m/s] at the first floor contact after take-off (None: no such contact).
+
+    Rows are control steps; ``gear_low_z`` [m] the lowest landing-gear point's height above the
+    floor, ``vel_z`` [m/s] the body's vertical velocity (world). Airborne from the first row
+    with ``gear_low_z > clearance`` [m]; the touchdown is the first later row with
+    ``gear_low_z <= 0``, and the speed there max(0, -vel_z) (:mod:`quad_ctrl.sim.ground`).
+    """
+    up = np.flatnonzero(np.asarray(gear_low_z) > clearance)
+    if up.size == 0:
+        return None
+    down = np.flatnonzero(np.asarray(gear_low_z)[up[0] + 1 :] <= 0.0)
+    if down.size == 0:
+        return None
+    return max(0.0, -float(vel_z[up[0] + 1 + down[0]]))
 
 
 def settling_time_after(t: F64, err: F64, band: float, t_event: float) -> float | None:

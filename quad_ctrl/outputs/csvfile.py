@@ -90,6 +90,10 @@ ROTOR_COLUMNS = {
     "thrust_cmd": "N, collective thrust requested (fixed, or the altitude hold's)",
     "saturated": "-, 1 if the mixer could not meet the request",
 }
+BATTERY_COLUMNS = {
+    "battery_voltage": "V, loaded pack voltage after the step ([battery] only)",
+    "battery_charge": "-, pack state of charge, 0..1 ([battery] only)",
+}
 
 
 def csv_columns(result: RunResult) -> list[str]:
@@ -97,6 +101,8 @@ def csv_columns(result: RunResult) -> list[str]:
     cols = list(CSV_COLUMNS)
     if result.rotor_thrust is not None:
         cols += list(ROTOR_COLUMNS)
+    if getattr(result, "battery_voltage", None) is not None:
+        cols += list(BATTERY_COLUMNS)
     return cols
 
 
@@ -149,6 +155,8 @@ def _csv_text(result: RunResult) -> str:
         tc = result.thrust_collective if result.thrust_collective is not None else np.zeros(n)
         sat = result.saturated if result.saturated is not None else np.zeros(n, dtype=bool)
         after_parts += [result.rotor_thrust, fa, tc[:, None], sat[:, None].astype(float)]
+    if getattr(result, "battery_voltage", None) is not None:
+        after_parts += [result.battery_voltage[:, None], result.battery_charge[:, None]]
     n_after = sum(p.shape[1] for p in after_parts)
     after = np.hstack(after_parts) if n else np.zeros((0, n_after))
     g = "%.12g"

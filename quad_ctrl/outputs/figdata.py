@@ -55,7 +55,7 @@ def _read_checked_csv(path: Path, expected_rows: int | None) -> list[dict[str, s
     given) exactly ``expected_rows`` rows.
     """
     from quad_ctrl.errors import ConfigError, escape_text
-    from quad_ctrl.outputs.csvfile import CSV_COLUMNS, ROTOR_COLUMNS
+    from quad_ctrl.outputs.csvfile import BATTERY_COLUMNS, CSV_COLUMNS, ROTOR_COLUMNS
     from quad_ctrl.resources import read_regular
 
     shown = escape_text(path)
@@ -74,7 +74,8 @@ def _read_checked_csv(path: Path, expected_rows: int | None) -> list[dict[str, s
     header = lines[0].split(",") if lines else []
     plain, rotors = list(CSV_COLUMNS), list(CSV_COLUMNS) + list(ROTOR_COLUMNS)
     old = [c for c in plain if not c.startswith("quat_nom_")]  # before quat_nom_* (0.x)
-    if header not in (plain, rotors, old, old + list(ROTOR_COLUMNS)):
+    batt = rotors + list(BATTERY_COLUMNS)
+    if header not in (plain, rotors, batt, old, old + list(ROTOR_COLUMNS)):
         raise OutputError(f"{shown}: not a quad-ctrl run CSV (unexpected header)")
     n = len(lines) - 1
     if expected_rows is not None and n != expected_rows:

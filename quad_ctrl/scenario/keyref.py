@@ -112,6 +112,13 @@ def _rows(model: type[BaseModel], prefix: str, skip: set[str] = frozenset()) -> 
         if isinstance(tp, type) and issubclass(tp, BaseModel):
             rows.extend(_rows(tp, f"{prefix}{key}."))
             continue
+        inner = [a for a in typing.get_args(tp) if a is not type(None)]
+        optional_table = len(inner) == 1 and isinstance(inner[0], type)
+        if optional_table and issubclass(inner[0], BaseModel):  # an optional table: its keys
+            desc = (info.description or "").replace("|", "/")
+            rows.append(f"| `{prefix}{key}` | table or none |  | none | {desc} |")
+            rows.extend(_rows(inner[0], f"{prefix}{key}."))
+            continue
         desc = (info.description or "").replace("|", "/")
         rows.append(
             f"| `{prefix}{key}` | {_type_name(tp)} | {_bounds(tp, info)} "

@@ -9,9 +9,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from pydantic import Field, model_validator
+from pydantic import Field, SerializerFunctionWrapHandler, model_serializer, model_validator
 
-from quad_ctrl.scenario.schema_common import NonNeg, Positive, _Strict
+from quad_ctrl.scenario.schema_battery import Battery
+from quad_ctrl.scenario.schema_common import NonNeg, Positive, _Strict, omit_defaults
 from quad_ctrl.scenario.schema_flight import (
     POSITION_REFERENCES,
     Altitude,
@@ -86,6 +87,15 @@ class Acceptance(_Strict):
     max_position_rise_time: Positive | None = Field(
         default=None, description="10-90 % position_rise_time limit of a position step [s]"
     )
+    max_touchdown_speed: Positive | None = Field(
+        default=None,
+        description="limit on touchdown_speed, the descent speed at the first floor contact "
+        "after take-off ([vehicle] ground) [m/s]",
+    )
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        return omit_defaults(handler(self), self, ("max_touchdown_speed",))
 
 
 class Limits(_Strict):
@@ -156,6 +166,15 @@ class ScenarioFile(_Strict):
     disturbances: tuple[dict[str, Any], ...] = Field(
         default=(), description="[[disturbances]]: summed; each has 'type', 'frame' and params"
     )
+    battery: Battery | None = Field(
+        default=None,
+        description="[battery]: a LiPo pack whose loaded voltage caps each rotor's thrust "
+        "(actuation = 'rotors'); none: an ideal supply",
+    )
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        return omit_defaults(handler(self), self, ("battery",))
 
     @model_validator(mode="after")
     def _timing(self) -> ScenarioFile:
@@ -185,6 +204,15 @@ class ScenarioFile(_Strict):
                 )
         if self.faults and self.vehicle.actuation != "rotors":
             raise ValueError("@faults: rotor faults need actuation = 'rotors'")
+        if self.battery is not None and self.vehicle.actuation != "rotors":
+            raise ValueError("@battery: the battery feeds rotors: needs actuation = 'rotors'")
+        if self.vehicle.rotor_radius is not None and not (
+            self.vehicle.ground or self.battery is not None
+        ):
+            raise ValueError(
+                "@vehicle.rotor_radius: applies with ground = true or a [battery] (it sets "
+                "the ground effect's and the induced power's rotor size)"
+            )
         for f in self.faults:
             if f.t >= self.duration:
                 raise ValueError(

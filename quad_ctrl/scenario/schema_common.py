@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -13,3 +13,15 @@ Vec3 = tuple[float, float, float]
 
 class _Strict(BaseModel):
     model_config = ConfigDict(strict=True, extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+def omit_defaults(data: dict[str, Any], model: BaseModel, keys: tuple[str, ...]) -> dict[str, Any]:
+    """``data`` (a dump of ``model``) without those of ``keys`` that hold their default.
+
+    Keys added to a table after a release are dumped (``summary.json``'s parsed scenario) only
+    when a scenario sets them: the dump of every earlier scenario stays byte-identical.
+    """
+    fields = type(model).model_fields
+    return {
+        k: v for k, v in data.items() if not (k in keys and getattr(model, k) == fields[k].default)
+    }

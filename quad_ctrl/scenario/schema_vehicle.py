@@ -6,11 +6,11 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, SerializerFunctionWrapHandler, model_serializer, model_validator
 
-from quad_ctrl.scenario.schema_common import NonNeg, Positive, Vec3, _Strict
+from quad_ctrl.scenario.schema_common import NonNeg, Positive, Vec3, _Strict, omit_defaults
 from quad_ctrl.scenario.schema_sensors import NOISE_SENSORS, Sensors  # noqa: F401 (re-exported)
 
 
@@ -93,6 +93,19 @@ class Vehicle(_Strict):
         "is clamped to +-limit; rotors are limited by their thrust range); none: unlimited [N m]",
     )
 
+    ground: bool = Field(
+        default=False,
+        description="free flight with rotors: a floor at z = 0, landing-gear contact and the "
+        "ground effect on each rotor (Cheeseman-Bennett, quad_ctrl.sim.ground); off: no floor, "
+        "no contact",
+    )
+    rotor_radius: Annotated[float, Field(gt=0, le=2)] | None = Field(
+        default=None,
+        description="rotor radius R of the ground effect and the battery's induced power [m]; "
+        "default: the file's custom numeric quad_ctrl_rotor_radius, else the shipped "
+        "vehicle's (its propeller discs)",
+    )
+
     @model_validator(mode="after")
     def _torque_limit_needs_torque(self) -> Vehicle:
         if self.torque_limit is not None and self.actuation != "torque":
@@ -100,7 +113,20 @@ class Vehicle(_Strict):
                 "@vehicle.torque_limit: applies to actuation = 'torque' (rotors are limited "
                 "by their thrust range)"
             )
+        if self.ground and self.mount != "free":
+            raise ValueError(
+                "@vehicle.ground: a floor needs mount = 'free' (the stand holds the vehicle "
+                "at its pivot)"
+            )
+        if self.ground and self.actuation != "rotors":
+            raise ValueError(
+                "@vehicle.ground: the ground effect acts on rotors: needs actuation = 'rotors'"
+            )
         return self
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        return omit_defaults(handler(self), self, ("ground", "rotor_radius"))
 
 
 class Plant(_Strict):

@@ -14,6 +14,8 @@ from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.controllers.jit import kernel, stack_empty, stack_zeros
 from quad_ctrl.sim import layout as L
+from quad_ctrl.sim.battery import battery_step
+from quad_ctrl.sim.ground import ground_effect_factor
 
 __all__ = ["command", "rotors"]
 
@@ -120,13 +122,18 @@ def rotors(
     vs: np.ndarray,
     rring: np.ndarray,
     faults: np.ndarray,
+    qpos: np.ndarray,
+    r: np.ndarray,
 ) -> None:
     """One physics step of the rotors: transport delay, then the exact first-order lag.
 
     The force held over step i is f_i = e f_(i-1) + (1 - e) u_(i-d), e = exp(-h / tau), u the
     mixer's command and d the delay in steps (the lag's exact solution under a held input,
     responding within the step, as MuJoCo's ``actearly`` filter); a fault scales it from its
-    step on. ctrl = f eff / gain.
+    step on; with a floor, the ground effect of the rotor's height (``r`` the body's attitude,
+    :mod:`quad_ctrl.sim.ground`) multiplies it; with a battery the thrust (before the ground
+    effect) is capped at its ceiling and the pack discharged (:mod:`quad_ctrl.sim.battery`).
+    ctrl = f eff ge / gain.
     """
     nr = rring.shape[1]
     for j in range(4):
@@ -139,8 +146,31 @@ def rotors(
         vs[k, L.VS_EFF + int(faults[k, fi, 1])] *= faults[k, fi, 2]
         vs[k, L.VS_FAULT_NEXT] += 1.0
     e = vf[k, L.VF_LAG_E]
+    ground = vi[k, L.VI_GROUND] != 0
+    batt = vi[k, L.VI_BATTERY] != 0
+    scale = 1.0
+    if batt:  # the ceiling of the voltage after the previous step (quad_ctrl.sim.battery)
+        x = vs[k, L.VS_BATT_V] / vf[k, L.VF_BATT_VFULL]
+        scale = x * x
+    drawn = stack_empty(4)
     for j in range(4):
         u = rring[k, src, j]
         f = e * vs[k, L.VS_F_ACT + j] + (1.0 - e) * u
         vs[k, L.VS_F_ACT + j] = f
-        ctrl[k, adr[L.AD_ROTOR + j]] = f * vs[k, L.VS_EFF + j] / vf[k, L.VF_ROTOR_GAIN + j]
+        ge = 1.0
+        if ground:  # the rotor's height above the floor: origin + R r_rotor
+            z = qpos[k, 2]
+            for m in range(3):
+                z += r[2, m] * vf[k, L.VF_ROTOR_POS + 3 * j + m]
+            ge = ground_effect_factor(z, vf[k, L.VF_ROTOR_RADIUS])
+        if batt:  # the motor's thrust out of ground effect, capped; the floor adds to it free
+            fe = f * vs[k, L.VS_EFF + j]
+            drawn[j] = min(fe, vf[k, L.VF_ROTOR_HI + j] * scale)
+            fa = drawn[j] * ge
+            vs[k, L.VS_GE + j] = fa / fe if fe > 0.0 else ge
+            ctrl[k, adr[L.AD_ROTOR + j]] = fa / vf[k, L.VF_ROTOR_GAIN + j]
+        else:
+            vs[k, L.VS_GE + j] = ge
+            ctrl[k, adr[L.AD_ROTOR + j]] = f * vs[k, L.VS_EFF + j] * ge / vf[k, L.VF_ROTOR_GAIN + j]
+    if batt:
+        battery_step(k, vf, vs, drawn, vf[k, L.VF_H])

@@ -18,6 +18,8 @@ from quad_ctrl.disturbances.library import gust_k_flap
 from quad_ctrl.scenario import Scenario
 from quad_ctrl.scenario.schema_vehicle import NOISE_SENSORS
 from quad_ctrl.sim import layout as L
+from quad_ctrl.sim.battery import configure_battery
+from quad_ctrl.sim.ground import configure_ground
 from quad_ctrl.sim.initial import place_free_vehicle
 from quad_ctrl.sim.mekf import MEKF_BIAS0_STD, MEKF_NV2_FLOOR, MEKF_RA_FLOOR, MEKF_RQ_FLOOR
 from quad_ctrl.sim.mixer import Mixer
@@ -223,6 +225,8 @@ def configure_vehicle(g: Any, k: int, mem: Member) -> None:
             vf[L.VF_Z_REF] = origin[2] + (rotations.quat_to_matrix(q0) @ site)[2]  # site's z
     if mem.law is not None:
         g.cparams[k, : mem.law.params.shape[0]] = mem.law.params
+    configure_ground(g, k, m, sc)
+    configure_battery(g, k, m, sc)
     configure_outer(g, k, mem, q0)
 
 

@@ -231,17 +231,17 @@ def post_step(
         )
         if code != L.OK:
             return code
-    if vi[k, L.VI_ROTORS] != 0:
-        rotors(k, i, ctrl, adr, vi, vf, vs, rring, faults)
-    tr = track[vi[k, L.VI_TRACK], i - i0]
-    for j in range(L.TR_FORCE_WORLD + 3):
-        if not math.isfinite(tr[j]):
-            return _fail(status, k, L.DISTURBANCE_NONFINITE, i, j % 3)
     qa = adr[L.AD_QPOS_QUAT]
     va = adr[L.AD_QVEL_ROT]
     b = adr[L.AD_BODY]
     r = stack_empty2(3, 3)
     K.quat_to_mat(qpos[k, qa : qa + 4], r)
+    if vi[k, L.VI_ROTORS] != 0:
+        rotors(k, i, ctrl, adr, vi, vf, vs, rring, faults, qpos, r)
+    tr = track[vi[k, L.VI_TRACK], i - i0]
+    for j in range(L.TR_FORCE_WORLD + 3):
+        if not math.isfinite(tr[j]):
+            return _fail(status, k, L.DISTURBANCE_NONFINITE, i, j % 3)
     drag = stack_zeros(3)
     flap = stack_zeros(3)
     if adr[L.AD_FREE] != 0:

@@ -58,7 +58,9 @@ VI_TRACK = 14  # the vehicle's slot of ``track`` (runs with the same disturbance
 VI_REF = 15  # the vehicle's slot of ``ref`` (runs with the same reference share one)
 VI_REF_STEP = 16  # rows of ``ref`` per control step: 1, or 0 when the window is one constant row
 VI_IMU = 17  # 1: the IMU error model (bias random walk, accelerometer bias, scale, misalignment)
-VI_LEN = 18
+VI_GROUND = 18  # 1: a floor at z = 0: ground effect on each rotor, gear contact ([vehicle] ground)
+VI_BATTERY = 19  # 1: the battery's thrust ceiling and charge ([battery], quad_ctrl.sim.battery)
+VI_LEN = 20
 
 # --- vf: per-vehicle float configuration -------------------------------------------------------
 VF_H = 0  # physics step [s]
@@ -117,7 +119,17 @@ VF_MEKF_RA = 120  # accelerometer direction variance [-]
 VF_MEKF_RQ = 121  # attitude-sensor variance [rad^2]
 VF_MEKF_P0Q = 122  # initial attitude variance [rad^2]
 VF_MEKF_P0B = 123  # initial gyro-bias variance [rad^2/s^2]
-VF_LEN = 124
+VF_ROTOR_RADIUS = 124  # rotor radius R of the ground effect [m] (quad_ctrl.sim.ground)
+VF_ROTOR_POS = 125  # (12) rotor i's site in the body frame, from the body origin [m], row-major
+VF_GEAR_POS = 137  # (12) landing-gear sphere i's centre in the body frame [m], row-major
+VF_GEAR_R = 149  # landing-gear sphere radius [m]
+VF_BATT_K = 150  # 1 / sqrt(2 rho A) of the rotors' induced power [1/sqrt(kg/m)]
+VF_BATT_CELLS = 151  # LiPo cells in series [-]
+VF_BATT_R = 152  # pack internal resistance [ohm]
+VF_BATT_Q = 153  # capacity [A s]
+VF_BATT_EFF = 154  # ideal rotor power / electrical power [-]
+VF_BATT_VFULL = 155  # full-charge open-circuit voltage [V]
+VF_LEN = 156
 
 # --- vs: per-vehicle loop state ---------------------------------------------------------------
 VS_TAU_PREV = 0  # (3) body torque applied over the previous control period (given to the law)
@@ -136,7 +148,12 @@ VS_FLAP_WORLD = 29  # (3) state part of the flapping moment over this step, worl
 VS_GYRO_BIAS = 32  # (3) true gyro bias now (the IMU error model) [rad/s]
 VS_ACCEL_BIAS = 35  # (3) true accelerometer bias now [m/s^2]
 VS_MEKF_P = 38  # (36) MEKF error covariance (dtheta [rad], db [rad/s]), row-major
-VS_LEN = 74
+VS_GE = 74  # (4) applied force / (lagged force x effectiveness) of each rotor over this
+#               physics step [-]: the ground effect and the battery's ceiling (1: neither)
+VS_BATT_V = 78  # battery loaded voltage after the last physics step [V]
+VS_BATT_I = 79  # battery current [A]
+VS_BATT_SOC = 80  # battery state of charge [-]
+VS_LEN = 81
 
 # --- meas: what the controller saw (last control step) ----------------------------------------
 MS_GYRO = 0  # (3) gyro with noise and bias [rad/s]
@@ -207,7 +224,9 @@ AC_T90 = 29  # first 90 % crossing after it [s] (nan: not yet)
 AC_PROG_MAX = 30  # max progress after the step (-inf: none)
 AC_POS_LAST_OUT = 31  # last row at or after the position step with |p - p_ref| > VF_POS_BAND
 AC_ISE_NOM = 32  # sum e_nom^2 dt, e_nom to the reference's nominal attitude [rad^2 s]
-AC_LEN = 33
+AC_AIRBORNE = 33  # 1 once the landing gear has been above the take-off clearance (ground runs)
+AC_TOUCHDOWN = 34  # descent speed at the first floor contact after take-off [m/s] (nan: none)
+AC_LEN = 35
 
 # --- log: one row per control step ------------------------------------------------------------
 LG_T = 0  # time [s]
@@ -220,7 +239,7 @@ LG_TAU = 17  # (3) applied torque over the following physics step [N m]
 LG_D = 20  # (3) true disturbance torque, body frame [N m]
 LG_DHAT = 23  # (3) observer estimate [N m]
 LG_F_CMD = 26  # (4) rotor command [N]
-LG_F_ACT = 30  # (4) rotor force applied over the following physics step [N]
+LG_F_ACT = 30  # (4) rotor force applied over the following physics step [N] (VS_GE in)
 LG_THRUST = 34  # collective requested [N]
 LG_SAT = 35  # mixer saturated (0/1)
 LG_QMEAS = 36  # (4) attitude sensor
@@ -230,7 +249,9 @@ LG_QREF = 47  # (4) attitude reference given to the law
 LG_POS_REF = 51  # (3) position reference, world [m]
 LG_VEL_REF = 54  # (3) velocity reference, world [m/s]
 LG_QNOM = 57  # (4) nominal attitude of the reference (position flight: its flat attitude)
-LG_LEN = 61
+LG_BATT_V = 61  # battery loaded voltage [V] ([battery]; 0 without)
+LG_BATT_Q = 62  # battery state of charge [-]
+LG_LEN = 63
 
 # --- status ------------------------------------------------------------------------------------
 ST_CODE = 0

@@ -60,7 +60,8 @@ class Outcome:
         quat_final_wxyz: (4,) true attitude at the last control step.
         log: (rows, LG_LEN) per-control-step log (layout :mod:`quad_ctrl.sim.layout`), or None.
         plant_inertia: simulated diagonal inertia [kg m^2]; controller_inertia: the law's (or None).
-        has_observer: the law estimates the disturbance; rotors: rotor actuation.
+        has_observer: the law estimates the disturbance; rotors: rotor actuation; battery: a
+            ``[battery]`` (its voltage and charge are in the log).
         wall_time_s: wall-clock time of the group's loop [s].
     """
 
@@ -80,6 +81,7 @@ class Outcome:
     has_observer: bool
     rotors: bool
     wall_time_s: float = 0.0
+    battery: bool = False
 
 
 def ended_before_start(m: Any, termination: str, message: str) -> Outcome:
@@ -159,6 +161,7 @@ def metrics_from_acc(
     position: bool = False,
     settling: Any = None,
     position_step: bool = False,
+    ground: bool = False,
 ) -> Metrics:
     """The run's :class:`~quad_ctrl.metrics.Metrics` from its streamed accumulators ``acc``.
 
@@ -172,6 +175,7 @@ def metrics_from_acc(
         position: a position reference (position tracking figures are reported).
         settling: the run's :class:`quad_ctrl.settling.SettlingRule` (None: from t = 0).
         position_step: the step is a position step (position_* step figures are reported).
+        ground: a floor (``touchdown_speed`` is reported when a touchdown was seen).
     """
     rows = int(acc[L.AC_ROWS])
     sat_t = float(acc[L.AC_SAT_ROWS] * dt) if rotors else None
@@ -218,6 +222,9 @@ def metrics_from_acc(
         position_settling_band=float(settling.position_band) if pos_step else None,
         position_overshoot=overshoot if pos_step else None,
         position_rise_time=rise if pos_step else None,
+        touchdown_speed=float(acc[L.AC_TOUCHDOWN])
+        if ground and math.isfinite(acc[L.AC_TOUCHDOWN])
+        else None,
     )
 
 
@@ -284,6 +291,7 @@ def group_outcome(g: Any, k: int, wall: float, error: str) -> Outcome:
             position=int(g.vi[k, L.VI_POSREF]) != 0,
             settling=g.settling[k],
             position_step=int(g.vi[k, L.VI_STEP]) == 2,
+            ground=int(g.vi[k, L.VI_GROUND]) != 0,
         ),
         peak_error_after=float(acc[L.AC_PEAK_AFTER]),
         altitude_peak_error=float(acc[L.AC_ALT_PEAK]),
@@ -296,5 +304,6 @@ def group_outcome(g: Any, k: int, wall: float, error: str) -> Outcome:
         controller_inertia=None if mem.inertia is None else mem.inertia.copy(),
         has_observer=g.has_observer,
         rotors=g.rotors,
+        battery=int(g.vi[k, L.VI_BATTERY]) != 0,
         wall_time_s=wall,
     )

@@ -14,6 +14,7 @@ from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2
 from quad_ctrl.sim import layout as L
+from quad_ctrl.sim.ground import TAKEOFF_CLEARANCE_M, gear_lowest_z
 
 __all__ = ["record"]
 
@@ -109,7 +110,13 @@ def record(
         for j in range(3):
             s = 0.0
             for m in range(4):
-                s += alloc[k, j + 1, m] * vs[k, L.VS_F_ACT + m] * vs[k, L.VS_EFF + m]
+                # the applied force: faults, the ground effect and the battery ceiling in
+                s += (
+                    alloc[k, j + 1, m]
+                    * vs[k, L.VS_F_ACT + m]
+                    * vs[k, L.VS_EFF + m]
+                    * vs[k, L.VS_GE + m]
+                )
             tau_app[j] = s
     else:
         for j in range(3):
@@ -187,6 +194,13 @@ def record(
     if adr[L.AD_FREE] != 0:
         acc[k, L.AC_ALT_PEAK] = max(acc[k, L.AC_ALT_PEAK], abs(p_site[2] - vf[k, L.VF_Z_REF]))
         acc[k, L.AC_ALT_MIN] = min(acc[k, L.AC_ALT_MIN], p_site[2])
+    if vi[k, L.VI_GROUND] != 0:  # take-off, then the first floor contact (quad_ctrl.sim.ground)
+        low = gear_lowest_z(k, qpos, r, vf)
+        if acc[k, L.AC_AIRBORNE] == 0.0:
+            if low > TAKEOFF_CLEARANCE_M:
+                acc[k, L.AC_AIRBORNE] = 1.0
+        elif math.isnan(acc[k, L.AC_TOUCHDOWN]) and low <= 0.0:
+            acc[k, L.AC_TOUCHDOWN] = max(0.0, -qvel[k, 2])
     if row >= log.shape[1]:
         return
     lr = log[k, row]
@@ -198,7 +212,9 @@ def record(
         lr[L.LG_QREF + j] = qref[j]
         lr[L.LG_QNOM + j] = rf[L.RF_QUAT + j]
         lr[L.LG_F_CMD + j] = vs[k, L.VS_F_CMD + j]
-        lr[L.LG_F_ACT + j] = vs[k, L.VS_F_ACT + j] * vs[k, L.VS_EFF + j]
+        lr[L.LG_F_ACT + j] = vs[k, L.VS_F_ACT + j] * vs[k, L.VS_EFF + j] * vs[k, L.VS_GE + j]
+    lr[L.LG_BATT_V] = vs[k, L.VS_BATT_V]
+    lr[L.LG_BATT_Q] = vs[k, L.VS_BATT_SOC]
     for j in range(3):
         lr[L.LG_OMEGA + j] = qvel[k, va + j]
         lr[L.LG_POS + j] = p_com[j]

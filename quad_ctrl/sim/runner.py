@@ -73,6 +73,8 @@ class RunResult:
         altitude_peak_error: peak |z - z_ref| in free flight [m].
         quat_nom_wxyz: (N, 4) nominal attitude of the reference (position references: the
             flat attitude of the trajectory; attitude references: ``quat_ref_wxyz``).
+        battery_voltage: (N,) loaded pack voltage [V], battery_charge: (N,) state of charge
+            [-] (None without a ``[battery]``).
     """
 
     label: str
@@ -107,6 +109,8 @@ class RunResult:
     peak_error_after: float | None = None
     altitude_peak_error: float | None = None
     quat_nom_wxyz: F64 | None = None
+    battery_voltage: F64 | None = None
+    battery_charge: F64 | None = None
 
     @property
     def completed(self) -> bool:
@@ -177,6 +181,8 @@ def result_from_outcome(o: Outcome) -> RunResult:
         peak_error_after=o.peak_error_after,
         altitude_peak_error=o.altitude_peak_error,
         quat_nom_wxyz=col(L.LG_QNOM, 4),
+        battery_voltage=log[:, L.LG_BATT_V].copy() if o.battery else None,
+        battery_charge=log[:, L.LG_BATT_Q].copy() if o.battery else None,
     )
 
 

@@ -84,6 +84,8 @@ def model_kwargs(sc: Scenario) -> dict[str, Any]:
         kw["inertia"] = sf.plant.inertia
     else:
         kw["inertia_scale"] = sf.plant.scale3()
+    if getattr(sf.vehicle, "ground", False):  # a floor and landing gear (quad_ctrl.vehicle.ground)
+        kw["ground"] = True
     return kw
 
 

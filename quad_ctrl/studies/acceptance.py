@@ -23,6 +23,7 @@ METRIC_CRITERIA = (
     "position_settling_time",
     "position_overshoot",
     "position_rise_time",
+    "touchdown_speed",
 )
 
 

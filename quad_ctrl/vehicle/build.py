@@ -50,6 +50,7 @@ def build_model(
     payload_mass: float = 0.0,
     payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
     fluid: bool = True,
+    ground: bool = False,
 ) -> mujoco.MjModel:
     """Compile a vehicle with the requested mount, plant inertia, rotor dynamics and payload.
 
@@ -77,6 +78,8 @@ def build_model(
         fluid: keep the file's fluid model (``<option density= viscosity=>``); False sets
             both to 0 (``[vehicle] drag`` other than ``"mjcf_fluid"``,
             :mod:`quad_ctrl.vehicle.aero`).
+        ground: add a floor plane at z = 0 and landing-gear spheres, the only geoms that touch
+            (``[vehicle] ground``, free flight; :mod:`quad_ctrl.vehicle.ground`).
 
     Returns:
         The compiled model, canonical names, metadata in custom text ``quad_ctrl``.
@@ -99,6 +102,7 @@ def build_model(
         payload_mass,
         payload_offset,
         fluid,
+        ground,
     )
 
 
@@ -121,6 +125,7 @@ def _build(
     payload_mass: float,
     payload_offset: Any,
     fluid: bool = True,
+    ground: bool = False,
 ) -> mujoco.MjModel:
     if mount not in ("stand", "free"):
         raise ValueError(f"unknown mount {mount!r}; valid: free, stand")
@@ -282,6 +287,15 @@ def _build(
             density=0,
             rgba=[0.9, 0.5, 0.1, 1],
         )
+    if ground:
+        if mount != "free":
+            raise ValueError("ground = true needs the free mount")
+        from quad_ctrl.vehicle.ground import add_floor_and_gear
+
+        xy = np.array([_site_pos(spec, spec.actuator(n).target)[:2] for n in ROTORS])
+        added += add_floor_and_gear(spec, body, xy)
+    else:  # contacts stay off (quad_ctrl.vehicle.ground)
+        spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     meta = {
         "vehicle": ck.label,
         "path": str(ck.path),
