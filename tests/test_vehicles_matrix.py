@@ -36,8 +36,9 @@ PD = ("hinf", "geometric", "lqr")
 #   the step while the vehicle turns and releases it as overshoot (integral zero at 0.2 wn);
 #   the same on every vehicle, as the tuning makes the loops alike.
 # * rotor_fault on the micro, PD laws: the lost rotor's torque exceeds what the PD stiffness
-#   holds within the envelope: the vehicle flips (hinf, lqr: out_of_envelope; geometric ends
-#   the run upside down within the envelope).
+#   holds within the envelope: the vehicle flips (hinf: out_of_envelope; geometric and lqr end
+#   the run upside down, falling: without [vehicle] ground there is no floor since 0.6.0, where
+#   lqr used to strike the scene's floor and spin out of the envelope).
 _PD_FINAL = {c: ["max_final_error"] for c in PD}
 EXPECTED_FAILURES: dict[tuple[str, str], dict[str, list[str]]] = {
     **{("step_reference", v): {"pid": ["max_overshoot"]} for v in VEHICLES},
@@ -57,7 +58,7 @@ EXPECTED_FAILURES: dict[tuple[str, str], dict[str, list[str]]] = {
         "pid": ["max_att_err", "max_final_error"],
     },
 }  # fmt: skip
-DIVERGES = {("rotor_fault", "micro", "hinf"), ("rotor_fault", "micro", "lqr")}
+DIVERGES = {("rotor_fault", "micro", "hinf")}
 
 
 def _outcomes(sc):
