@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 from quad_ctrl.rotations import geodesic_angle, quat_conj, quat_mul, quat_to_matrix, vee_y
 
 __all__ = [
+    "CONDITIONAL_METRICS",
     "AttitudeStepSpec",
     "Metrics",
     "PositionStepSpec",
@@ -29,6 +30,11 @@ __all__ = [
 ]
 
 F64 = NDArray[np.float64]
+
+
+#: metrics that summary.json holds only for runs that measure them (``touchdown_speed``: runs
+#: with a floor, ``[vehicle] ground = true``)
+CONDITIONAL_METRICS = ("touchdown_speed",)
 
 
 @dataclass(frozen=True)
@@ -246,10 +252,11 @@ class Metrics:
     touchdown_speed: float | None = None
 
     def to_json(self) -> dict[str, Any]:
-        """Plain dict (None for missing values; ``touchdown_speed`` only when measured)."""
+        """Plain dict (None for missing values; :data:`CONDITIONAL_METRICS` only when measured)."""
         d = asdict(self)
-        if d["touchdown_speed"] is None:  # ground runs only: earlier outputs stay identical
-            del d["touchdown_speed"]
+        for key in CONDITIONAL_METRICS:  # ground runs only: earlier outputs stay identical
+            if d[key] is None:
+                del d[key]
         return d
 
 

@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from quad_ctrl.cli import main
+from quad_ctrl.metrics import CONDITIONAL_METRICS
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
@@ -286,6 +287,7 @@ def test_list_json_documents_every_metric_summary_json_holds(runs, capsys):
     names = [d["name"] for d in listed]
     assert len(names) == len(set(names))
     for _, m, _ in runs.values():
-        assert set(m) == set(names)  # each summary.json metric has a definition, and no more
+        # each summary.json metric has a definition; only the conditional ones may be absent
+        assert set(m) <= set(names) and set(names) - set(m) <= set(CONDITIONAL_METRICS)
     for d in listed:
         assert d["unit"].strip() and d["definition"].strip(), d
