@@ -132,6 +132,21 @@ def test_unknown_name_lists_the_shipped_ones(capsys):
     assert all(n in err for n in shipped_scenarios()) and "Traceback" not in err
 
 
+@pytest.mark.parametrize("given", ["scenarios/paper.toml", "paper.toml", "elsewhere/paper"])
+def test_a_missing_path_to_a_shipped_scenario_says_how_to_run_it_by_name(given, capsys):
+    # run outside the checkout (the autouse fixture's tmp_path): the path names no file there
+    want = f"{given}: scenario file not found; the shipped scenario `paper` can be run as "
+    with pytest.raises(ConfigError) as info:
+        load_scenario(given)
+    assert str(info.value) == want + "`quad-ctrl run paper`"
+    assert main(["run", given]) == 2
+    err = capsys.readouterr().err
+    assert want in err and "Traceback" not in err
+    with pytest.raises(ConfigError) as info:
+        load_scenario("scenarios/papr.toml")  # no shipped name: no hint
+    assert str(info.value) == "scenarios/papr.toml: scenario file not found"
+
+
 def test_cli_resolver_is_the_shared_one():
     import quad_ctrl.cli as cli
 

@@ -10,6 +10,7 @@ switching them off there would change the trajectory (the conditions are needed)
 from __future__ import annotations
 
 import copy
+import json
 
 import mujoco
 import numpy as np
@@ -190,3 +191,35 @@ def test_configure_engine_only_adds_bits_and_is_idempotent() -> None:
     engine.configure_engine(m)
     assert once & before == before and int(m.opt.disableflags) == once
     assert once == before | engine.automatic_bits(m)
+
+
+@pytest.mark.parametrize("name", ["paper", "takeoff_landing"])
+def test_summary_json_records_the_engine_settings_the_loop_stepped_with(
+    name: str, tmp_path, capsys
+) -> None:
+    from quad_ctrl.cli import main
+
+    out = tmp_path / name
+    rc = main(["run", name, "--out", str(out), "--set", "duration=0.05"])
+    assert rc == (1 if name == "takeoff_landing" else 0)  # 0.05 s: no touchdown, acceptance fails
+    capsys.readouterr()
+    got = json.loads((out / "summary.json").read_text())["engine"]
+    sc = load_scenario(SCENARIOS / f"{name}.toml")
+    m = plant_models([sc], batched=False)[0][0]  # the model a single run steps
+    ground = bool(getattr(sc.file.vehicle, "ground", False))
+    assert got["disabled"] == (
+        ["sensor", "passive"] if ground else ["sensor", "constraint", "passive"]
+    )
+    # the named bits are exactly the stepped model's disableflags, each named once
+    assert len(set(got["disableflags"])) == len(got["disableflags"])
+    assert sum(int(_D.__members__[b]) for b in got["disableflags"]) == int(m.opt.disableflags)
+    assert ("mjDSBL_CONTACT" in got["disableflags"]) is not ground
+    want_int = {"RK4": "mjINT_RK4", "Euler": "mjINT_EULER", "implicit": "mjINT_IMPLICIT",
+                "implicitfast": "mjINT_IMPLICITFAST"}[sc.file.physics.integrator]  # fmt: skip
+    assert got["integrator"] == want_int
+    assert got["timestep_s"] == sc.file.physics.timestep == m.opt.timestep
+    # what "sensor" means for a user's own read of the model: sensordata stays zero
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key("hover").id)
+    mujoco.mj_step(m, d)
+    assert m.nsensordata > 0 and not np.any(d.sensordata)

@@ -47,7 +47,7 @@ PLUGIN_DIR = ROOT / "examples" / "quad_ctrl_example_plugin"
 class _Params(ControllerParams):
     kd: float = 0.05
     nan_after: float = 1e9  # [s] the extra signal turns NaN from this time on
-    bad: str = "none"  # the numpy form's mistake: none, shape, missing, unknown, absent
+    bad: str = "none"  # the numpy form's mistake: none, shape, missing, unknown, absent, ...
 
 
 class NumpyLogged(Controller):
@@ -78,6 +78,10 @@ class NumpyLogged(Controller):
             del extra["tau_norm"]
         elif bad == "unknown":
             extra["s_x"] = np.zeros(n)
+        elif bad == "complex":
+            extra["tau_norm"] = extra["tau_norm"] + 1j
+        elif bad == "text":
+            extra["tau_norm"] = np.full(n, "1.5")
         NumpyLogged.returned.append({k: np.array(v, copy=True) for k, v in extra.items()})
         return Command(torque_body=tau, extra=None if bad == "absent" else extra)
 
@@ -165,7 +169,13 @@ def _csv(result, path):
         ({"extra_signals": ("s x",)}, "extra signal 's x' is not a name"),
         ({"extra_signals": ("1s",)}, "extra signal '1s' is not a name"),
         ({"extra_signals": ("s" * 33,)}, "is not a name"),
-        ({"extra_signals": "s_x"}, "extra_signals must be a tuple of strings"),
+        ({"extra_signals": "s_x"}, "extra_signals must be a sequence (tuple or list) of strings"),
+        ({"extra_signals": {"s_x"}}, "extra_signals must be a sequence (tuple or list) of strings"),
+        (
+            {"extra_signals": ("s_x", "S_x")},
+            "extra signals 's_x' and 'S_x' differ only in case",
+        ),
+        ({"extra_signals": ["ab", "x", "AB"]}, "extra signals 'ab' and 'AB' differ only in case"),
         ({"extra_signals": (3,)}, "extra_signals must hold strings"),
         (
             {"extra_signals": tuple(f"s{i}" for i in range(MAX_EXTRA_SIGNALS + 1))},
@@ -182,6 +192,19 @@ def test_a_bad_declaration_fails_where_the_class_is_defined_naming_it(attrs, fra
     with pytest.raises(ValueError, match="controller class BadLogger: ") as info:
         type("BadLogger", (NumpyLogged,), dict(attrs))
     assert fragment in str(info.value)
+
+
+def test_a_list_declaration_is_accepted_and_kept_as_a_tuple(logged, monkeypatch):
+    # users write lists: the class holds the tuple it means, and the run logs the signals
+    cls = type("ListLogger", (NumpyLogged,), {"extra_signals": ["t_seen", "tau_norm"]})
+    cls.extra_units = ["s", "N m"]  # set after definition: checked again when the run is set up
+    assert cls.extra_signals == ("t_seen", "tau_norm")
+    assert check_extra_signals(cls) == (("t_seen", "tau_norm"), ("s", "N m"))
+    monkeypatch.setitem(CONTROLLERS._items, "test_list_logged", cls)
+    monkeypatch.setitem(CONTROLLERS._origin, "test_list_logged", "tests")
+    r = run(_scenario("test_list_logged", duration=0.02), "c")
+    assert r.completed and r.extra_units == {"t_seen": "s", "tau_norm": "N m"}
+    assert r.extra["t_seen"].tobytes() == r.t.tobytes()
 
 
 def test_extra_columns_cannot_clash_with_fixed_columns_or_entities():
@@ -243,6 +266,9 @@ def test_a_controller_without_extras_writes_the_csv_it_always_did(tmp_path):
         ("missing", "did not return its extra signal 'tau_norm' in Command.extra"),
         ("unknown", "returned extra signal 's_x', not one of extra_signals"),
         ("absent", "returned no Command.extra; the class declares extra_signals"),
+        # the imaginary part is never dropped in silence (numpy's cast would only warn)
+        ("complex", "returned extra signal 'tau_norm' of dtype complex128, expected real numbers"),
+        ("text", "returned extra signal 'tau_norm' of dtype <U3, expected real numbers"),
     ],
 )
 def test_a_wrong_return_ends_the_run_naming_the_controller_and_the_signal(logged, bad, fragment):
@@ -474,7 +500,7 @@ class P(ControllerParams):
 
 class Twice(Controller):
     Params = P
-    extra_signals: ClassVar[tuple] = ("s_x", "s_x")
+    extra_signals: ClassVar[tuple] = NAMES
     def reset(self):
         pass
     def compute(self, obs):
@@ -482,11 +508,18 @@ class Twice(Controller):
 """
 
 
+@pytest.mark.parametrize(
+    ("names", "fragment"),
+    [
+        (("s_x", "s_x"), "extra signal 's_x' is declared twice"),
+        (("s_x", "S_x"), "extra signals 's_x' and 'S_x' differ only in case"),
+    ],
+)
 @pytest.mark.slow
-def test_a_bad_declaration_in_an_installed_plugin_is_exit_2_naming_it(tmp_path):
+def test_a_bad_declaration_in_an_installed_plugin_is_exit_2_naming_it(tmp_path, names, fragment):
     site = tmp_path / "site"
     site.mkdir()
-    (site / "twice_plugin.py").write_text(BAD_PLUGIN)
+    (site / "twice_plugin.py").write_text(BAD_PLUGIN.replace("NAMES", repr(names)))
     dist = site / "twice_plugin-0.1.dist-info"
     dist.mkdir()
     (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: twice-plugin\nVersion: 0.1\n")
@@ -501,4 +534,4 @@ def test_a_bad_declaration_in_an_installed_plugin_is_exit_2_naming_it(tmp_path):
     )  # fmt: skip
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert "controllers.tw: controller plugin 'twice'" in r.stderr
-    assert "controller class Twice: extra signal 's_x' is declared twice" in r.stderr
+    assert f"controller class Twice: {fragment}" in r.stderr

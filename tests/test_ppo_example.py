@@ -126,10 +126,10 @@ def test_evaluation_equals_an_independent_loop_over_the_single_environment():
 def test_sb3_adapter_autoresets_as_sb3_expects_and_replays_the_single_environment():
     pytest.importorskip("stable_baselines3", reason=INSTALL)
     gym_env = pytest.importorskip("quad_ctrl.gym_env")
-    train = load_module("train_ppo")
+    sb3 = load_module("sb3_ppo")
     ev = load_module("evaluation")
     n, steps = 2, 3
-    venv = train.SB3AttitudeVecEnv(ev.make_env(n, "paper", time_limit=steps * 0.001))
+    venv = sb3.SB3AttitudeVecEnv(ev.make_env(n, "paper", time_limit=steps * 0.001))
     assert venv.observation_space.shape == (10,) and venv.action_space.shape == (3,)
     assert venv.seed(7) == [7, 8]
     obs0 = venv.reset()
@@ -151,6 +151,72 @@ def test_sb3_adapter_autoresets_as_sb3_expects_and_replays_the_single_environmen
         nxt, _ = single.reset()
         assert np.array_equal(obs[k], ev.flatten({n_: v[None] for n_, v in nxt.items()})[0])
         single.close()
+
+
+@pytest.fixture
+def no_sb3(monkeypatch):
+    """stable-baselines3 and torch absent for one test (an import of either fails), installed
+    or not; train_ppo.py loaded under that absence."""
+    for name in ("torch", "stable_baselines3"):
+        monkeypatch.setitem(sys.modules, name, None)  # None: "import NAME" raises ImportError
+    monkeypatch.delitem(sys.modules, "sb3_ppo", raising=False)  # imported afresh, failing
+    return load_module("train_ppo")
+
+
+# the sizes stable-baselines3's PPO.__init__ asserts on (batch_size > 1, n_steps * n_envs > 1)
+# or warns about (n_steps * n_envs not a multiple of batch_size); the defaults: 128 x 32 / 512
+@pytest.mark.parametrize(
+    ("flags", "fragment"),
+    [
+        (["--batch-size", "1"], "argument --batch-size: must be at least 2"),
+        (["--n-envs", "1", "--n-steps", "1"], "--n-steps x --n-envs (the rollout) must be at least 2"),
+        (["--n-envs", "1", "--n-steps", "1", "--batch-size", "2"], "got 1 x 1"),
+        (["--n-envs", "4", "--n-steps", "8"], "must be at most the rollout --n-steps x --n-envs = 8 x 4 = 32"),
+        (["--batch-size", "500"], "must divide the rollout --n-steps x --n-envs = 128 x 32 = 4096"),
+        (["--batch-size", "500"], "a truncated minibatch of 96), got 500"),
+    ],
+)  # fmt: skip
+def test_ppo_sizes_sb3_refuses_exit_2_before_any_folder_without_sb3(no_sb3, flags, fragment,
+                                                                     tmp_path, capsys):  # fmt: skip
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as info:
+        no_sb3.main([*flags, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and fragment in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_ppo_sizes_sb3_accepts_pass_the_flag_checks(no_sb3, tmp_path):
+    ok = no_sb3.parse(["--n-envs", "1", "--n-steps", "2", "--batch-size", "2", "--out",
+                       str(tmp_path / "o")])  # fmt: skip
+    assert (ok.n_envs * ok.n_steps, ok.batch_size) == (2, 2)  # the smallest PPO takes
+    default = no_sb3.parse(["--out", str(tmp_path / "o")])
+    assert (default.n_steps * default.n_envs) % default.batch_size == 0
+
+
+def test_help_needs_no_sb3_and_a_run_without_it_exits_2_saying_what_to_install(
+    no_sb3, tmp_path, capsys
+):
+    with pytest.raises(SystemExit) as info:
+        no_sb3.parse(["--help"])
+    assert info.value.code == 0 and "--batch-size" in capsys.readouterr().out
+    out = tmp_path / "out"
+    assert no_sb3.main(["--timesteps", "10", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("train_ppo.py: error: torch is not installed: install torch's CPU")
+    assert 'pip install -c examples/rl/requirements.txt -e ".[rl-train]"' in err
+    assert not out.exists()  # nothing made
+
+
+@pytest.mark.parametrize("force", [False, True])
+def test_an_out_that_is_a_file_is_refused_as_a_file(no_sb3, tmp_path, capsys, force):
+    path = tmp_path / "results.txt"
+    path.write_text("x")
+    with pytest.raises(SystemExit) as info:
+        no_sb3.parse(["--out", str(path)] + ["--force"] * force)
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and f"argument --out: {path} is a file, not a folder" in err
+    assert path.read_text() == "x"
 
 
 def run_script(*args, cwd):

@@ -26,88 +26,13 @@ import json
 import math
 import os
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-try:
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
-except ImportError as exc:  # depends on the installation
-    sys.stderr.write(
-        f"train_ppo.py: error: {exc.name or 'stable-baselines3'} is not installed: install "
-        "torch's CPU build, then the rl-train extra (examples/rl/README.md):\n"
-        "  pip install torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu\n"
-        '  pip install -c examples/rl/requirements.txt -e ".[rl-train]"\n'
-    )
-    raise SystemExit(2) from None
-from gymnasium import spaces
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from evaluation import EVAL_SEED, OBS_KEYS, evaluate, flatten, hinf_policy, make_env
+from evaluation import EVAL_SEED, evaluate, hinf_policy, make_env
 
 from quad_ctrl.vector_env import AttitudeVecEnv
-
-
-class SB3AttitudeVecEnv(VecEnv):
-    """stable-baselines3's ``VecEnv`` over an :class:`AttitudeVecEnv` with ``SAME_STEP`` autoreset.
-
-    Observations are flattened (:func:`evaluation.flatten`, float32 (B, 10)); the step that
-    ends an episode returns the next episode's first observation, the ended one's last in
-    ``infos[k]["terminal_observation"]``, with ``infos[k]["TimeLimit.truncated"]`` True on a
-    time-limit end (SB3 then bootstraps the value), as SB3's own vector environments do.
-    ``seed(s)`` (``PPO(seed=s)`` calls it) makes the next reset seed vehicle k with ``s + k``.
-    """
-
-    def __init__(self, env: AttitudeVecEnv) -> None:
-        if env.autoreset_mode.value != "SameStep":
-            raise ValueError("SB3AttitudeVecEnv needs autoreset_mode='SameStep' (SB3's autoreset)")
-        self.env = env
-        sub = env.single_observation_space.spaces
-        low = np.concatenate([sub[k].low for k in OBS_KEYS]).astype(np.float32)
-        high = np.concatenate([sub[k].high for k in OBS_KEYS]).astype(np.float32)
-        super().__init__(env.num_envs, spaces.Box(low, high), env.single_action_space)
-        self._actions = np.zeros(self.action_space.shape, np.float32)
-
-    def reset(self) -> np.ndarray:
-        seed = None if self._seeds[0] is None else [int(s) for s in self._seeds]  # type: ignore[arg-type]
-        obs, _ = self.env.reset(seed=seed)
-        self._reset_seeds()
-        self.reset_infos = [{} for _ in range(self.num_envs)]
-        return flatten(obs)
-
-    def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions, dtype=np.float32)
-
-    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
-        obs, reward, terminated, truncated, info = self.env.step(self._actions)
-        done = terminated | truncated
-        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
-        for k in np.flatnonzero(done):
-            last = info["final_obs"][k]
-            infos[k]["terminal_observation"] = flatten({n: v[None] for n, v in last.items()})[0]
-            infos[k]["TimeLimit.truncated"] = bool(truncated[k])  # the time limit wins
-        return flatten(obs), reward.astype(np.float32), done, infos
-
-    def close(self) -> None:
-        self.env.close()
-
-    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-        # one environment steps every vehicle: its attributes are every vehicle's
-        value = None if attr_name == "render_mode" else getattr(self.env, attr_name)
-        return [value] * len(list(self._get_indices(indices)))
-
-    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-        raise AttributeError(f"{type(self).__name__}: attributes are not set per vehicle")
-
-    def env_method(self, method_name: str, *args: Any, indices: Any = None, **kw: Any) -> list[Any]:
-        raise AttributeError(f"{type(self).__name__}: methods are not called per vehicle")
-
-    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
-        return [False] * len(list(self._get_indices(indices)))
 
 
 def task_env(args: argparse.Namespace, num_envs: int) -> AttitudeVecEnv:
@@ -120,51 +45,6 @@ def task_env(args: argparse.Namespace, num_envs: int) -> AttitudeVecEnv:
         max_rate=args.max_rate,
         nthread=args.nthread,
     )
-
-
-def train(args: argparse.Namespace, seed: int) -> tuple[PPO, VecNormalize, float]:
-    """PPO trained from ``seed``: (model, its stats, wall [s]).
-
-    PPO trains whole rollouts (``n_envs * n_steps`` env steps each), so ``model.num_timesteps``
-    is ``args.timesteps`` rounded up to a whole rollout.
-    """
-    venv = VecNormalize(
-        VecMonitor(SB3AttitudeVecEnv(task_env(args, args.n_envs))),
-        norm_obs=True,
-        norm_reward=False,
-        gamma=args.gamma,
-    )
-    model = PPO(
-        "MlpPolicy",
-        venv,
-        n_steps=args.n_steps,
-        batch_size=args.batch_size,
-        n_epochs=args.n_epochs,
-        gamma=args.gamma,
-        learning_rate=args.learning_rate,
-        policy_kwargs={"log_std_init": args.log_std_init},
-        seed=seed,
-        device="cpu",
-        verbose=args.verbose,
-    )
-    t0 = time.perf_counter()
-    model.learn(total_timesteps=args.timesteps, progress_bar=False)
-    wall = time.perf_counter() - t0
-    model.save(args.out / f"ppo_seed{seed}.zip")
-    venv.save(str(args.out / f"vecnormalize_seed{seed}.pkl"))
-    venv.training = False
-    venv.close()
-    return model, venv, wall
-
-
-def ppo_policy(model: PPO, norm: VecNormalize) -> Any:
-    """The learned policy, deterministic, on observations normalised by the training stats."""
-
-    def act(obs: dict[str, np.ndarray]) -> np.ndarray:
-        action, _ = model.predict(norm.normalize_obs(flatten(obs)), deterministic=True)
-        return np.asarray(action, dtype=np.float32)
-
-    return act
 
 
 def _number(kind: type, low: float, text: str) -> Any:
@@ -216,9 +96,63 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         p.error(f"argument --log-std-init: must be finite, got {args.log_std_init!r}")
     if len(set(args.seeds)) != len(args.seeds):
         p.error(f"argument --seeds: a seed is repeated in {args.seeds}")
-    if args.out.exists() and not args.force and (not args.out.is_dir() or any(args.out.iterdir())):
+    _check_ppo_sizes(p, args)
+    if args.out.exists() and not args.out.is_dir():
+        p.error(f"argument --out: {args.out} is a file, not a folder")
+    if args.out.exists() and not args.force and any(args.out.iterdir()):
         p.error(f"argument --out: {args.out} exists and is not empty (--force writes into it)")
     return args
+
+
+def _check_ppo_sizes(p: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """Refuse the minibatch and rollout sizes stable-baselines3's PPO asserts on or warns about.
+
+    ``PPO.__init__`` (stable-baselines3 2.x, advantages normalised, the default) asserts
+    ``batch_size > 1`` and ``n_steps * n_envs > 1``, and warns when ``n_steps * n_envs`` is not
+    a multiple of ``batch_size`` (each epoch then ends with a truncated minibatch).
+    """
+    rollout = args.n_steps * args.n_envs
+    if args.batch_size < 2:
+        p.error(
+            "argument --batch-size: must be at least 2 (PPO normalises the advantages over "
+            f"each minibatch), got {args.batch_size}"
+        )
+    if rollout < 2:
+        p.error(
+            "argument --n-steps: --n-steps x --n-envs (the rollout) must be at least 2 (PPO "
+            f"normalises the advantages over it), got {args.n_steps} x {args.n_envs}"
+        )
+    if args.batch_size > rollout:
+        p.error(
+            f"argument --batch-size: must be at most the rollout --n-steps x --n-envs = "
+            f"{args.n_steps} x {args.n_envs} = {rollout} env steps, got {args.batch_size}"
+        )
+    if rollout % args.batch_size:
+        p.error(
+            f"argument --batch-size: must divide the rollout --n-steps x --n-envs = "
+            f"{args.n_steps} x {args.n_envs} = {rollout} env steps (else every epoch ends with "
+            f"a truncated minibatch of {rollout % args.batch_size}), got {args.batch_size}"
+        )
+
+
+#: what to install when stable-baselines3 (or torch) is missing (examples/rl/README.md)
+INSTALL = (
+    "install torch's CPU build, then the rl-train extra (examples/rl/README.md):\n"
+    "  pip install torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu\n"
+    '  pip install -c examples/rl/requirements.txt -e ".[rl-train]"\n'
+)
+
+
+def _load_sb3() -> Any:
+    """The module :mod:`sb3_ppo` (stable-baselines3, torch); None after saying what is missing."""
+    try:
+        import sb3_ppo
+    except ImportError as exc:  # depends on the installation
+        sys.stderr.write(
+            f"train_ppo.py: error: {exc.name or 'stable-baselines3'} is not installed: {INSTALL}"
+        )
+        return None
+    return sb3_ppo
 
 
 def report(name: str, r: dict[str, Any], n: int) -> str:
@@ -231,9 +165,13 @@ def report(name: str, r: dict[str, Any], n: int) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Train, evaluate, print and write ``results.json``; 0, or 2 on a bad argument."""
+    """Train, evaluate, print and write ``results.json``; 0, or 2 on a bad argument or
+    without stable-baselines3 (nothing written)."""
     args = parse(argv)
-    torch.set_num_threads(1)
+    sb3 = _load_sb3()  # after the flags: --help and a bad flag need no torch
+    if sb3 is None:
+        return 2
+    torch_threads = sb3.one_torch_thread()
     try:  # the scenario, the task's arguments and the law, checked before a folder is made
         eval_env = task_env(args, args.eval_episodes)
         hinf_act = hinf_policy(eval_env)
@@ -252,8 +190,8 @@ def main(argv: list[str] | None = None) -> int:
     print(report("hinf (the scenario's law)", hinf, n), flush=True)
     runs = []
     for seed in args.seeds:
-        model, norm, wall = train(args, seed)
-        ppo = evaluate(eval_env, ppo_policy(model, norm))
+        model, norm, wall = sb3.train(args, seed, task_env(args, args.n_envs))
+        ppo = evaluate(eval_env, sb3.ppo_policy(model, norm))
         trained = int(model.num_timesteps)  # whole rollouts: at least args.timesteps
         runs.append(
             {"seed": seed, "timesteps": args.timesteps, "trained_timesteps": trained,
@@ -287,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
             "gamma": args.gamma,
             "learning_rate": args.learning_rate,
             "log_std_init": args.log_std_init,
-            "torch_threads": torch.get_num_threads(),
+            "torch_threads": torch_threads,
         },
         "hinf": hinf,
         "seeds": runs,

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import re
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -132,7 +132,8 @@ def is_signal_name(name: str) -> bool:
 def check_extra_signals(cls: type) -> tuple[tuple[str, ...], tuple[str | None, ...]]:
     """The (names, units) of a controller class's extra signals; ValueError if ill-declared.
 
-    Names: each a letter then letters, digits or '_' (at most 32 characters), unique, at most
+    Both are sequences (a tuple or a list) of str. Names: each a letter then letters, digits
+    or '_' (at most 32 characters), unique even ignoring case, at most
     :data:`MAX_EXTRA_SIGNALS`; their CSV columns ``extra_<name>`` cannot clash with a fixed
     column (none begins with ``extra_``). Units: ``extra_units`` empty (None each: not
     declared) or one printable text of at most 32 characters per name.
@@ -140,8 +141,10 @@ def check_extra_signals(cls: type) -> tuple[tuple[str, ...], tuple[str | None, .
     who = f"controller class {getattr(cls, '__qualname__', cls)!s}"
     names, units = getattr(cls, "extra_signals", ()), getattr(cls, "extra_units", ())
     for key, value in (("extra_signals", names), ("extra_units", units)):
-        if isinstance(value, str) or not isinstance(value, tuple | list):
-            raise ValueError(f"{who}: {key} must be a tuple of strings, got {value!r:.60}")
+        if isinstance(value, str | bytes) or not isinstance(value, Sequence):
+            raise ValueError(
+                f"{who}: {key} must be a sequence (tuple or list) of strings, got {value!r:.60}"
+            )
         for v in value:
             if not isinstance(v, str):
                 raise ValueError(f"{who}: {key} must hold strings, got {v!r:.40}")
@@ -149,16 +152,21 @@ def check_extra_signals(cls: type) -> tuple[tuple[str, ...], tuple[str | None, .
         raise ValueError(
             f"{who}: extra_signals declares {len(names)} signals, at most {MAX_EXTRA_SIGNALS}"
         )
-    seen: set[str] = set()
+    seen: dict[str, str] = {}  # lower-cased name -> the name as declared
     for n in names:
         if not is_signal_name(n):
             raise ValueError(
                 f"{who}: extra signal {n!r:.40} is not a name (a letter, then letters, digits "
                 "or '_', at most 32 characters)"
             )
-        if n in seen:
+        if n in seen.values():
             raise ValueError(f"{who}: extra signal {n!r} is declared twice in extra_signals")
-        seen.add(n)
+        if n.lower() in seen:  # extra_S_x and extra_s_x merge where case is ignored
+            raise ValueError(
+                f"{who}: extra signals {seen[n.lower()]!r} and {n!r} differ only in case (their "
+                "CSV columns would merge in tools and file systems that ignore case)"
+            )
+        seen[n.lower()] = n
     if units and len(units) != len(names):
         raise ValueError(
             f"{who}: extra_units has {len(units)} entries for {len(names)} extra_signals "
@@ -203,7 +211,11 @@ class Controller(ABC):
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
-        check_extra_signals(cls)  # a bad declaration fails where the class is defined
+        names, _ = check_extra_signals(cls)  # a bad declaration fails where it is defined
+        if "extra_signals" in vars(cls):
+            cls.extra_signals = names  # a list, as users write it, kept as the tuple it means
+        if "extra_units" in vars(cls):
+            cls.extra_units = tuple(cls.extra_units)
 
     def __init__(self, params: ControllerParams, *, dt: float, batch_size: int = 1) -> None:
         if not isinstance(params, self.Params):

@@ -10,7 +10,9 @@ import numpy as np
 
 from quad_ctrl.outputs import strictjson
 from quad_ctrl.scenario import Scenario
+from quad_ctrl.sim.engine import engine_record
 from quad_ctrl.sim.runner import RunResult
+from quad_ctrl.sim.setup import base_model
 
 if TYPE_CHECKING:
     from quad_ctrl.outputs.folder import OutputDir
@@ -67,6 +69,7 @@ def summary_dict(
         **({"overrides": list(scenario.overrides)} if scenario.overrides else {}),
         "seed": scenario.file.seed,
         "vehicle": scenario.vehicle_summary(),
+        "engine": engine_record(base_model(scenario)),  # the MuJoCo stages the loop switched off
         "versions": versions(),
         "runs": runs,
         "files": files,

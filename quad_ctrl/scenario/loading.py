@@ -290,6 +290,8 @@ def load_scenario(
         hint = ""
         if p.suffix != ".toml" and "/" not in src:
             hint = f" (nor a shipped scenario: {', '.join(shipped_scenarios())})"
+        elif p.suffix in ("", ".toml") and p.stem in shipped_scenarios():  # a checkout's path
+            hint = f"; the shipped scenario `{p.stem}` can be run as `quad-ctrl run {p.stem}`"
         raise ConfigError(f"{src}: scenario file not found{hint}")
     if p.is_dir():
         raise ConfigError(f"{src}: is a folder, not a scenario file")

@@ -48,7 +48,14 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-__all__ = ["AUTOMATIC", "EngineSetting", "applied_settings", "automatic_bits", "configure_engine"]
+__all__ = [
+    "AUTOMATIC",
+    "EngineSetting",
+    "applied_settings",
+    "automatic_bits",
+    "configure_engine",
+    "engine_record",
+]
 
 _D = mujoco.mjtDisableBit
 
@@ -139,3 +146,23 @@ def configure_engine(m: mujoco.MjModel) -> mujoco.MjModel:
     """
     m.opt.disableflags |= automatic_bits(m)
     return m
+
+
+def engine_record(m: mujoco.MjModel) -> dict[str, object]:
+    """What a run's outputs say of the MuJoCo engine settings of model ``m`` (summary.json).
+
+    Returns:
+        ``disabled``: the :data:`AUTOMATIC` settings the loop switched off on ``m`` (its
+        ``sensordata`` then stays zero); ``disableflags``: every ``mjtDisableBit`` set in
+        ``m.opt.disableflags`` (those settings' bits and the model's own, e.g. contacts off
+        without ``[vehicle] ground``), by MuJoCo's names in bit order; ``integrator``: the
+        ``mjtIntegrator`` name; ``timestep_s``: the physics step [s].
+    """
+    flags = int(m.opt.disableflags)
+    bits = [b for b in _D.__members__.values() if b.name != "mjNDISABLE"]
+    return {
+        "disabled": applied_settings(m),
+        "disableflags": [b.name for b in sorted(bits, key=int) if flags & int(b)],
+        "integrator": mujoco.mjtIntegrator(int(m.opt.integrator)).name,
+        "timestep_s": float(m.opt.timestep),
+    }

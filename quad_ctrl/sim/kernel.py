@@ -184,7 +184,7 @@ def pre_step(
     _outer(k, vi, vf, vs, meas, rf, o)
     o[KA.OBS_T] = i * vf[k, L.VF_H]
     o[KA.OBS_DT] = vf[k, L.VF_DT]
-    for j in range(KA.OUT_EXTRA):  # OUT_LEN
+    for j in range(KA.OUT_LEN):  # the command's fixed values: zero before each call
         out[k, j] = 0.0
     for j in range(KA.OUT_EXTRA, out.shape[1]):  # the extra signals: NaN until the law writes
         out[k, j] = math.nan

@@ -169,7 +169,12 @@ def _extra_into(got: Any, out: F64, n: int, names: tuple[str, ...]) -> None:
     for j, name in enumerate(names):
         if name not in got:
             raise ValueError(f"did not return its extra signal {name!r} in Command.extra")
-        v = np.asarray(got[name], dtype=float)
+        raw = np.asarray(got[name])
+        if raw.dtype.kind not in "biuf":  # complex (its imaginary part), text, objects
+            raise ValueError(
+                f"returned extra signal {name!r} of dtype {raw.dtype}, expected real numbers"
+            )
+        v = raw.astype(float)
         if v.shape != (n,):
             raise ValueError(f"returned extra signal {name!r} of shape {v.shape}, expected ({n},)")
         out[:, KA.OUT_EXTRA + j] = v
