@@ -119,7 +119,7 @@ def test_raw_gains_beyond_the_zoh_bound_are_refused_with_both_numbers():
         _ctrl("micro", 'controller = "hinf"\na = 0.1\nb = 0.2')
     msg = str(exc.value)
     assert "controllers.c.a" in msg and "control.period = 0.002 s" in msg
-    assert "2 J / c = 0.0003314 s" in msg and "vehicle micro" in msg
+    assert "2 J / a = 0.0003314 s" in msg and "vehicle micro" in msg
     _ctrl("quadrotor", 'controller = "hinf"\na = 0.1\nb = 0.2')  # 84 ms on the quadrotor: fine
     with pytest.raises(ConfigError, match=r"controllers.c.kd"):
         _ctrl("micro", 'controller = "pid"\nkp = [0.4, 0.4, 0.4]\nkd = [0.1, 0.1, 0.1]')

@@ -153,6 +153,10 @@ def _bound(
         return 2.0 * j_plant / c, c, key
 
 
+#: the rate gain's symbol in the refusal, per key of :func:`rate_gains` (lqr's is K's rate entry)
+_RATE_SYMBOL = {"q_rate": "K_rate"}
+
+
 def _check_zoh(
     rate: tuple[np.ndarray, str] | None,
     j_plant: np.ndarray,
@@ -176,14 +180,14 @@ def _check_zoh(
     if period > bound[i]:
         c = gains[i]
         how = (
-            "the tuned gains (lower the bandwidth)"
+            "lower the bandwidth"
             if tuned
-            else "the raw gains (state the "
-            "gains as bandwidth and damping so they follow the vehicle's inertia)"
+            else f"lower {key}, or give bandwidth and damping instead of raw gains (they "
+            "follow the vehicle's inertia)"
         )
         raise ConfigError(
             f"{where('bandwidth' if tuned else key)}: rate gain {c:.4g} N m s/rad about {'xyz'[i]} "
             f"cannot be stable at control.period = {period:g} s on vehicle {vehicle}: the "
-            f"zero-order-hold bound 2 J / c = {bound[i]:.4g} s (J = {j_plant[i]:.4g} kg m^2) is "
-            f"shorter; {how}"
+            f"zero-order-hold bound 2 J / {_RATE_SYMBOL.get(key, key)} = {bound[i]:.4g} s "
+            f"(J = {j_plant[i]:.4g} kg m^2, the plant's) is shorter; {how}"
         )
