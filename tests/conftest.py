@@ -75,7 +75,7 @@ class RateController(Controller):
         pass
 
     def compute(self, obs):
-        from quad_ctrl.controllers.baselines import error_rotvec
+        from quad_ctrl.controllers.laws.attitude_error import error_rotvec
 
         rate = -self.params.k_att * error_rotvec(obs.quat_wxyz, obs.quat_ref_wxyz)
         thrust = (
@@ -109,7 +109,7 @@ class GainController(Controller):
         pass
 
     def compute(self, obs):
-        from quad_ctrl.controllers.baselines import error_rotvec
+        from quad_ctrl.controllers.laws.attitude_error import error_rotvec
 
         if self.params.c > 0.5:
             raise RuntimeError("test law bug for c > 0.5")

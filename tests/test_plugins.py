@@ -50,7 +50,7 @@ def plugin_registry(monkeypatch):
 
     monkeypatch.setattr(importlib.metadata, "entry_points", fake)
     from quad_ctrl.controllers import registry as reg_mod
-    from quad_ctrl.controllers.hinf import CompositeController, HinfController
+    from quad_ctrl.controllers.laws.hinf import CompositeController, HinfController
 
     fresh = Registry("controller", entry_point_group="quad_ctrl.controllers")
     fresh.add("hinf", HinfController)

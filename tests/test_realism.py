@@ -14,8 +14,9 @@ from hypothesis import strategies as st
 from quad_ctrl import load_scenario, parse_scenario, run
 from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers.base import Observation
-from quad_ctrl.controllers.baselines import GeometricController, LQRController, lqr_gain, lqr_system
-from quad_ctrl.controllers.hinf import HinfController
+from quad_ctrl.controllers.laws.geometric import GeometricController
+from quad_ctrl.controllers.laws.hinf import HinfController
+from quad_ctrl.controllers.laws.lqr import LQRController, lqr_gain, lqr_system
 from quad_ctrl.disturbances.library import BandLimited, Chirp, Gust, Impulse
 from quad_ctrl.sim.authority import authority_report, rotor_authority
 from quad_ctrl.sim.mixer import Mixer
@@ -496,7 +497,7 @@ def test_rate_interface_inner_loop_tracks_the_commanded_rates():
     # outer law rate = -4 e, inner loop omega' = k (rate - omega): e'' + k e' + 4 k e = 0 near the
     # reference. Its slow mode decays at l = (k - sqrt(k^2 - 16 k)) / 2 with omega = -l e, so
     # omega / rate_cmd -> l / 4 (= 1.188 for k = 30)
-    from quad_ctrl.controllers.baselines import error_rotvec
+    from quad_ctrl.controllers.laws.attitude_error import error_rotvec
 
     lam = (30.0 - np.sqrt(900.0 - 16 * 30.0)) / 2
     late = (r.t > 0.5) & (r.t < 1.5)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 
-from quad_ctrl.controllers.baselines import lqr_gain
+from quad_ctrl.controllers.laws.lqr import lqr_gain
 from quad_ctrl.errors import ConfigError
 from quad_ctrl.scenario import scenario_from_data
 from quad_ctrl.vehicle.build import build_model

@@ -16,7 +16,7 @@ policy ``act(obs) -> action`` (normalised actions, the Gymnasium space's), and m
   energy cover the time it flew.
 
 :func:`hinf_policy` is the paper's law as such a policy: the scenario's ``[controllers.hinf]``
-through the numpy form of :class:`quad_ctrl.controllers.hinf.HinfController`, reading the
+through the numpy form of :class:`quad_ctrl.controllers.laws.hinf.HinfController`, reading the
 environment's observations (what the law reads in ``quad-ctrl run``: gyro, quaternion sensor).
 """
 

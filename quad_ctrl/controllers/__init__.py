@@ -1,9 +1,7 @@
-"""Attitude controllers: the contract, the registry and the built-ins (``hinf``, ``composite``)."""
+"""Attitude controllers: the contract, the registry and the built-in laws (:mod:`.laws`)."""
 
-from quad_ctrl.controllers import baselines as _baselines  # noqa: F401  (registers built-ins)
-from quad_ctrl.controllers import hinf as _hinf  # noqa: F401
 from quad_ctrl.controllers.base import Command, Controller, ControllerParams, Observation
-from quad_ctrl.controllers.hinf import CompositeController, HinfController
+from quad_ctrl.controllers.laws import CompositeController, HinfController  # registers them all
 from quad_ctrl.controllers.registry import CONTROLLERS
 
 __all__ = [

@@ -1,9 +1,10 @@
-"""Compiled (numba) kernels: the H-infinity law and observer, mixers, the filter.
+"""Compiled (numba) kernels of the loop that are not laws: the mixers and the attitude filter.
 
-These are the one implementation of the paper's equations and of the mixers; the numpy-facing
-controller classes, the compiled laws (:mod:`quad_ctrl.controllers.laws`) and the closed loop
-(:mod:`quad_ctrl.sim.kernel`) all call them. Scalar loops, no allocation per call. The rotation
-kernels they use are public: :mod:`quad_ctrl.controllers.rotation_kernels`.
+The one implementation of the mixers (:func:`mix`, :func:`mix_prioritized`) and of the
+complementary filter (:func:`cf_update`); the numpy-facing mixer and the closed loop
+(:mod:`quad_ctrl.sim.kernel`) call them. Scalar loops, no allocation per call. The built-in laws
+live in :mod:`quad_ctrl.controllers.laws` (one module each); the rotation kernels are public in
+:mod:`quad_ctrl.controllers.rotation_kernels` (the loop's modules reach them here as K.<name>).
 """
 
 from __future__ import annotations
@@ -22,102 +23,10 @@ from quad_ctrl.controllers.rotation_kernels import (
     rotvec_to_quat,
 )
 
-# --- controller params (cparams) for the H-infinity family ---------------------------------------
-P_A, P_B, P_LAM, P_J0, P_OBS, P_DT, P_LEN = 0, 1, 2, 3, 6, 7, 8
-# --- controller state (cstate) -------------------------------------------------------------------
-S_Z0, S_WPREV0, S_INIT, S_DHAT0, S_TAUPREV0, S_LEN = 0, 3, 6, 7, 10, 13
-
 #: the largest rotor count of the compiled mixers (their stack scratch)
 MAX_ROTORS = 8
 
 _BIG = 1e12  # requests beyond this are saturated anyway; clamping first avoids inf - inf
-
-
-@kernel
-def hinf_family_update(
-    gyro: np.ndarray,
-    quat: np.ndarray,
-    qref: np.ndarray,
-    tau_prev: np.ndarray,
-    params: np.ndarray,
-    state: np.ndarray,
-    out_tau: np.ndarray,
-) -> None:
-    """One control update of ``hinf`` (eq. 10) or ``composite`` (eq. 14 + observer 11-12).
-
-    u_r = b Y - a omega with Y = vee(Re^T - Re), Re = R_ref^T R. With the observer
-    (params[P_OBS] = 1): p = lambda J omega, dhat = z + lambda J omega and
-    zdot = -lambda z - lambda (lambda J omega - omega x (J omega) + u_applied), discretised
-    exactly over the control period for the linear pole; z(0) = -lambda J omega(0) so dhat(0) = 0.
-    u = u_r - dhat. ``tau_prev`` is the torque actually applied over the previous period.
-
-    Args:
-        gyro: (3,) body rate [rad/s].
-        quat: (4,) attitude (w, x, y, z).
-        qref: (4,) attitude reference (w, x, y, z).
-        tau_prev: (3,) applied body torque of the previous period [N m].
-        params: (P_LEN,) a, b, lambda, J (3), observer flag, dt.
-        state: (S_LEN,) observer state z, previous omega, init flag, dhat, tau_prev (written).
-        out_tau: (3,) commanded body torque [N m] (written).
-    """
-    a, b, lam = params[P_A], params[P_B], params[P_LAM]
-    qe = stack_empty(4)
-    error_quat(quat, qref, qe)
-    r = stack_empty2(3, 3)
-    quat_to_mat(qe, r)
-    y0 = r[1, 2] - r[2, 1]
-    y1 = r[2, 0] - r[0, 2]
-    y2 = r[0, 1] - r[1, 0]
-    dh0 = 0.0
-    dh1 = 0.0
-    dh2 = 0.0
-    if params[P_OBS] != 0.0:
-        j0, j1, j2 = params[P_J0], params[P_J0 + 1], params[P_J0 + 2]
-        if state[S_INIT] == 0.0:
-            state[S_Z0] = -lam * j0 * gyro[0]
-            state[S_Z0 + 1] = -lam * j1 * gyro[1]
-            state[S_Z0 + 2] = -lam * j2 * gyro[2]
-            state[S_INIT] = 1.0
-        else:
-            w0, w1, w2 = state[S_WPREV0], state[S_WPREV0 + 1], state[S_WPREV0 + 2]
-            hw0, hw1, hw2 = j0 * w0, j1 * w1, j2 * w2  # J omega
-            # omega x (J omega)
-            c0 = w1 * hw2 - w2 * hw1
-            c1 = w2 * hw0 - w0 * hw2
-            c2 = w0 * hw1 - w1 * hw0
-            e = math.exp(-lam * params[P_DT])
-            g = 1.0 - e
-            # zdot = -lam (z + f), f = lam J w - w x Jw + u  =>  z+ = e z - (1 - e) f
-            state[S_Z0] = e * state[S_Z0] - g * (lam * hw0 - c0 + tau_prev[0])
-            state[S_Z0 + 1] = e * state[S_Z0 + 1] - g * (lam * hw1 - c1 + tau_prev[1])
-            state[S_Z0 + 2] = e * state[S_Z0 + 2] - g * (lam * hw2 - c2 + tau_prev[2])
-        dh0 = state[S_Z0] + lam * j0 * gyro[0]
-        dh1 = state[S_Z0 + 1] + lam * j1 * gyro[1]
-        dh2 = state[S_Z0 + 2] + lam * j2 * gyro[2]
-        state[S_WPREV0] = gyro[0]
-        state[S_WPREV0 + 1] = gyro[1]
-        state[S_WPREV0 + 2] = gyro[2]
-    state[S_DHAT0] = dh0
-    state[S_DHAT0 + 1] = dh1
-    state[S_DHAT0 + 2] = dh2
-    out_tau[0] = b * y0 - a * gyro[0] - dh0
-    out_tau[1] = b * y1 - a * gyro[1] - dh1
-    out_tau[2] = b * y2 - a * gyro[2] - dh2
-
-
-@kernel
-def hinf_family_batch(
-    gyro: np.ndarray,
-    quat: np.ndarray,
-    qref: np.ndarray,
-    tau_prev: np.ndarray,
-    params: np.ndarray,
-    state: np.ndarray,
-    out_tau: np.ndarray,
-) -> None:
-    """:func:`hinf_family_update` over a leading batch axis (arrays (B, ...))."""
-    for k in range(gyro.shape[0]):
-        hinf_family_update(gyro[k], quat[k], qref[k], tau_prev[k], params, state[k], out_tau[k])
 
 
 @kernel

@@ -54,7 +54,7 @@ def law_matrices(name: str, params: Any) -> tuple[F64, F64, F64, F64, F64] | Non
     elif name == "pid":
         kx = np.hstack([np.diag(params.kp), np.diag(params.kd)])
     elif name == "lqr":
-        from quad_ctrl.controllers.baselines import lqr_gain
+        from quad_ctrl.controllers.laws.lqr import lqr_gain
 
         kx = np.asarray(lqr_gain(params), dtype=np.float64)
     else:
