@@ -102,6 +102,17 @@ def memory_cap(max_memory: int | None) -> tuple[int, str]:
     return DEFAULT_MAX_MEMORY, "the default cap"
 
 
+def _round_up_g(n: int) -> str:
+    """``n`` bytes as a ``--max-memory`` size in whole GiB, rounded up (e.g. ``38G``)."""
+    return f"{max(1, math.ceil(n / 2**30))}G"
+
+
+def _beyond_machine(n: int) -> str:
+    """A note when ``n`` bytes exceed the machine's available memory ('' when not, or unknown)."""
+    avail = available_memory()
+    return f", more than the {_fmt(avail)} this machine has free" if avail is not None and n > avail else ""
+
+
 def _fmt(n: float) -> str:
     for unit, div in (("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
         if n >= div:
@@ -141,7 +152,8 @@ def check_run(
             f"of memory ({est['rows']} control rows x {n_controllers} controller(s) x "
             f"{BYTES_PER_ROW + (RRD_BYTES_PER_ROW if rrd else 0)} B + {_fmt(BASE_BYTES)}), "
             f"over {why} of {_fmt(cap)}; shorten duration, run fewer controllers, or raise "
-            "--max-memory (e.g. --max-memory 16G)"
+            f"--max-memory (at least --max-memory {_round_up_g(est['memory_bytes'])}"
+            f"{_beyond_machine(est['memory_bytes'])})"
         )
     if out_dir is not None:
         probe = Path(out_dir).absolute()

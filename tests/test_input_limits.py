@@ -119,11 +119,17 @@ def test_check_model_of_a_fast_plant_compiles_nothing_per_run(monkeypatch):
         check_model(dataclasses.replace(sc, file=sc.file.model_copy(update={"plant": plant})))
 
 
-def test_run_memory_is_estimated_and_refused_up_front(tmp_path, capsys):
+def test_run_memory_is_estimated_and_refused_up_front(tmp_path, capsys, monkeypatch):
+    from quad_ctrl.sim import dryrun
+    from quad_ctrl.sim.runner import Simulation
+
+    def must_not_run(*args, **kwargs):
+        raise AssertionError("refused before any simulation or set-up")
+
+    monkeypatch.setattr(Simulation, "run", must_not_run)
+    monkeypatch.setattr(dryrun, "preflight", must_not_run)
     p = _scenario(tmp_path, **{"duration = 10.0": "duration = 1e5"})
-    t0 = time.perf_counter()
     assert main(["run", str(p), "--out", str(tmp_path / "o"), "--max-memory", "4G"]) == 2
-    assert time.perf_counter() - t0 < 30  # refused before any simulation
     err = capsys.readouterr().err
     est = estimate_run(parse_scenario(p.read_text()), 2)
     assert est["rows"] == 100_000_000
@@ -135,6 +141,30 @@ def test_run_memory_is_estimated_and_refused_up_front(tmp_path, capsys):
     # the measured case, 10 s of the paper scenario with 2 controllers: peak RSS 313 MiB
     assert 313 <= estimate_run(parse_scenario(TEXT), 2)["memory_bytes"] / 2**20 <= 1.1 * 313
     assert MAX_PHYSICS_STEPS == 10**8
+
+
+def test_validate_refuses_what_run_refuses_for_memory_and_names_the_size_that_would_do(
+    tmp_path, capsys, monkeypatch
+):
+    """validate holds a scenario to the run's memory cap (it said ok before, and run refused)."""
+    from quad_ctrl.sim import dryrun
+
+    def must_not_run(*args, **kwargs):
+        raise AssertionError("refused before the dry run")
+
+    p = _scenario(tmp_path, **{"duration = 10.0": "duration = 1e4"})
+    est = estimate_run(parse_scenario(p.read_text()), 2)["memory_bytes"]  # 37.5 GiB
+    monkeypatch.setattr(dryrun, "preflight", must_not_run)
+    assert main(["validate", str(p), "--max-memory", "4G"]) == 2
+    err = capsys.readouterr().err
+    need = -(-est // 2**30)  # whole GiB, rounded up: 38
+    assert f"at least --max-memory {need}G" in err and "Traceback" not in err
+    assert main(["run", str(p), "--out", str(tmp_path / "o"), "--max-memory", "4G"]) == 2
+    assert f"at least --max-memory {need}G" in capsys.readouterr().err
+    monkeypatch.undo()
+    # with the size it names the scenario passes validate (a duration this long is not run)
+    assert main(["validate", str(p), "--max-memory", f"{need}G"]) == 0
+    assert "needs about" in capsys.readouterr().out
 
 
 def _fifo(tmp_path, name):

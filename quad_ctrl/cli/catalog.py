@@ -67,16 +67,17 @@ def _extra_signals(registry: Any) -> dict[str, list[dict[str, Any]]]:
 
 def _cmd_validate(args: argparse.Namespace) -> int:
     from quad_ctrl.cli.run import print_vehicle_notes
-    from quad_ctrl.resources import estimate_run
+    from quad_ctrl.resources import check_run
     from quad_ctrl.scenario import load_scenario
     from quad_ctrl.sim.dryrun import preflight
 
     sc = load_scenario(args.scenario, overrides=args.overrides)
     print_vehicle_notes(sc)
+    # the run's own memory check (quad-ctrl run refuses the same scenario the same way)
+    est = check_run(sc, len(sc.controllers), max_memory=args.max_memory)
     # what the run computes before its first step: compile, authority, each run set up
     preflight(sc, [c.label for c in sc.controllers], set_up=True)
     labels = ", ".join(f"{c.label} ({c.name})" for c in sc.controllers)
-    est = estimate_run(sc, len(sc.controllers))
     print(
         f"ok: {escape_text(sc.source)}: scenario {sc.name}, {sc.n_steps} physics steps of "
         f"{sc.file.physics.timestep} s, controllers: {labels}, "

@@ -200,6 +200,12 @@ def _parser() -> argparse.ArgumentParser:
     v = sub.add_parser("validate", help="check a scenario file without running it")
     v.add_argument("scenario")
     _set_option(v)
+    v.add_argument(
+        "--max-memory",
+        type=_byte_size,
+        metavar="SIZE",
+        help="memory cap the run would be held to, 64M-1P (default: as for run)",
+    )
     b = sub.add_parser("bench", help="closed-loop speed against bare mj_step")
     b.add_argument("--json", action="store_true", help="print one JSON object")
     b.add_argument("--scenario", default="paper", help="scenario (default: paper)")

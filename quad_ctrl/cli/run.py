@@ -75,10 +75,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         sc.controller(lab)  # unknown label: ConfigError listing the valid ones
     from quad_ctrl.sim.dryrun import preflight
 
+    out_path = Path(args.out or Path("runs") / sc.name)
+    # memory and disk first (no set-up for a run that cannot fit), as validate does
+    check_run(sc, len(labels), rrd=bool(args.rrd), max_memory=args.max_memory, out_dir=out_path)
     # compile, authority: what validate checks too, before any folder is made
     authority = preflight(sc, labels)
-    out_path = Path(args.out or Path("runs") / sc.name)
-    check_run(sc, len(labels), rrd=bool(args.rrd), max_memory=args.max_memory, out_dir=out_path)
     rrd = _target_file("--rrd", args.rrd, (".rrd",)) if args.rrd else None
     video = _target_file("--video", args.video, (".mp4", ".gif")) if args.video else None
     # every output location is checked (and locked) before any simulation work
