@@ -110,7 +110,9 @@ def _round_up_g(n: int) -> str:
 def _beyond_machine(n: int) -> str:
     """A note when ``n`` bytes exceed the machine's available memory ('' when not, or unknown)."""
     avail = available_memory()
-    return f", more than the {_fmt(avail)} this machine has free" if avail is not None and n > avail else ""
+    if avail is None or n <= avail:
+        return ""
+    return f", more than the {_fmt(avail)} this machine has free"
 
 
 def _fmt(n: float) -> str:
