@@ -84,6 +84,29 @@ def test_plots_and_plot_out_check_foreign_names(short, tmp_path, capsys):
     assert (out / "figures" / "rates.png").read_text() == "mine"
 
 
+@pytest.mark.slow
+def test_a_new_run_removes_the_figures_plot_drew_from_the_run_it_replaces(short, tmp_path):
+    """plot's figures describe the run's data; a new run into the folder replaces that data,
+    so it removes them (they were kept, stale, beside the new CSVs), never a foreign file."""
+    out = tmp_path / "o"
+    assert main(["run", str(short), "--out", str(out)]) == 0
+    assert main(["plot", str(out)]) == 0
+    figures = sorted(p.name for p in (out / "figures").iterdir())
+    assert "attitude.png" in figures
+    manifest = json.loads((out / MANIFEST).read_text())["files"]
+    assert manifest["figures/attitude.png"]["command"] == "plot"
+    assert main(["run", str(short), "--out", str(out)]) == 0  # no --force needed
+    assert not (out / "figures").exists()  # every figure was plot's: the folder goes too
+    manifest = json.loads((out / MANIFEST).read_text())["files"]
+    assert not [k for k in manifest if k.startswith("figures/")]
+    assert (out / "summary.json").is_file()
+    # a file of the user's among the figures stays, and so does its folder
+    assert main(["plot", str(out)]) == 0
+    (out / "figures" / "notes.txt").write_text("mine")
+    assert main(["run", str(short), "--out", str(out), "--force"]) == 0
+    assert sorted(p.name for p in (out / "figures").iterdir()) == ["notes.txt"]
+
+
 def test_lookalike_temporaries_are_never_deleted(short, tmp_path):
     d = tmp_path / "d"
     d.mkdir()

@@ -27,3 +27,15 @@ def _fsync_write(path: Path, data: bytes) -> None:
         fh.write(data)
         fh.flush()
         os.fsync(fh.fileno())
+
+
+def remove_if_empty(folder: Path, root: Path) -> None:
+    """Remove ``folder`` and its empty parents below ``root`` (left by removed outputs)."""
+    root = root.absolute()
+    folder = folder.absolute()
+    while folder != root and root in folder.parents:
+        try:
+            folder.rmdir()
+        except OSError:  # not empty (a foreign file stays), or gone
+            return
+        folder = folder.parent

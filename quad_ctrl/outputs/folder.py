@@ -1,10 +1,8 @@
 """The output folder: safe, atomic, locked, owned through its manifest (:class:`OutputDir`).
 
-Safety rules (:class:`OutputDir`): a file is quad-ctrl's only if the folder's manifest
-(``.quad_ctrl-outputs.json``) lists it; a folder holding other files is used only with
-``force``, which still never overwrites or deletes them. Every output is staged under a
-temporary name carrying this process's random marker and renamed when complete, the summary
-last; the folder is locked for the command's life.
+Safety rules: :class:`OutputDir` (a file is quad-ctrl's only if the folder's manifest,
+``.quad_ctrl-outputs.json``, lists it; others are never overwritten or deleted; every output is
+staged under a temporary name and renamed when complete, the summary last; a lock).
 """
 
 from __future__ import annotations
@@ -20,11 +18,15 @@ from typing import Any
 from quad_ctrl import signals
 from quad_ctrl.errors import OutputError, escape_text
 from quad_ctrl.locking import LOCK_NAME, FolderLock
-from quad_ctrl.outputs.fileio import _UMASK, _hash_file
+from quad_ctrl.outputs.fileio import _UMASK, _hash_file, remove_if_empty
 from quad_ctrl.outputs.manifest import MANIFEST, _ManifestMixin
 from quad_ctrl.outputs.staging import _StagingMixin
 
 __all__ = ["OutputDir", "close_all", "generation"]
+
+
+#: commands drawn from another's outputs: its commit removes theirs too (stale figures of a run)
+_DERIVED: dict[str, tuple[str, ...]] = {"run": ("plot",)}
 
 
 class OutputDir(_ManifestMixin, _StagingMixin):
@@ -52,8 +54,9 @@ class OutputDir(_ManifestMixin, _StagingMixin):
         force: allow a folder that holds files quad-ctrl did not write (they stay untouched).
         resume: the command continues earlier work here (sweeps); does not imply ``force``.
         command: the command writing (``run``, ``plot``, ``sweep``, ``analyze``); a commit
-            removes this command's earlier outputs that it did not write again, never another
-            command's.
+            removes this command's earlier outputs that it did not write again, and those of
+            the commands drawn from it (:data:`_DERIVED`: a ``run`` removes ``plot``'s stale
+            figures), never another command's.
         option: the option that named the folder, for messages.
     """
 
@@ -240,8 +243,6 @@ class OutputDir(_ManifestMixin, _StagingMixin):
             if d.is_symlink() or (os.path.lexists(d) and not d.is_dir()):
                 raise self._err(f"{escape_text(sub)} exists and is not a folder")
             if not d.exists():
-                if sub in self.files:
-                    pass
                 d.mkdir()
                 self.dirs.add(sub)
                 changed = True
@@ -302,12 +303,13 @@ class OutputDir(_ManifestMixin, _StagingMixin):
                     size, digest = _hash_file(target)
                     self.files[key] = {"size": size, "sha256": digest, "command": self.command}
                 continue
-            if entry.get("command", "run") != self.command:
+            if entry.get("command", "run") not in (self.command, *_DERIVED.get(self.command, ())):
                 continue
             if not self._inside(target):
                 continue
             if self.still_ours(key):
                 target.unlink(missing_ok=True)
+                remove_if_empty(target.parent, self.path)
             if not os.path.lexists(target) or not self.still_ours(key):
                 del self.files[key]  # gone, or the user's now (edited): never deleted
         self.save_manifest()
