@@ -3,8 +3,12 @@
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
+import time
+from collections.abc import Callable
 from pathlib import Path
-from typing import ClassVar
+from typing import ClassVar, NoReturn
 
 import numpy as np
 import pytest
@@ -171,6 +175,10 @@ def _in_tmp(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
 
 
+# controller ``c`` of a test scenario: the scripted law with zero torque (the bare plant)
+SCRIPTED_ZERO = '[controllers.c]\ncontroller = "test_scripted"\ntorque = [0.0, 0.0, 0.0]\n'
+
+
 def scenario_text(
     *,
     controllers: str,
@@ -183,14 +191,33 @@ def scenario_text(
     initial: str = "",
     plant: str = "",
     extra: str = "",
+    seed: int = 1,
+    name: str | None = None,
+    physics: str = "",
+    sections: str = "",
 ) -> str:
+    """The TOML text of a test scenario: the one header every test builds its scenario from.
+
+    Tables in file order: top-level keys (``name`` if given, ``seed``, ``duration`` [s], then
+    ``extra``), ``[physics]`` (``timestep`` [s], then ``physics``: more keys such as
+    ``integrator``), ``[control]`` (``period`` [s]), ``[vehicle]`` (``mount``, ``actuation``, then
+    ``plant``: more ``[vehicle]`` keys such as ``model``, ``drag``, ``collective_thrust``),
+    ``[initial]`` (``initial``'s keys; an empty table is the defaults), then ``sections``
+    (whole tables: ``[sensors]``, ``[rotors]``, ``[reference]``, ...), ``disturbances`` and
+    ``controllers`` (TOML text, tables included). Every argument is TOML text except the numbers
+    and the strings ``mount``, ``actuation`` and ``name``. With the defaults of the newer
+    arguments (``seed`` to ``sections``) the text is the one this builder always made.
+    """
+    head = f'name = "{name}"\n' if name is not None else ""
+    physics = f"{physics}\n" if physics else ""
+    sections = f"{sections}\n" if sections else ""
     return f"""
-seed = 1
+{head}seed = {seed}
 duration = {duration}
 {extra}
 [physics]
 timestep = {timestep}
-[control]
+{physics}[control]
 period = {period}
 [vehicle]
 mount = "{mount}"
@@ -198,6 +225,78 @@ actuation = "{actuation}"
 {plant}
 [initial]
 {initial}
-{disturbances}
+{sections}{disturbances}
 {controllers}
 """
+
+
+SUBPROCESS_TIMEOUT_S = 900.0  # generous: a compile and a simulation under load take minutes
+
+
+def _text(stream: str | bytes | None) -> str:
+    if stream is None:
+        return "(not captured)"
+    return stream.decode(errors="replace") if isinstance(stream, bytes) else stream
+
+
+def _timed_out(cmd: object, timeout: float, stdout: object, stderr: object) -> NoReturn:
+    pytest.fail(
+        f"{cmd!r} did not end within {timeout} s (killed)\n"
+        f"--- its stdout ---\n{_text(stdout)}\n--- its stderr ---\n{_text(stderr)}",
+        pytrace=False,
+    )
+
+
+def run_cli(
+    cmd: list[str], *, timeout: float = SUBPROCESS_TIMEOUT_S, **kwargs: object
+) -> subprocess.CompletedProcess:
+    """``subprocess.run(cmd)`` with text output captured (unless ``stdout``/``stderr`` are given).
+
+    A process still running after ``timeout`` [s] is killed and the test fails with what it
+    wrote, never with a bare ``TimeoutExpired``. For ``quad-ctrl``, ``python -m quad_ctrl.cli``
+    or any other command a test starts.
+    """
+    if "stdout" not in kwargs and "stderr" not in kwargs:
+        kwargs.setdefault("capture_output", True)
+    kwargs.setdefault("text", True)
+    try:
+        return subprocess.run(cmd, timeout=timeout, **kwargs)
+    except subprocess.TimeoutExpired as e:
+        _timed_out(cmd, timeout, e.stdout, e.stderr)
+
+
+def finish(
+    proc: subprocess.Popen, *, timeout: float = SUBPROCESS_TIMEOUT_S
+) -> tuple[str | bytes | None, str | bytes | None]:
+    """``proc.communicate()`` within ``timeout`` [s]: (stdout, stderr) as captured.
+
+    A process still running then is killed (its whole process group if it leads one, e.g. with
+    ffmpeg below it) and the test fails with what it wrote.
+    """
+    try:
+        return proc.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        try:
+            if os.getpgid(proc.pid) == proc.pid:
+                os.killpg(proc.pid, signal.SIGKILL)
+            else:
+                proc.kill()
+        except ProcessLookupError:
+            pass
+        out, err = proc.communicate()
+        _timed_out(proc.args, timeout, out, err)
+
+
+def wait_until(
+    condition: Callable[[], object], what: str, *, timeout: float = SUBPROCESS_TIMEOUT_S
+) -> None:
+    """Poll ``condition`` every 10 ms until it is true; fail naming ``what`` after ``timeout`` [s].
+
+    The generous deadline only bounds a test that would otherwise hang: no pass depends on how
+    fast the machine is.
+    """
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            pytest.fail(f"{what}: not within {timeout} s", pytrace=False)
+        time.sleep(0.01)

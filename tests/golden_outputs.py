@@ -169,7 +169,12 @@ def platform_id() -> str:
 def _quad_ctrl(*args: str, cwd: Path) -> None:
     env = dict(os.environ, MUJOCO_GL="egl", QUAD_CTRL_PROGRESS_INTERVAL="3600")
     cmd = [sys.executable, "-m", "quad_ctrl.cli", "-q", *args]
-    p = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=3600)
+    try:
+        p = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=3600)
+    except subprocess.TimeoutExpired as exc:  # the output says where it hung, not a bare timeout
+        raise RuntimeError(
+            f"{' '.join(cmd)} did not end within 3600 s:\n{exc.stdout}\n{exc.stderr}"
+        ) from None
     # exit 1 = an acceptance criterion failed: the outputs are complete and are compared too
     if p.returncode not in (0, 1):
         raise RuntimeError(f"{' '.join(cmd)} exited {p.returncode}:\n{p.stdout}\n{p.stderr}")

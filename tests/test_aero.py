@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import ROOT, ScriptedController
+from conftest import ROOT, SCRIPTED_ZERO, ScriptedController, scenario_text
 
 from quad_ctrl import parse_scenario, run
 from quad_ctrl.controllers import _kernels as K
@@ -19,26 +19,15 @@ H = 0.001
 G = 9.81
 
 
-def _free(extra="", vehicle="", duration=0.4, disturbances="", latency="one_step", mount="free"):
-    text = f"""
-seed = 0
-duration = {duration}
-[physics]
-timestep = {H}
-[control]
-period = 0.002
-[vehicle]
-mount = "{mount}"
-actuation = "torque"
-{vehicle}
-[sensors]
-latency = "{latency}"
-{extra}
-{disturbances}
-[controllers.c]
-controller = "test_scripted"
-torque = [0.0, 0.0, 0.0]
-"""
+def _free(
+    extra="", vehicle="", duration=0.4, disturbances="", latency="one_step", mount="free",
+    initial="",
+):  # fmt: skip
+    text = scenario_text(
+        controllers=SCRIPTED_ZERO, disturbances=disturbances, duration=duration, seed=0,
+        timestep=H, period=0.002, mount=mount, plant=vehicle, initial=initial,
+        sections=f'[sensors]\nlatency = "{latency}"\n{extra}',
+    )  # fmt: skip
     return parse_scenario(text)
 
 
@@ -158,7 +147,7 @@ def test_accelerometer_at_a_lever_arm_reads_the_centripetal_term(tmp_path, mount
         vehicle=f'model = "{path}"',
         mount=mount,
         duration=0.2,
-        disturbances=f"[initial]\nomega_body = [0.0, 0.0, {w}]",
+        initial=f"omega_body = [0.0, 0.0, {w}]",
     )
     run(sc, "c")
     acc = np.array([o.accel_body[0] for o in ScriptedController.seen])[1:]
@@ -217,22 +206,10 @@ def test_mahony_bias_estimate_converges_to_the_true_bias_on_a_static_vehicle():
 
 
 def _at_rest(sensors, period=0.002, duration=40.0):
-    text = f"""
-seed = 3
-duration = {duration}
-[physics]
-timestep = 0.001
-[control]
-period = {period}
-[vehicle]
-mount = "stand"
-actuation = "torque"
-[sensors]
-{sensors}
-[controllers.c]
-controller = "test_scripted"
-torque = [0.0, 0.0, 0.0]
-"""
+    text = scenario_text(
+        controllers=SCRIPTED_ZERO, duration=duration, seed=3, period=period,
+        sections=f"[sensors]\n{sensors}",
+    )  # fmt: skip
     return run(parse_scenario(text), "c")
 
 
@@ -266,23 +243,11 @@ def test_accelerometer_lever_arm_has_the_tangential_term_of_an_angular_accelerat
     path = tmp_path / "lever.xml"
     path.write_text(LEVER.format(fluid="", imu="0.05 0.02 0"))
     tau, jz = 0.01, 0.005
-    text = f"""
-seed = 0
-duration = 0.2
-[physics]
-timestep = {H}
-[control]
-period = 0.002
-[vehicle]
-model = "{path}"
-mount = "stand"
-actuation = "torque"
-[sensors]
-latency = "none"
-[controllers.c]
-controller = "test_scripted"
-torque = [0.0, 0.0, {tau}]
-"""
+    text = scenario_text(
+        controllers=f'[controllers.c]\ncontroller = "test_scripted"\ntorque = [0.0, 0.0, {tau}]',
+        duration=0.2, seed=0, timestep=H, period=0.002, plant=f'model = "{path}"',
+        sections='[sensors]\nlatency = "none"',
+    )  # fmt: skip
     run(parse_scenario(text), "c")
     seen = ScriptedController.seen[1:]
     acc = np.array([o.accel_body[0] for o in seen])

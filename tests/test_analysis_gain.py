@@ -5,7 +5,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import SCENARIOS
+from conftest import SCENARIOS, scenario_text
 
 from quad_ctrl import load_scenario, parse_scenario
 from quad_ctrl.batch import run_many
@@ -15,27 +15,20 @@ from quad_ctrl.studies.analysis.linear import discrete_axis_gain, hinf_norm
 from quad_ctrl.studies.analysis.variants import Probe, gain_scenario, probe_timing, sensor_age
 
 # a lightly damped hinf loop (zeta ~ 0.2-0.3) with a resonance at 4-6 Hz; plant = nominal J
-LINEAR = """
-seed = 0
-duration = 1.0
-[physics]
-timestep = 0.001
-[control]
-period = 0.001
-[vehicle]
-mount = "stand"
-actuation = "torque"
-[plant]
-inertia = [0.006, 0.003, 0.004]
-[sensors]
-latency = "{latency}"
-[controllers.h]
-controller = "hinf"
-a = 0.1
-b = 2.0
-c = 100.0
-inertia_nominal = [0.006, 0.003, 0.004]
-"""
+HINF_H = (
+    '[controllers.h]\ncontroller = "hinf"\na = 0.1\nb = 2.0\nc = 100.0\n'
+    "inertia_nominal = [0.006, 0.003, 0.004]"
+)
+
+
+def _linear(latency: str, law: str = HINF_H) -> str:
+    """The linear case's scenario text: sensor ``latency``, controller ``h`` given by ``law``."""
+    return scenario_text(
+        controllers=law, seed=0,
+        sections=f'[plant]\ninertia = [0.006, 0.003, 0.004]\n[sensors]\nlatency = "{latency}"',
+    )  # fmt: skip
+
+
 J = (0.006, 0.003, 0.004)
 
 
@@ -51,7 +44,7 @@ def _closed_form(latency_steps, f_lo, f_hi):
 
 @pytest.mark.slow
 def test_worst_gain_matches_the_discrete_closed_form_hinf_norm_to_1_percent():
-    sc = parse_scenario(LINEAR.format(latency="one_step"), "linear.toml")
+    sc = parse_scenario(_linear("one_step"), "linear.toml")
     assert sensor_age(sc) == 1
     cfg = GainSearch(f_min_hz=2.0, f_max_hz=10.0, n_freq=6, amp_min=1e-3, amp_max=1e-3, n_amp=1,
                      cycles=40.0, golden_iters=6)  # fmt: skip
@@ -71,7 +64,7 @@ def test_worst_gain_matches_the_discrete_closed_form_hinf_norm_to_1_percent():
 @pytest.mark.parametrize(("latency", "steps"), [("none", 0), ("one_step", 1)])
 def test_single_tests_match_the_sampled_closed_form_with_its_latency(latency, steps):
     # the closed form distinguishes the sensor latency: 5 % apart at this resonance
-    sc = parse_scenario(LINEAR.format(latency=latency), "linear.toml")
+    sc = parse_scenario(_linear(latency), "linear.toml")
     probes = [Probe(f, 1e-3, (1, 0, 0), 0.4) for f in (4.125, 40.0)]
     rows = run_many([gain_scenario(sc, p, 16.0) for p in probes], "h")
     expect = discrete_axis_gain(0.1, 2.0, J[0], 0.001, steps, [4.125, 40.0])
@@ -126,10 +119,7 @@ def test_gain_scenario_keeps_the_loop_and_drops_noise_and_other_inputs():
 
 def test_a_loop_that_never_completes_gives_null_with_a_reason_never_nan():
     # a (Python) law that commands NaN from 0.2 s on: no test completes, and no NaN leaks out
-    text = LINEAR.format(latency="none").replace(
-        'controller = "hinf"\na = 0.1\nb = 2.0\nc = 100.0\ninertia_nominal = [0.006, 0.003, 0.004]',
-        'controller = "test_scripted"\nnan_after = 0.2',
-    )
+    text = _linear("none", law='[controllers.h]\ncontroller = "test_scripted"\nnan_after = 0.2')
     sc = parse_scenario(text, "nan.toml")
     cfg = GainSearch(f_min_hz=0.5, f_max_hz=20.0, n_freq=3, n_amp=1, t_min=1.0, t_max=1.0)
     res = l2_gain_search(sc, "h", cfg)
@@ -154,7 +144,7 @@ def test_rotor_free_flight_gain_is_finite_json():
 
 @pytest.mark.slow
 def test_full_search_measures_nine_directions_at_every_grid_amplitude():
-    sc = parse_scenario(LINEAR.format(latency="none"), "linear.toml")
+    sc = parse_scenario(_linear("none"), "linear.toml")
     cfg = GainSearch.exhaustive(f_min_hz=3.0, f_max_hz=6.0, n_freq=2, n_amp=2, golden_iters=2,
                                 direction_rounds=1, t_min=2.0, t_max=2.0)  # fmt: skip
     assert cfg.full

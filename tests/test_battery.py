@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import scenario_text
 
 from quad_ctrl import load_scenario, run_scenario
 from quad_ctrl.cli import main
@@ -28,25 +29,11 @@ efficiency = {EFF}
         if battery
         else ""
     )
-    return f"""
-name = "pack"
-seed = 0
-duration = 1.0
-[physics]
-timestep = 0.001
-[control]
-period = 0.001
-[vehicle]
-mount = "stand"
-actuation = "{actuation}"
-collective_thrust = 20.0
-[rotors]
-time_constant = 0.0
-{pack}
-[controllers.hinf]
-a = 0.1
-b = 0.2
-"""
+    return scenario_text(
+        controllers="[controllers.hinf]\na = 0.1\nb = 0.2", name="pack", seed=0,
+        actuation=actuation, plant="collective_thrust = 20.0",
+        sections=f"[rotors]\ntime_constant = 0.0\n{pack}",
+    )  # fmt: skip
 
 
 def test_voltage_models_are_the_documented_ones():

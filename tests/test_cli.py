@@ -2,12 +2,11 @@
 
 import csv
 import json
-import subprocess
 import sys
 
 import numpy as np
 import pytest
-from conftest import PAPER, scenario_text
+from conftest import PAPER, run_cli, scenario_text
 
 from quad_ctrl.cli import main
 from quad_ctrl.outputs.csvfile import CSV_COLUMNS
@@ -205,9 +204,5 @@ def test_unwritable_output_is_refused_before_simulation(short, tmp_path):
 def test_console_script_no_traceback(tmp_path):
     bad = tmp_path / "b.toml"
     bad.write_text("seed = 'x'\n")
-    r = subprocess.run(
-        [sys.executable, "-m", "quad_ctrl.cli", "validate", str(bad)],
-        capture_output=True,
-        text=True,
-    )
+    r = run_cli([sys.executable, "-m", "quad_ctrl.cli", "validate", str(bad)])
     assert r.returncode == 2 and "Traceback" not in r.stderr and "seed" in r.stderr

@@ -2,12 +2,11 @@
 
 import re
 import shutil
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-from conftest import PAPER
+from conftest import PAPER, run_cli, scenario_text
 
 import quad_ctrl
 from quad_ctrl import ConfigError, load_scenario
@@ -16,35 +15,35 @@ from quad_ctrl.paths import resolve_scenario, shipped_scenarios
 
 COMMANDS = ("run", "sweep", "tune", "analyze", "plot", "list", "validate", "bench")
 
-# one scenario with eight independent errors; (line, key path, value shown)
-BAD = """\
-seed = -1
-duration = 1.0
-[physics]
-timestep = 0.001
-tmestep = 2
-[control]
-period = "fast"
-[vehicle]
-mount = "stand"
-actuation = "torque"
-[controllers.hinf]
-inertia_nominal = [0.004, 0.004, 0.0084]
-gamma = -3
-[controllers.other]
-controller = "nope"
-[[disturbances]]
-type = "step"
-"""
+# one scenario with eight independent errors; (line, key path, value shown), the line being
+# where the key (or its table) is in the text
+BAD = scenario_text(
+    controllers=(
+        "[controllers.hinf]\ninertia_nominal = [0.004, 0.004, 0.0084]\ngamma = -3\n"
+        '[controllers.other]\ncontroller = "nope"'
+    ),
+    disturbances='[[disturbances]]\ntype = "step"',
+    seed=-1,
+    physics="tmestep = 2",
+).replace("period = 0.001", 'period = "fast"')
+
+
+def _line(text: str) -> int:
+    """The 1-based number of BAD's only line that reads ``text``."""
+    lines = BAD.splitlines()
+    assert lines.count(text) == 1, text
+    return 1 + lines.index(text)
+
+
 EXPECTED = [
-    (5, "physics.tmestep", "unknown key (value 2)"),
-    (7, "control.period", "(got 'fast')"),
-    (1, "seed", "(got -1)"),
-    (11, "controllers.hinf.a", "required key is missing"),
-    (11, "controllers.hinf.b", "required key is missing"),
-    (13, "controllers.hinf.gamma", "(got -3)"),
-    (14, "controllers.other", "unknown controller 'nope'"),
-    (17, "disturbances[0].type", "unknown disturbance 'step'"),
+    (_line("tmestep = 2"), "physics.tmestep", "unknown key (value 2)"),
+    (_line('period = "fast"'), "control.period", "(got 'fast')"),
+    (_line("seed = -1"), "seed", "(got -1)"),
+    (_line("[controllers.hinf]"), "controllers.hinf.a", "required key is missing"),
+    (_line("[controllers.hinf]"), "controllers.hinf.b", "required key is missing"),
+    (_line("gamma = -3"), "controllers.hinf.gamma", "(got -3)"),
+    (_line("[controllers.other]"), "controllers.other", "unknown controller 'nope'"),
+    (_line('type = "step"'), "disturbances[0].type", "unknown disturbance 'step'"),
 ]
 
 
@@ -65,8 +64,9 @@ def test_no_arguments_prints_the_help_and_exits_2(capsys):
 
 
 @pytest.mark.skipif(shutil.which("quad-ctrl") is None, reason="console script not on PATH")
+@pytest.mark.slow
 def test_console_script_without_arguments():
-    r = subprocess.run(["quad-ctrl"], capture_output=True, text=True, timeout=120)
+    r = run_cli(["quad-ctrl"])
     assert r.returncode == 2 and r.stderr.startswith("usage: quad-ctrl") and r.stdout == ""
     assert "Traceback" not in r.stderr
 

@@ -8,11 +8,11 @@ render then selects EGL and draws a real image headless.
 from __future__ import annotations
 
 import os
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from conftest import run_cli
 
 pytest.importorskip("gymnasium")
 
@@ -39,9 +39,7 @@ print("after", os.environ.get("MUJOCO_GL"), egl_loaded(), img.shape, int(img.std
 def test_no_gl_backend_until_the_first_render_then_egl():
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
     env["PYTHONPATH"] = str(ROOT)
-    out = subprocess.run(
-        [sys.executable, "-c", _PROBE], capture_output=True, text=True, env=env, timeout=600
-    )
+    out = run_cli([sys.executable, "-c", _PROBE], env=env)
     assert out.returncode == 0, out.stderr
     lines = dict(ln.split(" ", 1) for ln in out.stdout.splitlines())
     assert lines["before"] == "None False"  # imported and stepped: no MUJOCO_GL, no EGL loaded

@@ -13,7 +13,6 @@ import io
 import json
 import math
 import os
-import subprocess
 import sys
 from contextlib import redirect_stdout
 from typing import ClassVar
@@ -21,7 +20,7 @@ from typing import ClassVar
 import numba
 import numpy as np
 import pytest
-from conftest import PAPER, ROOT, scenario_text
+from conftest import PAPER, ROOT, run_cli, scenario_text
 
 from quad_ctrl import CONTROLLERS, Command, Controller, ControllerParams, parse_scenario, run
 from quad_ctrl.controllers.base import EXTRA_PREFIX, MAX_EXTRA_SIGNALS, check_extra_signals
@@ -260,6 +259,7 @@ def test_a_run_that_fails_at_its_first_step_writes_a_csv_of_no_rows(logged, tmp_
     assert header[-2:] == ["extra_t_seen", "extra_tau_norm"] and rows == []
 
 
+@pytest.mark.slow  # compiles a law of its own (17 s at load 11)
 def test_an_extra_the_compiled_law_never_writes_ends_the_run_naming_it(logged, monkeypatch):
     # the loop sets the extra slots to NaN before each call: an unwritten one is no silent 0
     monkeypatch.setattr(
@@ -495,10 +495,7 @@ def test_a_bad_declaration_in_an_installed_plugin_is_exit_2_naming_it(tmp_path):
     text = PAPER.read_text().replace("duration = 10.0", "duration = 0.05")
     scenario.write_text(text + '\n[controllers.tw]\ncontroller = "twice"\n')
     env = {**os.environ, "PYTHONPATH": f"{site}{os.pathsep}{ROOT}", "MUJOCO_GL": "egl"}
-    r = subprocess.run(
-        [sys.executable, "-m", "quad_ctrl.cli", "validate", str(scenario)],
-        capture_output=True, text=True, env=env, timeout=600,
-    )  # fmt: skip
+    r = run_cli([sys.executable, "-m", "quad_ctrl.cli", "validate", str(scenario)], env=env)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert "controllers.tw: controller plugin 'twice'" in r.stderr
     assert "controller class Twice: extra signal 's_x' is declared twice" in r.stderr

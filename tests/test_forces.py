@@ -5,6 +5,7 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from conftest import scenario_text
 
 from quad_ctrl import parse_scenario
 from quad_ctrl.disturbances import (
@@ -186,22 +187,10 @@ def test_sum_by_frame_keeps_its_torque_only_contract():
     ],
 )
 def test_bad_force_entries_are_config_errors(table, needle):
-    text = f"""
-seed = 0
-duration = 1.0
-[physics]
-timestep = 0.001
-[control]
-period = 0.002
-[vehicle]
-mount = "stand"
-actuation = "torque"
-[[disturbances]]
-{table}
-[controllers.hinf]
-a = 0.1
-b = 0.2
-"""
+    text = scenario_text(
+        controllers="[controllers.hinf]\na = 0.1\nb = 0.2", disturbances=f"[[disturbances]]\n{table}",
+        seed=0, period=0.002,
+    )  # fmt: skip
     with pytest.raises(ConfigError) as ei:
         parse_scenario(text)
     assert needle in str(ei.value)

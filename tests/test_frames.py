@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import scenario_text
 
 from quad_ctrl import parse_scenario, run
 from quad_ctrl.rotations import euler_zyx_to_quat, quat_to_matrix
@@ -11,25 +12,13 @@ TILT_YAW = [0.9, 0.4, -0.3]  # [yaw, pitch, roll] rad: tilted and yawed
 
 
 def _run(frame, mount="stand", actuation="torque"):
-    text = f"""
-seed = 0
-duration = 0.01
-[physics]
-timestep = 0.001
-[control]
-period = 0.001
-[vehicle]
-mount = "{mount}"
-actuation = "{actuation}"
-[initial]
-euler_zyx = {TILT_YAW}
-[[disturbances]]
-type = "constant"
-frame = "{frame}"
-value = [0.01, -0.02, 0.03]
-[controllers.zero]
-controller = "test_scripted"
-"""
+    text = scenario_text(
+        controllers='[controllers.zero]\ncontroller = "test_scripted"',
+        disturbances=(
+            f'[[disturbances]]\ntype = "constant"\nframe = "{frame}"\nvalue = [0.01, -0.02, 0.03]'
+        ),
+        duration=0.01, seed=0, mount=mount, actuation=actuation, initial=f"euler_zyx = {TILT_YAW}",
+    )  # fmt: skip
     return run(parse_scenario(text), "zero")
 
 

@@ -5,7 +5,7 @@ import json
 import mujoco
 import numpy as np
 import pytest
-from conftest import SCENARIOS
+from conftest import SCENARIOS, scenario_text
 
 from quad_ctrl import load_scenario, run_scenario
 from quad_ctrl.cli import main
@@ -88,27 +88,12 @@ def test_with_ground_only_the_gear_touches_and_holds_the_weight(vehicle):
 
 
 def _hover_text(z: float, ground: bool) -> str:
-    return f"""
-name = "hover_low"
-seed = 0
-duration = 8.0
-[physics]
-timestep = 0.001
-[control]
-period = 0.002
-[vehicle]
-mount = "free"
-actuation = "rotors"
-ground = {"true" if ground else "false"}
-[initial]
-position = [0.0, 0.0, {z}]
-[reference]
-type = "hover"
-position = [0.0, 0.0, {z}]
-[controllers.geometric]
-k_R = 0.4
-k_Omega = 0.1
-"""
+    return scenario_text(
+        controllers="[controllers.geometric]\nk_R = 0.4\nk_Omega = 0.1",
+        duration=8.0, seed=0, name="hover_low", period=0.002, mount="free", actuation="rotors",
+        plant=f"ground = {'true' if ground else 'false'}", initial=f"position = [0.0, 0.0, {z}]",
+        sections=f'[reference]\ntype = "hover"\nposition = [0.0, 0.0, {z}]',
+    )  # fmt: skip
 
 
 def test_hover_at_0p1_m_needs_the_thrust_the_formula_predicts(tmp_path):

@@ -4,7 +4,6 @@ plot inputs, numeric flags, and ranges given to the dm_control environment."""
 import json
 import os
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -119,11 +118,14 @@ def test_check_model_of_a_fast_plant_compiles_nothing_per_run(monkeypatch):
         check_model(dataclasses.replace(sc, file=sc.file.model_copy(update={"plant": plant})))
 
 
-def test_run_memory_is_estimated_and_refused_up_front(tmp_path, capsys):
+def test_run_memory_is_estimated_and_refused_up_front(tmp_path, capsys, monkeypatch):
+    from quad_ctrl.sim import runner
+
     p = _scenario(tmp_path, **{"duration = 10.0": "duration = 1e5"})
-    t0 = time.perf_counter()
+    simulated = []
+    monkeypatch.setattr(runner.Simulation, "run", lambda self: simulated.append(self))
     assert main(["run", str(p), "--out", str(tmp_path / "o"), "--max-memory", "4G"]) == 2
-    assert time.perf_counter() - t0 < 30  # refused before any simulation
+    assert simulated == []  # refused before any simulation
     err = capsys.readouterr().err
     est = estimate_run(parse_scenario(p.read_text()), 2)
     assert est["rows"] == 100_000_000
@@ -137,25 +139,46 @@ def test_run_memory_is_estimated_and_refused_up_front(tmp_path, capsys):
     assert MAX_PHYSICS_STEPS == 10**8
 
 
-def _fifo(tmp_path, name):
+# a reader blocked on a FIFO is released by the test's writer after this long [s]
+FIFO_DEADLINE_S = 600.0
+
+
+def _fifo(tmp_path, name, request):
+    """A FIFO at ``tmp_path / name``; the test fails if anything opened it for reading.
+
+    Nothing may open it: opening a FIFO for reading blocks until a writer comes. A writer that
+    finds a reader (``O_NONBLOCK`` opens for writing only then) marks the test failed; it tries
+    once after ``FIFO_DEADLINE_S`` (releasing a blocked reader) and once when the test ends.
+    """
     path = tmp_path / name
     os.mkfifo(path)
+    done = threading.Event()
+    readers = []
 
-    def unblock():  # if anything opens it blocking, a writer arrives after 20 s: the test fails
-        time.sleep(20)
+    def writer():
+        done.wait(FIFO_DEADLINE_S)
         try:
-            fd = os.open(path, os.O_WRONLY | os.O_NONBLOCK)
-            os.write(fd, b"x" * 10)
-            os.close(fd)
+            fd = os.open(path, os.O_WRONLY | os.O_NONBLOCK)  # ENXIO: nobody reads it
         except OSError:
-            pass
+            return
+        readers.append(path)
+        os.write(fd, b"x" * 10)
+        os.close(fd)
 
-    threading.Thread(target=unblock, daemon=True).start()
+    thread = threading.Thread(target=writer, daemon=True)
+    thread.start()
+
+    def check():
+        done.set()
+        thread.join()
+        assert readers == [], f"{path} was opened for reading (a blocking open)"
+
+    request.addfinalizer(check)
     return path
 
 
-def test_only_regular_files_are_read(tmp_path, capsys):
-    fifo = _fifo(tmp_path, "s.toml")
+def test_only_regular_files_are_read(tmp_path, capsys, request):
+    fifo = _fifo(tmp_path, "s.toml", request)
     for argv in (
         ["validate", str(fifo)],
         ["validate", "/dev/zero"],
@@ -163,9 +186,7 @@ def test_only_regular_files_are_read(tmp_path, capsys):
         ["sweep", str(fifo), "--out", str(tmp_path / "o")],
         ["sweep", "/dev/zero", "--out", str(tmp_path / "o")],
     ):
-        t0 = time.perf_counter()
         assert main(argv) == 2, argv
-        assert time.perf_counter() - t0 < 10, argv
         err = capsys.readouterr().err
         assert "Traceback" not in err
         assert "regular file" in err or "folder" in err, err
@@ -203,7 +224,9 @@ def _copy_run(run_dir, tmp_path):
         "garbage_row",
     ],
 )
-def test_plot_reads_only_checked_files_inside_the_run_folder(run_dir, tmp_path, capsys, attack):
+def test_plot_reads_only_checked_files_inside_the_run_folder(
+    run_dir, tmp_path, capsys, attack, request
+):
     d = _copy_run(run_dir, tmp_path)
     summary = json.loads((d / "summary.json").read_text())
     csv_text = (d / "hinf.csv").read_text()
@@ -221,7 +244,7 @@ def test_plot_reads_only_checked_files_inside_the_run_folder(run_dir, tmp_path, 
         (d / "hinf.csv").symlink_to(outside)
     elif attack == "fifo":
         (d / "hinf.csv").unlink()
-        _fifo(d, "hinf.csv")
+        _fifo(d, "hinf.csv", request)
     elif attack == "truncated":
         (d / "hinf.csv").write_text(csv_text[: len(csv_text) // 2])
     elif attack == "header_only":
@@ -231,9 +254,7 @@ def test_plot_reads_only_checked_files_inside_the_run_folder(run_dir, tmp_path, 
     elif attack == "garbage_row":
         (d / "hinf.csv").write_text("".join(lines[:5]) + "1,2,3\n" + "".join(lines[6:]))
     (d / "summary.json").write_text(json.dumps(summary))
-    t0 = time.perf_counter()
     assert main(["plot", str(d), "--out", str(tmp_path / "figs")]) == 2
-    assert time.perf_counter() - t0 < 10
     assert "Traceback" not in capsys.readouterr().err
     assert not (tmp_path / "figs").exists()
 

@@ -2,12 +2,11 @@
 
 import importlib.metadata
 import re
-import subprocess
 import sys
 import tomllib
 
 import pytest
-from conftest import ROOT, SCENARIOS
+from conftest import ROOT, SCENARIOS, run_cli
 from packaging.markers import default_environment
 from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
@@ -144,7 +143,7 @@ def test_quad_ctrl_imports_without_the_extras():
         "import quad_ctrl, quad_ctrl.cli, quad_ctrl.studies.sweep, quad_ctrl.env\n"
         "print(quad_ctrl.load_scenario('paper').name)\n"
     )
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    r = run_cli([sys.executable, "-c", code])
     assert r.returncode == 0 and r.stdout == "paper\n", r.stderr
 
 

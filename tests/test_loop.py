@@ -6,7 +6,7 @@ import copy
 
 import numpy as np
 import pytest
-from conftest import PAPER, SCENARIOS
+from conftest import PAPER, SCENARIOS, SCRIPTED_ZERO, scenario_text
 
 from quad_ctrl import load_scenario
 from quad_ctrl.batch import run_many
@@ -327,32 +327,15 @@ def test_the_loop_applies_disturbance_forces_in_their_frames_at_the_centre_of_ma
     m, g = 0.74, 9.81
     euler = (0.4, 0.3, -0.2)
     f_body = np.array([0.5, -0.2, 0.3])
-    text = f"""
-seed = 0
-duration = 0.5
-[physics]
-timestep = 0.001
-integrator = "RK4"
-[control]
-period = 0.001
-[vehicle]
-mount = "free"
-actuation = "torque"
-drag = "off"
-[initial]
-euler_zyx = {list(euler)}
-[[disturbances]]
-type = "constant"
-frame = "world"
-force = [0.0, 0.0, {m * g}]
-[[disturbances]]
-type = "constant"
-frame = "body"
-force = {f_body.tolist()}
-[controllers.c]
-controller = "test_scripted"
-torque = [0.0, 0.0, 0.0]
-"""
+    text = scenario_text(
+        controllers=SCRIPTED_ZERO,
+        disturbances=(
+            f'[[disturbances]]\ntype = "constant"\nframe = "world"\nforce = [0.0, 0.0, {m * g}]\n'
+            f'[[disturbances]]\ntype = "constant"\nframe = "body"\nforce = {f_body.tolist()}'
+        ),
+        duration=0.5, seed=0, physics='integrator = "RK4"', mount="free", plant='drag = "off"',
+        initial=f"euler_zyx = {list(euler)}",
+    )  # fmt: skip
     from quad_ctrl import parse_scenario
 
     r = run(parse_scenario(text), "c")

@@ -12,7 +12,7 @@ import mujoco
 import numpy as np
 import pyarrow as pa
 import pytest
-from conftest import PAPER, SCENARIOS
+from conftest import PAPER, SCENARIOS, finish, run_cli, wait_until
 
 from quad_ctrl import load_scenario, run_scenario
 from quad_ctrl.cli import main
@@ -59,6 +59,7 @@ def _read(path, entity):
     return t[order], table, order
 
 
+@pytest.mark.slow  # starts the rerun CLI
 def test_rrd_values_equal_the_run(tmp_path, rotor_run):
     sc, res = rotor_run
     p = tmp_path / "r.rrd"
@@ -89,9 +90,7 @@ def test_rrd_values_equal_the_run(tmp_path, rotor_run):
     reader.store()  # raises for a recording without footer
     rerun_cli = Path(sys.executable).parent / "rerun"
     if rerun_cli.exists():
-        v = subprocess.run(
-            [str(rerun_cli), "rrd", "verify", str(p)], capture_output=True, text=True
-        )
+        v = run_cli([str(rerun_cli), "rrd", "verify", str(p)])
         assert v.returncode == 0, v.stderr
 
 
@@ -288,11 +287,11 @@ def test_killed_run_leaves_no_final_named_partial_files(tmp_path, sig, code):
     short = tmp_path / "s.toml"
     short.write_text(PAPER.read_text().replace("duration = 10.0", "duration = 0.2"))
     # an earlier good recording, quad-ctrl's own (a foreign file at --rrd is refused)
-    subprocess.run(
+    first = run_cli(
         [sys.executable, "-m", "quad_ctrl.cli", "run", str(short), "--out", str(out), "--rrd",
          str(old)],
-        check=True, capture_output=True,
     )  # fmt: skip
+    assert first.returncode == 0, first.stderr
     earlier = old.read_bytes()
     cmd = [
         sys.executable,
@@ -315,16 +314,17 @@ def test_killed_run_leaves_no_final_named_partial_files(tmp_path, sig, code):
         cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True
     )
     # on one file system the video is staged inside --out (renamed into media/ when complete)
-    deadline = time.time() + 120
-    while time.time() < deadline and not list(out.glob(".*run.*partial.mp4")):
-        time.sleep(0.05)
-    assert list(out.glob(".*run.*partial.mp4")), "the video never started"
-    time.sleep(0.3)
+    wait_until(
+        lambda: list(out.glob(".*run.*partial.mp4")) or proc.poll() is not None,
+        "the staged video .*run*partial.mp4 or the run's end",
+    )
+    assert list(out.glob(".*run.*partial.mp4")), f"the video never started: {finish(proc)[1]}"
+    time.sleep(0.3)  # a few frames into the video (when the signal comes is no part of the pass)
     if sig == signal.SIGKILL:
         os.killpg(proc.pid, signal.SIGKILL)  # the whole group: python and ffmpeg
     else:
         proc.send_signal(sig)
-    _, err = proc.communicate(timeout=60)
+    _, err = finish(proc)
     assert proc.returncode == code, err
     assert "Traceback" not in err
     assert not (media / "run.mp4").exists()

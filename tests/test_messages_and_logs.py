@@ -3,31 +3,17 @@
 import json
 
 import pytest
-from conftest import PAPER
+from conftest import PAPER, scenario_text
 
 from quad_ctrl import load_scenario
 from quad_ctrl.cli import main
 from quad_ctrl.errors import escape_text
 
-WARNS = """
-seed = 1
-duration = 0.05
-[physics]
-timestep = 0.001
-[control]
-period = 0.001
-[vehicle]
-mount = "stand"
-actuation = "torque"
-[[disturbances]]
-type = "constant"
-frame = "body"
-value = [1e15, 0.0, 0.0]
-[controllers.p]
-controller = "pid"
-kp = [1.0, 1.0, 1.0]
-kd = [0.1, 0.1, 0.1]
-"""
+WARNS = scenario_text(
+    controllers='[controllers.p]\ncontroller = "pid"\nkp = [1.0, 1.0, 1.0]\nkd = [0.1, 0.1, 0.1]',
+    disturbances='[[disturbances]]\ntype = "constant"\nframe = "body"\nvalue = [1e15, 0.0, 0.0]',
+    duration=0.05,
+)
 
 
 def test_mujoco_warnings_go_to_the_runs_messages_not_the_cwd(tmp_path, monkeypatch, capsys):

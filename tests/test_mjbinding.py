@@ -19,6 +19,7 @@ import mujoco
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
+from conftest import run_cli, scenario_text
 
 import quad_ctrl.sim.loop as loop_mod
 from quad_ctrl.errors import MuJoCoBindingError
@@ -55,25 +56,12 @@ def _tiny_arena_vehicle(tmp_path: Path, memory: int = 1100) -> Path:
     return p
 
 
-TINY_SCENARIO = """
-name = "tiny_arena"
-seed = 0
-duration = 0.2
-[physics]
-timestep = 0.001
-integrator = "RK4"
-[control]
-period = 0.002
-[vehicle]
-model = "tiny_arena.xml"
-mount = "free"
-actuation = "rotors"
-[altitude]
-z_ref = 1.0
-[controllers.hinf]
-bandwidth = 7.0
-damping = 0.9
-"""
+TINY_SCENARIO = scenario_text(
+    controllers="[controllers.hinf]\nbandwidth = 7.0\ndamping = 0.9",
+    duration=0.2, seed=0, name="tiny_arena", physics='integrator = "RK4"', period=0.002,
+    mount="free", actuation="rotors", plant='model = "tiny_arena.xml"',
+    sections="[altitude]\nz_ref = 1.0",
+)  # fmt: skip
 
 
 # --------------------------------------------------------------------------------------------
@@ -342,10 +330,7 @@ def test_a_failed_simulation_of_a_batch_is_named_and_the_others_step_on():
 
 
 def _cli(code: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-c", code], cwd=cwd, capture_output=True, text=True, timeout=900,
-        check=False,
-    )  # fmt: skip
+    return run_cli([sys.executable, "-c", code], cwd=cwd)
 
 
 @pytest.mark.slow

@@ -13,7 +13,7 @@ import time
 import weakref
 
 import pytest
-from conftest import PAPER
+from conftest import PAPER, finish, run_cli, wait_until
 
 from quad_ctrl import signals
 from quad_ctrl.cli import main
@@ -270,13 +270,6 @@ def test_sigterm_inside_a_weakref_callback_is_not_swallowed(short, tmp_path, mon
     assert signals.requested() is None  # main() restored the handlers and the flag
 
 
-def _wait_for(path, timeout=120.0):
-    deadline = time.time() + timeout
-    while time.time() < deadline and not path.exists():
-        time.sleep(0.02)
-    return path.exists()
-
-
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 @pytest.mark.slow
 def test_signal_mid_run_rolls_back_and_a_concurrent_writer_gets_75(tmp_path, sig, code, capsys):
@@ -293,12 +286,15 @@ def test_signal_mid_run_rolls_back_and_a_concurrent_writer_gets_75(tmp_path, sig
         env={**os.environ, "MUJOCO_GL": "egl"},
     )
     try:
-        assert _wait_for(out / LOCK_NAME), "the run never locked its folder"
+        wait_until(
+            lambda: (out / LOCK_NAME).exists() or proc.poll() is not None, "the run's folder lock"
+        )
+        assert (out / LOCK_NAME).exists(), f"the run never locked its folder: {finish(proc)[1]}"
         assert main(["run", str(sc), "--out", str(out), "--force"]) == EXIT_LOCKED
         assert f"pid {proc.pid}" in capsys.readouterr().err
         time.sleep(0.5)
         proc.send_signal(sig)
-        _, err = proc.communicate(timeout=300)
+        _, err = finish(proc)
     finally:
         proc.kill()
     assert proc.returncode == code, err
@@ -307,10 +303,8 @@ def test_signal_mid_run_rolls_back_and_a_concurrent_writer_gets_75(tmp_path, sig
 
 
 def _init_is_light() -> bool:
-    r = subprocess.run(
+    r = run_cli(
         [sys.executable, "-c", "import sys, quad_ctrl.cli; print('mujoco' in sys.modules)"],
-        capture_output=True,
-        text=True,
         env={**os.environ, "MUJOCO_GL": "egl"},
     )
     return r.stdout.strip() == "False"
@@ -332,7 +326,7 @@ def test_sigint_during_start_up_gives_130_without_traceback(tmp_path):
         )
         time.sleep(delay)
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=120)
+        out, err = finish(proc)
         assert "Traceback" not in err, (delay, err)
         # -2: the operating system's default action, before quad-ctrl's handlers exist (or
         # after the command finished, while the interpreter shut down): ended, nothing made

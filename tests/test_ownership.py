@@ -13,7 +13,7 @@ import sys
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
-from conftest import PAPER
+from conftest import PAPER, run_cli
 
 from quad_ctrl.cli import main
 from quad_ctrl.cli.exits import EXIT_IO
@@ -168,15 +168,14 @@ def test_max_memory_accepts_exactly_its_help_range(text, ok):
             _byte_size(text)
 
 
+@pytest.mark.slow
 def test_a_full_stdout_is_one_line_and_exit_74():
     with open("/dev/full", "w") as full:
-        r = subprocess.run(
+        r = run_cli(
             [sys.executable, "-m", "quad_ctrl.cli", "list", "--json"],
             stdout=full,
             stderr=subprocess.PIPE,
-            text=True,
             env={**os.environ, "MUJOCO_GL": "egl"},
-            timeout=300,
         )
     assert r.returncode == EXIT_IO == 74
     assert r.stderr.strip().splitlines() == [
@@ -184,18 +183,13 @@ def test_a_full_stdout_is_one_line_and_exit_74():
     ]
 
 
+@pytest.mark.slow
 def test_a_deleted_working_directory_is_one_line_and_exit_74(tmp_path):
     gone = tmp_path / "gone"
     script = f'cd "{gone}" && rmdir "{gone}" && exec "{sys.executable}" -m quad_ctrl.cli '
     for args in ("validate paper", f"run paper --out {tmp_path / 'o'}"):
         gone.mkdir()
-        r = subprocess.run(
-            ["sh", "-c", script + args],
-            capture_output=True,
-            text=True,
-            env={**os.environ, "MUJOCO_GL": "egl"},
-            timeout=300,
-        )
+        r = run_cli(["sh", "-c", script + args], env={**os.environ, "MUJOCO_GL": "egl"})
         assert r.returncode == 74, r.stderr
         assert len(r.stderr.strip().splitlines()) == 1 and "working directory is gone" in r.stderr
     assert not (tmp_path / "o").exists()
@@ -204,12 +198,9 @@ def test_a_deleted_working_directory_is_one_line_and_exit_74(tmp_path):
 @pytest.mark.slow
 def test_a_closed_stdout_is_one_line_and_exit_74(tmp_path):
     """``quad-ctrl list >&-``: no traceback, and no file opened later takes descriptor 1."""
-    r = subprocess.run(
+    r = run_cli(
         ["sh", "-c", f'exec "{sys.executable}" -m quad_ctrl.cli list >&-'],
-        capture_output=True,
-        text=True,
         env={**os.environ, "MUJOCO_GL": "egl"},
-        timeout=300,
     )
     assert r.returncode == 74
     assert r.stderr.strip().splitlines() == [
@@ -224,12 +215,17 @@ def test_a_lost_stderr_never_changes_the_exit_code_nor_moves_errors_to_stdout(tm
     cmd = [sys.executable, "-m", "quad_ctrl.cli", "validate", str(bad)]
     env = {**os.environ, "MUJOCO_GL": "egl"}
     with open("/dev/full", "w") as full:  # stderr full: the bad input is still exit 2
-        r = subprocess.run(
-            cmd, stdout=subprocess.PIPE, stderr=full, text=True, env=env, timeout=300
-        )
+        r = run_cli(cmd, stdout=subprocess.PIPE, stderr=full, env=env)
     assert r.returncode == 2 and r.stdout == ""
     # stderr closed (2>&-): the errors go nowhere, never into stdout
-    r = subprocess.run(cmd, capture_output=False, stdout=subprocess.PIPE, stderr=None,
-                       text=True, env=env, timeout=300, pass_fds=(), close_fds=True,
-                       preexec_fn=lambda: os.close(2))  # fmt: skip
+    r = run_cli(
+        cmd,
+        capture_output=False,
+        stdout=subprocess.PIPE,
+        stderr=None,
+        env=env,
+        pass_fds=(),
+        close_fds=True,
+        preexec_fn=lambda: os.close(2),
+    )
     assert r.returncode == 2 and r.stdout == ""

@@ -4,13 +4,12 @@ import importlib.metadata
 import json
 import os
 import re
-import subprocess
 import sys
 
 import numba
 import numpy as np
 import pytest
-from conftest import PAPER, ROOT
+from conftest import PAPER, ROOT, run_cli, scenario_text
 from pydantic import Field, field_validator
 
 from quad_ctrl import (
@@ -104,29 +103,17 @@ def test_example_plugin_numpy_and_compiled_forms_fly_the_same_trajectory(plugin_
 # plugins cannot break the host: every call into plugin code is checked or isolated
 
 
-HOSTILE_SCENARIO = """
-name = "hostile"
-seed = 0
-duration = 0.1
-[physics]
-timestep = 0.001
-[control]
-period = 0.002
-[vehicle]
-mount = "stand"
-actuation = "torque"
-[initial]
-euler_zyx = [0.3, -0.2, 0.4]
-omega_body = [OMEGA, 0.0, 0.0]
-[controllers.c]
-controller = "NAME"
-k = K
-"""
+def _hostile_text(name: str, k: float = 1.0, omega: float = 0.0) -> str:
+    """Controller ``c`` = plugin ``name`` with gain ``k``, from a tilt and a roll rate ``omega``."""
+    return scenario_text(
+        controllers=f'[controllers.c]\ncontroller = "{name}"\nk = {float(k)!r}',
+        duration=0.1, seed=0, name="hostile", period=0.002,
+        initial=f"euler_zyx = [0.3, -0.2, 0.4]\nomega_body = [{float(omega)!r}, 0.0, 0.0]",
+    )  # fmt: skip
 
 
 def _scenario(name: str, k: float = 1.0, omega: float = 0.0):
-    text = HOSTILE_SCENARIO.replace("NAME", name).replace("K", repr(float(k)))
-    return parse_scenario(text.replace("OMEGA", repr(float(omega))), "hostile.toml")
+    return parse_scenario(_hostile_text(name, k, omega), "hostile.toml")
 
 
 class GainParams(ControllerParams):
@@ -411,8 +398,7 @@ def test_installed_entry_points_that_are_no_controller_are_refused_and_listed(tm
     (dist / "entry_points.txt").write_text(HOSTILE_ENTRY_POINTS)
     env = {**os.environ, "PYTHONPATH": f"{site}{os.pathsep}{ROOT}", "MUJOCO_GL": "egl"}
     cli = [sys.executable, "-m", "quad_ctrl.cli"]
-    r = subprocess.run([*cli, "list", "--json"], capture_output=True, text=True, env=env,
-                       timeout=600)  # fmt: skip
+    r = run_cli([*cli, "list", "--json"], env=env)
     assert r.returncode == 0, r.stderr
     listed = json.loads(r.stdout)  # the whole of stdout is one JSON document
     errors = {e["name"]: e["error"] for e in listed["plugin_errors"]}
@@ -432,8 +418,7 @@ def test_installed_entry_points_that_are_no_controller_are_refused_and_listed(tm
     scenario = tmp_path / "s.toml"
     text = PAPER.read_text().replace("duration = 10.0", "duration = 0.05")
     scenario.write_text(text + '\n[controllers.bad]\ncontroller = "notctrl"\n')
-    r = subprocess.run([*cli, "validate", str(scenario)], capture_output=True, text=True, env=env,
-                       timeout=600)  # fmt: skip
+    r = run_cli([*cli, "validate", str(scenario)], env=env)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert "controllers.bad: controller plugin 'notctrl' (entry point " in r.stderr
     assert "hostile_qc_plugin:NotAController, distribution hostile-qc-plugin) failed to load: " in (
@@ -441,8 +426,7 @@ def test_installed_entry_points_that_are_no_controller_are_refused_and_listed(tm
     )
     scenario.write_text(text + LOUD_TABLE)
     out = tmp_path / "o"
-    r = subprocess.run([*cli, "run", str(scenario), "--controller", "loud", "--out", str(out)],
-                       capture_output=True, text=True, env=env, timeout=600)  # fmt: skip
+    r = run_cli([*cli, "run", str(scenario), "--controller", "loud", "--out", str(out)], env=env)
     assert r.returncode == 0, r.stderr
     assert "loud reset" in r.stderr and "loud compute" in r.stderr
     assert "loud reset" not in r.stdout and "loud compute" not in r.stdout
@@ -454,8 +438,7 @@ def test_a_sweep_fails_exactly_the_runs_whose_gain_makes_the_plugin_raise(tmp_pa
     from quad_ctrl.cli import main
 
     base = tmp_path / "base.toml"
-    base.write_text(HOSTILE_SCENARIO.replace("NAME", "test_damper").replace("K", "1.0")
-                    .replace("OMEGA", "0.3"))  # fmt: skip
+    base.write_text(_hostile_text("test_damper", omega=0.3))
     sweep = tmp_path / "s.toml"
     sweep.write_text(
         f'name = "gains"\nbase = "{base}"\nseed = 0\nruns = 2\nchunk = 8\n'
@@ -532,8 +515,7 @@ def _hostile_plugins(monkeypatch):
      ("profile", "raised when evaluated: ArithmeticError: profile bug")],
 )  # fmt: skip
 def test_a_disturbance_plugin_whose_code_raises_is_refused_naming_it(capfd, where, fragment):
-    text = HOSTILE_SCENARIO.replace("NAME", "test_damper").replace("K", "1.0")
-    text = text.replace("OMEGA", "0.0") + (
+    text = _hostile_text("test_damper") + (
         f'[[disturbances]]\ntype = "test_buggy"\nframe = "body"\nwhere = "{where}"\n'
     )
     sc = parse_scenario(text, "hostile.toml")

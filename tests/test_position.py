@@ -5,6 +5,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from conftest import scenario_text
 
 from quad_ctrl import parse_scenario
 from quad_ctrl.position.control import (
@@ -31,6 +32,7 @@ from quad_ctrl.rotations import euler_zyx_to_quat, quat_conj, quat_mul, quat_to_
 from quad_ctrl.scenario.schema_flight import Altitude, Position
 
 M, G, DT = 0.74, 9.81, 0.002
+HINF = "[controllers.hinf]\na = 0.1\nb = 0.2"  # the reference tracks need a controller
 Z3 = np.zeros(3)
 
 
@@ -123,26 +125,13 @@ def test_critically_damped_z_step_follows_the_closed_form():
 
 
 def _circle_tracks(n, ramp=0.0):
-    text = f"""
-seed = 0
-duration = 20.0
-[physics]
-timestep = 0.001
-[control]
-period = {DT}
-[vehicle]
-mount = "free"
-actuation = "rotors"
-[reference]
-type = "circle"
-center = [-1.0, 0.0, 1.0]
-radius = 1.0
-period = 3.0
-ramp_time = {ramp}
-[controllers.hinf]
-a = 0.1
-b = 0.2
-"""
+    text = scenario_text(
+        controllers=HINF, duration=20.0, seed=0, period=DT, mount="free", actuation="rotors",
+        sections=(
+            '[reference]\ntype = "circle"\ncenter = [-1.0, 0.0, 1.0]\nradius = 1.0\nperiod = 3.0\n'
+            f"ramp_time = {ramp}"
+        ),
+    )  # fmt: skip
     return reference_tracks(parse_scenario(text), np.arange(n) * DT)
 
 
@@ -194,26 +183,13 @@ def test_tilt_limit_caps_the_attitude_reference():
 def test_reference_rates_equal_finite_differences_along_a_flat_trajectory():
     """Zero tracking error on a figure-eight with a varying heading: omega_ref and alpha_ref are
     the derivatives of the attitude the loop produces."""
-    text = """
-seed = 0
-duration = 20.0
-[physics]
-timestep = 0.001
-[control]
-period = 0.002
-[vehicle]
-mount = "free"
-actuation = "rotors"
-[reference]
-type = "figure_eight"
-center = [0.0, 0.0, 1.0]
-radius = 1.5
-period = 4.0
-ramp_time = 1.0
-[controllers.hinf]
-a = 0.1
-b = 0.2
-"""
+    text = scenario_text(
+        controllers=HINF, duration=20.0, seed=0, period=0.002, mount="free", actuation="rotors",
+        sections=(
+            '[reference]\ntype = "figure_eight"\ncenter = [0.0, 0.0, 1.0]\nradius = 1.5\n'
+            "period = 4.0\nramp_time = 1.0"
+        ),
+    )  # fmt: skip
     sc = parse_scenario(text)
     gains = position_gains(_cfg(integral_xy=0.5, integral_z=0.5), M)
     h = 1e-5

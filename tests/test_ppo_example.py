@@ -8,13 +8,12 @@ skip without it, saying how to install it.
 import importlib.util
 import json
 import math
-import subprocess
 import sys
 import tomllib
 
 import numpy as np
 import pytest
-from conftest import ROOT
+from conftest import ROOT, run_cli
 from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 from packaging.version import Version
@@ -154,10 +153,7 @@ def test_sb3_adapter_autoresets_as_sb3_expects_and_replays_the_single_environmen
 
 
 def run_script(*args, cwd):
-    return subprocess.run(
-        [sys.executable, str(EXAMPLE / "train_ppo.py"), *map(str, args)],
-        capture_output=True, text=True, timeout=900, cwd=cwd,
-    )  # fmt: skip
+    return run_cli([sys.executable, str(EXAMPLE / "train_ppo.py"), *map(str, args)], cwd=cwd)
 
 
 @pytest.mark.slow

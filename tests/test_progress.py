@@ -12,7 +12,7 @@ import termios
 import time
 
 import pytest
-from conftest import scenario_text
+from conftest import finish, run_cli, scenario_text, wait_until
 
 from quad_ctrl import progress as progress_mod
 from quad_ctrl.cli import main
@@ -55,14 +55,10 @@ def test_format_duration():
     assert format_duration(float("nan")) == "?" and format_duration(float("inf")) == "?"
 
 
+@pytest.mark.slow
 def test_pipe_gets_plain_lines_with_done_total_rate_and_time_left():
-    proc = subprocess.run(
-        [sys.executable, "-c", CHILD.format(interval=0.05)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=True,
-    )
+    proc = run_cli([sys.executable, "-c", CHILD.format(interval=0.05)])
+    assert proc.returncode == 0, proc.stderr
     assert proc.stdout == "finished\n"
     lines = proc.stderr.splitlines()
     assert len(lines) >= 3, proc.stderr  # ~0.6 s of work at one line per 0.05 s
@@ -85,7 +81,7 @@ def test_pipe_gets_plain_lines_with_done_total_rate_and_time_left():
 def test_a_line_also_while_no_item_finishes():
     out = io.StringIO()
     with progress(4, "slow", "chunk", stream=out, interval=0.02) as bar:
-        time.sleep(0.2)
+        wait_until(lambda: len(out.getvalue().splitlines()) >= 2, "two lines before any item")
         lines_before = out.getvalue().splitlines()
         bar.update(4)
     assert len(lines_before) >= 2
@@ -100,7 +96,8 @@ def test_short_work_prints_nothing_and_threads_stop():
     with progress(3, "quick", stream=out, interval=60) as bar:
         bar.update(3)
     assert out.getvalue() == ""
-    assert bar._ticker is not None and not bar._ticker.is_alive()
+    assert bar._ticker is not None
+    wait_until(lambda: not bar._ticker.is_alive(), "the ticker thread to end")
 
 
 def test_a_dropped_unclosed_report_stops_printing():
@@ -109,13 +106,12 @@ def test_a_dropped_unclosed_report_stops_printing():
     out = io.StringIO()
     bar = progress(5, "dropped", stream=out, interval=0.01)
     ticker = bar._ticker
-    time.sleep(0.05)
+    wait_until(lambda: out.getvalue(), "a first line")
     del bar
     gc.collect()
-    ticker.join(timeout=2.0)
-    assert not ticker.is_alive()
+    wait_until(lambda: not ticker.is_alive(), "the dropped report's ticker thread to end")
     n = len(out.getvalue().splitlines())
-    time.sleep(0.05)
+    time.sleep(0.05)  # 5 intervals: a live ticker would print again (no pass depends on speed)
     assert n >= 1 and len(out.getvalue().splitlines()) == n
 
 
@@ -125,15 +121,15 @@ def test_exception_stops_lines_without_a_done_line():
 
     def work():
         with bar:
-            time.sleep(0.05)
+            wait_until(lambda: out.getvalue(), "a first line")
             raise RuntimeError
 
     with pytest.raises(RuntimeError):
         work()
     n = len(out.getvalue().splitlines())
     assert n >= 1 and "done in" not in out.getvalue()
-    time.sleep(0.05)
-    assert len(out.getvalue().splitlines()) == n and not bar._ticker.is_alive()
+    wait_until(lambda: not bar._ticker.is_alive(), "the ticker thread to end")
+    assert len(out.getvalue().splitlines()) == n
 
 
 def test_quiet_and_disabled_print_nothing():
@@ -164,6 +160,7 @@ def test_interval_from_environment(monkeypatch):
         progress_mod.set_interval(0)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("columns", [100, 0], ids=["sized", "unsized"])
 def test_terminal_gets_a_tqdm_bar(columns):
     master, slave = os.openpty()
@@ -177,7 +174,7 @@ def test_terminal_gets_a_tqdm_bar(columns):
         )
         os.close(slave)
         chunks = []
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + 600  # generous: only ends a read of a child that hangs
         while time.monotonic() < deadline:
             ready, _, _ = select.select([master], [], [], 0.5)
             if ready:
@@ -190,9 +187,9 @@ def test_terminal_gets_a_tqdm_bar(columns):
                 chunks.append(data)
             elif proc.poll() is not None:
                 break
-        assert proc.wait(timeout=60) == 0
-        assert proc.stdout.read() == "finished\n"
-        proc.stdout.close()
+        stdout, _ = finish(proc)
+        assert proc.returncode == 0
+        assert stdout == "finished\n"
     finally:
         os.close(master)
     tty = b"".join(chunks).decode(errors="replace")

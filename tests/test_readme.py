@@ -7,11 +7,10 @@ import json
 import re
 import shlex
 import shutil
-import subprocess
 import sys
 
 import pytest
-from conftest import ROOT
+from conftest import ROOT, run_cli
 
 from quad_ctrl.cli import main as cli_main
 from quad_ctrl.cli.parser import _parser
@@ -193,14 +192,7 @@ def test_the_own_controller_example_flies_as_printed(tmp_path):
     expected = re.search(r"^# (completed .*)$", code, re.M)
     assert expected
     (tmp_path / "my_pd.py").write_text(code)
-    out = subprocess.run(
-        [sys.executable, "-W", "error", "my_pd.py"],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-    )
+    out = run_cli([sys.executable, "-W", "error", "my_pd.py"], cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     status, error = out.stdout.split()[0], float(out.stdout.split()[-2])
     assert status == "completed"
@@ -225,14 +217,7 @@ def test_the_compiled_example_flies_the_same_trajectory(tmp_path):
         ]
     )
     (tmp_path / "both.py").write_text(script)
-    out = subprocess.run(
-        [sys.executable, "-W", "error", "both.py"],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-    )
+    out = run_cli([sys.executable, "-W", "error", "both.py"], cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     ta, tb, diff = out.stdout.split()
     assert ta == tb == "completed"
@@ -271,14 +256,7 @@ def test_the_gymnasium_example_prints_what_the_readme_says(tmp_path):
     said = re.search(r"^# return ([\d.]+) over ([\d.]+) s, final error ([\d.]+) rad$", code, re.M)
     assert said
     (tmp_path / "gym_example.py").write_text(code)
-    out = subprocess.run(
-        [sys.executable, "-W", "error", "gym_example.py"],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-    )
+    out = run_cli([sys.executable, "-W", "error", "gym_example.py"], cwd=tmp_path)
     assert out.returncode == 0, out.stderr
     got = re.search(r"return ([\d.]+) over ([\d.]+) s, final error ([\d.]+) rad", out.stdout)
     assert got, out.stdout
@@ -288,18 +266,13 @@ def test_the_gymnasium_example_prints_what_the_readme_says(tmp_path):
     assert err == pytest.approx(float(said.group(3)), abs=1e-3)
 
 
+@pytest.mark.slow
 def test_code_in_the_docs_is_formatted_as_ci_wants():
     # CI runs `ruff format --check .`, which formats the Python blocks of Markdown files too
     ruff = shutil.which("ruff")
     assert ruff is not None, "ruff comes with the test extra: pip install -e '.[test]'"
     docs = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
-    out = subprocess.run(
-        [ruff, "format", "--check", "--diff", *map(str, docs)],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        check=False,
-    )
+    out = run_cli([ruff, "format", "--check", "--diff", *map(str, docs)], cwd=ROOT)
     assert out.returncode == 0, out.stdout + out.stderr
 
 

@@ -7,7 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 import scipy.signal
-from conftest import SCENARIOS
+from conftest import SCENARIOS, SCRIPTED_ZERO, scenario_text
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -125,21 +125,9 @@ def test_authority_matches_closed_form_and_flags_the_paper_case():
 
 
 def _at_rest(extra, duration=40.0, seed=0):
-    text = f"""
-seed = {seed}
-duration = {duration}
-[physics]
-timestep = 0.001
-[control]
-period = 0.002
-[vehicle]
-mount = "stand"
-actuation = "torque"
-{extra}
-[controllers.c]
-controller = "test_scripted"
-torque = [0.0, 0.0, 0.0]
-"""
+    text = scenario_text(
+        controllers=SCRIPTED_ZERO, duration=duration, seed=seed, period=0.002, sections=extra
+    )
     return run(parse_scenario(text), "c")
 
 
@@ -167,25 +155,10 @@ def test_sensor_noise_statistics_and_seeding():
 
 
 def _rotor_stand(rotors, duration=0.3, extra=""):
-    text = f"""
-seed = 0
-duration = {duration}
-[physics]
-timestep = 0.001
-integrator = "RK4"
-[control]
-period = 0.001
-[vehicle]
-mount = "stand"
-actuation = "rotors"
-collective_thrust = 4.0
-[rotors]
-{rotors}
-{extra}
-[controllers.c]
-controller = "test_scripted"
-torque = [0.0, 0.0, 0.0]
-"""
+    text = scenario_text(
+        controllers=SCRIPTED_ZERO, duration=duration, seed=0, physics='integrator = "RK4"',
+        actuation="rotors", plant="collective_thrust = 4.0", sections=f"[rotors]\n{rotors}\n{extra}",
+    )  # fmt: skip
     return run(parse_scenario(text), "c")
 
 
@@ -232,38 +205,22 @@ def test_loop_rotor_delay_is_whole_steps_before_the_lag():
 
 def _noisy_stand(estimator, k_acc, k_att, bias=(0.02, -0.02, 0.01), k_bias=None):
     kb = "" if k_bias is None else f"k_bias = {k_bias}"
-    text = f"""
-seed = 5
-duration = 20.0
-[physics]
-timestep = 0.001
-[control]
-period = 0.002
-[vehicle]
-mount = "stand"
-actuation = "torque"
-[initial]
-euler_zyx = [0.3, 0.2, -0.2]
-[sensors]
-gyro_noise_std = 0.01
-gyro_bias = {list(bias)}
-attitude_noise_std = 0.02
-accel_noise_std = 0.05
-estimator = "{estimator}"
-k_acc = {k_acc}
-k_att = {k_att}
-{kb}
-[[disturbances]]
-type = "sinusoid"
-frame = "body"
-amplitude = [0.002, 0.002, 0.001]
-frequency = 0.3
-[controllers.pd]
-controller = "hinf"
-a = 0.02
-b = 0.01
-inertia_nominal = [0.0042, 0.0042, 0.0084]
-"""
+    text = scenario_text(
+        controllers=(
+            '[controllers.pd]\ncontroller = "hinf"\na = 0.02\nb = 0.01\n'
+            "inertia_nominal = [0.0042, 0.0042, 0.0084]"
+        ),
+        disturbances=(
+            '[[disturbances]]\ntype = "sinusoid"\nframe = "body"\n'
+            "amplitude = [0.002, 0.002, 0.001]\nfrequency = 0.3"
+        ),
+        duration=20.0, seed=5, period=0.002, initial="euler_zyx = [0.3, 0.2, -0.2]",
+        sections=(
+            f"[sensors]\ngyro_noise_std = 0.01\ngyro_bias = {list(bias)}\n"
+            f'attitude_noise_std = 0.02\naccel_noise_std = 0.05\nestimator = "{estimator}"\n'
+            f"k_acc = {k_acc}\nk_att = {k_att}\n{kb}"
+        ),
+    )  # fmt: skip
     return run(parse_scenario(text), "pd")
 
 
@@ -469,22 +426,10 @@ def test_composite_rejects_what_pd_laws_cannot():
 def _stand(
     extra, controller, duration=3.0, actuation="torque", initial="euler_zyx = [0.0, 0.2, 0.3]"
 ):
-    text = f"""
-seed = 0
-duration = {duration}
-[physics]
-timestep = 0.001
-[control]
-period = 0.002
-[vehicle]
-mount = "stand"
-actuation = "{actuation}"
-[initial]
-{initial}
-{extra}
-[controllers.c]
-{controller}
-"""
+    text = scenario_text(
+        controllers=f"[controllers.c]\n{controller}", duration=duration, seed=0, period=0.002,
+        actuation=actuation, initial=initial, sections=extra,
+    )  # fmt: skip
     return run(parse_scenario(text), "c")
 
 

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import scenario_text
 
 from quad_ctrl import parse_scenario
 from quad_ctrl.errors import ConfigError
@@ -26,24 +27,10 @@ DERIV = ("pos_ref_world", "vel_ref_world", "acc_ref_world", "jerk_ref_world", "s
 
 def _scenario(reference: str, mount="free", extra="") -> object:
     alt = "[altitude]\nz_ref = 1.0\n" if "attitude_" in reference else ""
-    text = f"""
-seed = 0
-duration = 20.0
-[physics]
-timestep = 0.001
-[control]
-period = 0.002
-[vehicle]
-mount = "{mount}"
-actuation = "rotors"
-{alt}
-[reference]
-{reference}
-{extra}
-[controllers.hinf]
-a = 0.1
-b = 0.2
-"""
+    text = scenario_text(
+        controllers="[controllers.hinf]\na = 0.1\nb = 0.2", duration=20.0, seed=0, period=0.002,
+        mount=mount, actuation="rotors", sections=f"{alt}[reference]\n{reference}\n{extra}",
+    )  # fmt: skip
     return parse_scenario(text)
 
 

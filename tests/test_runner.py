@@ -1,12 +1,11 @@
 """The runner: timing, health checks that fire, determinism, both controller paths."""
 
 import hashlib
-import subprocess
 import sys
 
 import numpy as np
 import pytest
-from conftest import PAPER, ScriptedController, scenario_text
+from conftest import PAPER, ScriptedController, run_cli, scenario_text
 
 from quad_ctrl import load_scenario, parse_scenario, run
 
@@ -128,13 +127,10 @@ def test_same_seed_bit_identical_in_process_and_across_processes():
         "h=hashlib.sha256();[h.update(np.ascontiguousarray(x).tobytes()) for x in (r.t,r.quat_wxyz,r.omega_body,r.torque_body,r.dist_body)];"
         "print(h.hexdigest())"
     )
-    out = subprocess.run(
-        [sys.executable, "-c", code],
-        capture_output=True,
-        text=True,
-        check=True,
-        env={"PYTHONHASHSEED": "123", "PATH": "/usr/bin:/bin"},
+    out = run_cli(
+        [sys.executable, "-c", code], env={"PYTHONHASHSEED": "123", "PATH": "/usr/bin:/bin"}
     )
+    assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == _hash(a)
 
 

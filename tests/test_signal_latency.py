@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import PAPER
+from conftest import PAPER, finish, scenario_text
 
 from quad_ctrl.cli.parser import _parser
 
@@ -80,19 +80,10 @@ class Spinner(Controller):
 HANGING_IMPORT = (
     'import os, time\nopen(os.environ["QC_TEST_FLAG"], "w").close()\ntime.sleep(1000)\n'
 )
-PLUGIN_SCENARIO = """name = "stuck"
-seed = 0
-duration = 2.0
-[physics]
-timestep = 0.001
-[control]
-period = 0.002
-[vehicle]
-mount = "stand"
-actuation = "torque"
-[controllers.s]
-controller = "{name}"
-"""
+PLUGIN_SCENARIO = scenario_text(
+    controllers='[controllers.s]\ncontroller = "{name}"',
+    duration=2.0, seed=0, name="stuck", period=0.002,
+)  # fmt: skip
 
 
 def _subcommands() -> list[str]:
@@ -311,9 +302,11 @@ def test_a_signal_ends_the_command_promptly_and_cleanly(
         _wait(trigger, tmp_path, proc, flag)
         t0 = time.monotonic()
         if trigger != "self":  # "self": the plugin's own thread receives it (thread-directed)
-            assert proc.poll() is None, f"ended before the signal: {proc.returncode}"
+            assert proc.poll() is None, (
+                f"ended before the signal ({proc.returncode}): {finish(proc)[1]}"
+            )
             proc.send_signal(sig)
-        _, err = proc.communicate(timeout=120)
+        _, err = finish(proc)
         latency = time.monotonic() - t0
     finally:
         proc.kill()

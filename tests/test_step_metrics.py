@@ -5,6 +5,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from conftest import scenario_text
 
 from quad_ctrl import parse_scenario
 from quad_ctrl.errors import ConfigError
@@ -143,26 +144,14 @@ def test_compute_metrics_fills_the_new_fields_only_when_they_apply():
     assert set(m.to_json()) >= {"overshoot", "rise_time", "tracking_rms_att", "tracking_rms_pos"}
 
 
-STEP_TOML = """
-seed = 0
-duration = 3.0
-[physics]
-timestep = 0.001
-[control]
-period = 0.002
-[vehicle]
-mount = "stand"
-actuation = "torque"
-[reference]
-euler_zyx = [0.0, 0.0, 0.35]
-t_step = 1.0
-[acceptance]
-max_overshoot = 0.1
-max_rise_time = 0.5
-[controllers.hinf]
-a = 0.1
-b = 0.2
-"""
+STEP_TOML = scenario_text(
+    controllers="[controllers.hinf]\na = 0.1\nb = 0.2",
+    duration=3.0, seed=0, period=0.002,
+    sections=(
+        "[reference]\neuler_zyx = [0.0, 0.0, 0.35]\nt_step = 1.0\n"
+        "[acceptance]\nmax_overshoot = 0.1\nmax_rise_time = 0.5"
+    ),
+)  # fmt: skip
 
 
 def test_an_18_percent_overshoot_fails_a_10_percent_limit():

@@ -9,7 +9,7 @@ import time
 
 import pyarrow.parquet as pq
 import pytest
-from conftest import PAPER
+from conftest import PAPER, finish, run_cli, wait_until
 
 from quad_ctrl import ConfigError
 from quad_ctrl.cli import main
@@ -135,22 +135,22 @@ def test_sweep_killed_at_random_points_resumes_to_the_exact_table(tmp_path):
         )
         have = len(list(chunks.glob("chunk-*.parquet"))) if chunks.exists() else 0
         target = have + rng.randint(0, 2)  # kill after 0-2 more chunks, then a random delay
-        deadline = time.time() + 180
-        while time.time() < deadline and proc.poll() is None:
-            if chunks.exists() and len(list(chunks.glob("chunk-*.parquet"))) >= target:
-                break
-            time.sleep(0.01)
-        time.sleep(rng.uniform(0.0, 0.4))
+        wait_until(
+            lambda proc=proc, target=target: (
+                proc.poll() is not None
+                or (chunks.exists() and len(list(chunks.glob("chunk-*.parquet"))) >= target)
+            ),
+            f"{target} chunk(s) or the sweep's end",
+        )
+        time.sleep(rng.uniform(0.0, 0.4))  # a seeded moment: any moment must resume exactly
         if proc.poll() is None:
             proc.send_signal(signal.SIGKILL)
             kills += 1
-        proc.communicate(timeout=120)
+        finish(proc)
         if proc.returncode == 0:
             break
     assert kills >= 1
-    r = subprocess.run(
-        [*cmd, "--resume"], capture_output=True, text=True, env={**os.environ, "MUJOCO_GL": "egl"}
-    )
+    r = run_cli([*cmd, "--resume"], env={**os.environ, "MUJOCO_GL": "egl"})
     assert r.returncode == 0, r.stderr
     t = pq.read_table(out / "runs.parquet")
     assert t.num_rows == 6 and len(set(t.column("run").to_pylist())) == 6
@@ -159,7 +159,9 @@ def test_sweep_killed_at_random_points_resumes_to_the_exact_table(tmp_path):
     assert not [p for p in out.rglob("*") if ".partial" in p.name]
 
 
-def test_grid_products_are_counted_before_materialising(tmp_path):
+def test_grid_products_are_counted_before_materialising(tmp_path, monkeypatch):
+    import quad_ctrl.studies.sweep.schema as schema
+
     grid = "\n".join(
         f'[[parameters]]\nkey = "{k}"\ndist = "grid"\nvalues = [{", ".join(["1.0"] * 1000)}]'
         for k in ("plant.inertia_scale[0]", "plant.inertia_scale[1]", "plant.inertia_scale[2]")
@@ -167,10 +169,11 @@ def test_grid_products_are_counted_before_materialising(tmp_path):
     p = tmp_path / "g.toml"
     p.write_text(f'name = "g"\nbase = "{PAPER}"\nseed = 1\nruns = 1\n{grid}\n')
     assert p.stat().st_size < 30_000
-    t0 = time.perf_counter()
+    drawn = []
+    monkeypatch.setattr(schema, "draw", lambda *a, **k: drawn.append(a) or [])
     with pytest.raises(ConfigError, match=r"1000 x 1000 x 1000 = 1e\+09 runs"):
         load_sweep(p)
-    assert time.perf_counter() - t0 < 20  # refused from the sizes, nothing drawn
+    assert drawn == []  # refused from the sizes, nothing drawn
 
 
 def test_a_sweep_with_every_run_invalid_exits_2(tmp_path, capsys):
@@ -192,7 +195,9 @@ def test_sweep_memory_estimate_is_capped(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_force_on_a_sweep_never_touches_foreign_chunks_or_figures(tmp_path, capsys):
+def test_force_on_a_sweep_never_touches_foreign_chunks_or_figures(tmp_path, capsys, monkeypatch):
+    import quad_ctrl.studies.sweep.run as sweep_run
+
     s = _write(tmp_path / "s.toml")
     d = tmp_path / "d"
     (d / ".chunks").mkdir(parents=True)
@@ -204,9 +209,11 @@ def test_force_on_a_sweep_never_touches_foreign_chunks_or_figures(tmp_path, caps
     (d / ".chunks" / "chunk-hinf-00000000.parquet").unlink()
     (d / "figures").mkdir()
     (d / "figures" / "metrics.png").write_bytes(b"my figure")
-    t0 = time.perf_counter()
-    assert main(["sweep", str(s), "--out", str(d), "--force"]) == 2  # refused before any run
-    assert time.perf_counter() - t0 < 30
+    chunks_run = []
+    with monkeypatch.context() as m:
+        m.setattr(sweep_run, "_run_chunk", lambda *a, **k: chunks_run.append(a))
+        assert main(["sweep", str(s), "--out", str(d), "--force"]) == 2
+    assert chunks_run == []  # refused before any run
     assert (d / "figures" / "metrics.png").read_bytes() == b"my figure"
     (d / "figures" / "metrics.png").unlink()
     assert main(["sweep", str(s), "--out", str(d), "--force"]) == 0

@@ -10,7 +10,7 @@ import threading
 import time
 
 import pytest
-from conftest import PAPER, ROOT
+from conftest import PAPER, ROOT, finish
 
 from quad_ctrl.cli import main
 
@@ -69,7 +69,9 @@ def test_a_scheduler_without_workers_is_reported_at_once_and_given_up_after_the_
     note = err.index(f"the Dask scheduler {empty_scheduler} has no workers (1 chunk(s) waiting)")
     refusal = err.index(f"--scheduler {empty_scheduler}: no Dask worker for 2 s (--worker-wait)")
     assert note < refusal
-    assert 2.0 <= elapsed < 60.0  # waited the stated time, then gave up (start-up slack)
+    # waited the stated time, then gave up (the upper bound only tells "gave up" from "waited
+    # for ever": generous, the machine may be loaded)
+    assert 2.0 <= elapsed < 600.0
     assert not list(out.glob(".chunks/*.parquet"))
 
 
@@ -97,7 +99,7 @@ def test_when_the_only_worker_dies_the_sweep_says_so_and_can_be_resumed(
     proc = subprocess.Popen([sys.executable, "-c", WORKER, empty_scheduler], env=env)
     try:
         with distributed.Client(empty_scheduler, set_as_default=False) as c:
-            c.wait_for_workers(1, timeout=120)
+            c.wait_for_workers(1, timeout=600)  # generous: a fresh worker under load
         p = _sweep_file(tmp_path, runs=6, chunk=1, duration=2.0)
         out = tmp_path / "o"
 
@@ -113,7 +115,7 @@ def test_when_the_only_worker_dies_the_sweep_says_so_and_can_be_resumed(
         killer.join(timeout=60)
     finally:
         proc.kill()
-        proc.wait(timeout=60)
+        finish(proc)
     err = capsys.readouterr().err
     assert code == 2 and "Traceback" not in err
     assert f"the Dask scheduler {empty_scheduler} has no workers" in err

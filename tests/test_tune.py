@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
-from conftest import scenario_text
+from conftest import finish, scenario_text, wait_until
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize_scalar
 
@@ -49,8 +49,9 @@ kd = [{kd}, {kd}, {2 * kd}]
 """,
         duration=3.0,
         initial="euler_zyx = [0.0, 0.0, 0.05]",
-        extra='name = "pd_stand"',
-    ).replace("[control]", '[sensors]\nlatency = "none"\n[control]')
+        name="pd_stand",
+        sections='[sensors]\nlatency = "none"',
+    )
 
 
 PD_STAND = _pd_stand(2 * 0.5 * WN * J_X)
@@ -397,7 +398,6 @@ def test_sigint_leaves_a_folder_that_resumes_to_the_same_result(tmp_path):
     import signal
     import subprocess
     import sys
-    import time
 
     tf = _small_tune(tmp_path, search="")
     text = tf.read_text().replace("generations = 3", "generations = 6")
@@ -409,14 +409,13 @@ def test_sigint_leaves_a_folder_that_resumes_to_the_same_result(tmp_path):
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env,
     )  # fmt: skip
     try:
-        deadline = time.monotonic() + 900  # generous: compilation under load
-        while proc.poll() is None and time.monotonic() < deadline:
-            if (out / ".chunks" / "gen-00001.parquet").exists():
-                break
-            time.sleep(0.05)
-        assert proc.poll() is None, proc.communicate()[1]
+        wait_until(
+            lambda: proc.poll() is not None or (out / ".chunks" / "gen-00001.parquet").exists(),
+            "generation 1's chunk or the tune's end",
+        )
+        assert proc.poll() is None, finish(proc)[1]
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=600)
+        _, err = finish(proc)
     finally:
         proc.kill()
         proc.wait()

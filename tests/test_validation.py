@@ -1,13 +1,12 @@
 """What validate accepts, the run can compute: refusals name the key and the value."""
 
 import json
-import subprocess
 import sys
 
 import matplotlib
 import numpy as np
 import pytest
-from conftest import PAPER, SCENARIOS
+from conftest import PAPER, SCENARIOS, run_cli
 
 from quad_ctrl.errors import ConfigError, OutputError
 from quad_ctrl.scenario import parse_scenario
@@ -153,15 +152,7 @@ def test_a_deeply_nested_summary_is_refused_by_plot(tmp_path):
 def test_validate_refuses_with_exit_2_and_no_traceback(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(ROTOR_FAULT.replace("delay = 0.002 ", "delay = 0.0025 ", 1))
-    try:
-        r = subprocess.run(
-            [sys.executable, "-m", "quad_ctrl.cli", "validate", str(bad)],
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
-    except subprocess.TimeoutExpired as exc:
-        pytest.fail(f"validate did not finish: {exc.stdout!r} {exc.stderr!r}")
+    r = run_cli([sys.executable, "-m", "quad_ctrl.cli", "validate", str(bad)])
     assert r.returncode == 2, r.stderr
     assert "Traceback" not in r.stderr and "rotors.delay" in r.stderr
     assert json.dumps(r.stderr)  # printable

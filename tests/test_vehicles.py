@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import subprocess
 import sys
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
+from conftest import run_cli, scenario_text
 
 from quad_ctrl.errors import ConfigError
 from quad_ctrl.paths import models_dir
@@ -322,35 +322,23 @@ def test_unparsable_and_missing_files(tmp_path):
 
 
 def _cli(args, cwd):
-    return subprocess.run(
-        [sys.executable, "-m", "quad_ctrl.cli", *args], cwd=cwd, capture_output=True, text=True,
-        timeout=600, check=False,
-    )  # fmt: skip
+    return run_cli([sys.executable, "-m", "quad_ctrl.cli", *args], cwd=cwd)
 
 
+@pytest.mark.slow
 def test_list_json_has_vehicles(tmp_path):
     r = _cli(["list", "--json"], tmp_path)
     assert r.returncode == 0
     assert json.loads(r.stdout)["vehicles"] == ["quadrotor", "x2_class", "micro"]
 
 
-SHORT = """
-name = "short"
-seed = 0
-duration = 0.1
-[physics]
-timestep = 0.001
-[control]
-period = 0.002
-[vehicle]
-model = "{model}"
-mount = "stand"
-actuation = "rotors"
-{names}
-[controllers.hinf]
-bandwidth = 7.0
-damping = 0.9
-"""
+def _short(model: str, names: str = "") -> str:
+    """0.1 s with rotors on the vehicle file ``model``; ``names``: its [vehicle.names] table."""
+    return scenario_text(
+        controllers="[controllers.hinf]\nbandwidth = 7.0\ndamping = 0.9",
+        duration=0.1, seed=0, name="short", period=0.002, actuation="rotors",
+        plant=f'model = "{model}"\n{names}',
+    )  # fmt: skip
 
 
 @pytest.mark.slow
@@ -358,7 +346,7 @@ def test_cli_run_on_a_users_file_and_with_vehicle_override(tmp_path):
     p = _user(tmp_path)
     names = "[vehicle.names]\n" + "\n".join(f"{k} = {json.dumps(v)}" for k, v in NAMES.items())
     (tmp_path / "sc").mkdir()
-    (tmp_path / "sc" / "s.toml").write_text(SHORT.format(model="../user_x2.xml", names=names))
+    (tmp_path / "sc" / "s.toml").write_text(_short("../user_x2.xml", names))
     r = _cli(["run", "sc/s.toml", "--out", "out1"], tmp_path)
     assert r.returncode == 0, r.stderr
     assert "quad-ctrl: warning: vehicle" in r.stderr and "hull.obj is missing" in r.stderr
@@ -401,9 +389,7 @@ def test_cli_run_on_a_users_file_and_with_vehicle_override(tmp_path):
 def test_cli_refuses_a_bad_vehicle_with_exit_2_and_writes_nothing(tmp_path):
     _user(tmp_path, BAD_SIGNS)
     (tmp_path / "s.toml").write_text(
-        SHORT.format(model="user_x2.xml", names="").replace(
-            "damping = 0.9", 'damping = 0.9\ninertia_nominal = "vehicle"'
-        )
+        _short("user_x2.xml").replace("damping = 0.9", 'damping = 0.9\ninertia_nominal = "vehicle"')
     )
     for extra in ([], ["--vehicle", "user_x2.xml"], ["--vehicle", "nope.xml"]):
         r = _cli(["run", "s.toml", "--out", "out", *extra], tmp_path)

@@ -8,6 +8,7 @@ import tomllib
 import numpy as np
 import pytest
 import scipy.linalg
+from conftest import scenario_text
 
 from quad_ctrl.controllers.baselines import lqr_gain
 from quad_ctrl.errors import ConfigError
@@ -16,22 +17,17 @@ from quad_ctrl.vehicle.build import build_model
 from quad_ctrl.vehicle.inspection import inspect_vehicle
 from quad_ctrl.vehicle.quadmodel import QuadModel
 
-BASE = """
-seed = 0
-duration = 1.0
-[physics]
-timestep = 0.001
-[control]
-period = 0.002
-[vehicle]
-model = "{vehicle}"
-mount = "stand"
-actuation = "rotors"
-"""
+
+def _base(vehicle: object, controllers: str, disturbances: str = "") -> str:
+    """1 s on the stand with rotors, on the vehicle file or name ``vehicle``."""
+    return scenario_text(
+        controllers=controllers, disturbances=disturbances, seed=0, period=0.002,
+        actuation="rotors", plant=f'model = "{vehicle}"',
+    )  # fmt: skip
 
 
 def _sc(vehicle: str, extra: str):
-    return scenario_from_data(tomllib.loads(BASE.format(vehicle=vehicle) + extra), "<test>")
+    return scenario_from_data(tomllib.loads(_base(vehicle, extra)), "<test>")
 
 
 def _ctrl(vehicle: str, table: str, label: str = "c"):
@@ -217,9 +213,10 @@ PLAIN = """
 def test_gust_on_a_vehicle_that_states_no_coefficients_is_refused(tmp_path):
     p = tmp_path / "plain.xml"
     p.write_text(PLAIN)
-    text = BASE.format(vehicle=p)
-    text += '[[disturbances]]\ntype = "gust"\nframe = "world"\nspeed = 6.0\n'
-    text += "[controllers.hinf]\nbandwidth = 7.0\ndamping = 0.9\n"
+    text = _base(
+        p, "[controllers.hinf]\nbandwidth = 7.0\ndamping = 0.9",
+        disturbances='[[disturbances]]\ntype = "gust"\nframe = "world"\nspeed = 6.0',
+    )  # fmt: skip
     with pytest.raises(ConfigError, match=r"states no k_flap .*'quad_ctrl_k_flap'"):
         scenario_from_data(tomllib.loads(text), "<test>")
     # with both coefficients given it flies; a file with default names needs no [vehicle.names]

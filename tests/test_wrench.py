@@ -13,14 +13,13 @@ from __future__ import annotations
 import copy
 import json
 import math
-import subprocess
 import sys
 from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
-from conftest import SCENARIOS
+from conftest import SCENARIOS, run_cli
 
 from quad_ctrl import load_scenario
 from quad_ctrl.batch import run_many
@@ -207,10 +206,9 @@ def test_the_cli_refuses_a_rotor_key_with_exit_2_and_writes_nothing(tmp_path):
     text = text.replace('model = "quadrotor"', 'model = "cf2_menagerie_limits.xml"')
     text = text.replace('actuation = "rotors"', 'actuation = "wrench"')
     (tmp_path / "s.toml").write_text(text)  # keeps [rotors] delay = 0.002
-    r = subprocess.run(
-        [sys.executable, "-m", "quad_ctrl.cli", "run", "s.toml", "--out", "out"],
-        cwd=tmp_path, capture_output=True, text=True, timeout=600, check=False,
-    )  # fmt: skip
+    r = run_cli(
+        [sys.executable, "-m", "quad_ctrl.cli", "run", "s.toml", "--out", "out"], cwd=tmp_path
+    )
     assert r.returncode == 2, r.stderr
     assert r.stderr.startswith("quad-ctrl: error: ") and "Traceback" not in r.stderr
     assert "s.toml" in r.stderr and "rotors.delay" in r.stderr and "0.002" in r.stderr
@@ -266,11 +264,8 @@ def test_a_cli_run_states_the_wrench_and_its_limits_in_summary_json(tmp_path):
     text = text.replace("duration = 5.0", "duration = 1.5")
     text = text.replace("delay = 0.002", "").replace('mixer = "prioritized"', "")
     (tmp_path / "s.toml").write_text(text)
-    r = subprocess.run(
-        [sys.executable, "-m", "quad_ctrl.cli", "run", "s.toml", "--controller", "geometric",
-         "--out", "out"],
-        cwd=tmp_path, capture_output=True, text=True, timeout=600, check=False,
-    )  # fmt: skip
+    r = run_cli([sys.executable, "-m", "quad_ctrl.cli", "run", "s.toml", "--controller", "geometric",
+         "--out", "out"], cwd=tmp_path)  # fmt: skip
     assert r.returncode in (0, 1), r.stderr  # 1: a criterion of the 5 s file fails in 1.5 s
     assert "wrench form as read" in r.stderr and "thrust = 'body_thrust'" in r.stderr
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
