@@ -312,7 +312,8 @@ def load(
         seed: seed of the task's random state (an int), or None.
         time_limit: episode length [s], at least one control period (``inf``: no limit;
             default: the scenario's duration).
-        **task_kwargs: :class:`AttitudeTask`'s keywords.
+        **task_kwargs: :class:`AttitudeTask`'s keywords (this module's): ``max_initial_angle``
+            [rad], ``max_initial_rate`` [rad/s], ``inertia_scale_range`` (lo, hi) [-].
 
     Raises:
         ConfigError: the scenario is invalid. ValueError: an argument is out of range.

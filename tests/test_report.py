@@ -309,6 +309,29 @@ def test_compare_tabulates_each_run_folder_as_its_summary_says(built, tmp_path, 
     assert main(["compare", str(other), str(other), "--out", str(tmp_path / "c2")]) == 2
 
 
+@pytest.mark.slow
+def test_compare_tells_runs_of_one_scenario_with_other_overrides_apart(tmp_path, capsys):
+    """Two runs of `paper`, one with --set: a different plant and gain, a different task."""
+    plain, changed = tmp_path / "plain", tmp_path / "changed"
+    sets = ["--set", "plant.inertia_scale=1.2", "--set", "controllers.hinf.a=3.0"]
+    assert main(["run", "paper", "--set", "duration=0.1", "--out", str(plain)]) == 0
+    assert main(["run", "paper", "--set", "duration=0.1", *sets, "--out", str(changed)]) == 0
+    capsys.readouterr()
+    assert main(["compare", str(plain), str(changed), "--out", str(tmp_path / "cmp")]) == 0
+    doc = json.loads((tmp_path / "cmp" / "compare.json").read_text())
+    by_run = {r["run"]: r for r in doc["runs"]}
+    assert by_run["plain/hinf"]["overrides"] == ["duration=0.1"]
+    assert by_run["changed/hinf"]["overrides"] == [
+        "duration=0.1", "plant.inertia_scale=1.2", "controllers.hinf.a=3.0"
+    ]  # fmt: skip
+    assert "different scenarios" in doc["notes"][0]
+    md = (tmp_path / "cmp" / "compare.md").read_text()
+    assert "paper (--set duration=0.1 --set plant.inertia_scale=1.2" in md
+    # the same overrides: one task, no note
+    assert main(["compare", str(plain), "--out", str(tmp_path / "c1")]) == 0
+    assert json.loads((tmp_path / "c1" / "compare.json").read_text())["notes"] == []
+
+
 def test_report_has_the_mimo_disk_margin_beside_the_axes(built):
     _, res = built
     c = res.doc["groups"][0]["cells"]["hinf"]

@@ -79,7 +79,9 @@ def compare_runs(
         folder_facts.append(facts_from_summary(summary))
         margins = _margins(d)
         scen = summary.get("scenario", {}).get("parsed", {}).get("name")
-        scenarios.append(scen)
+        overrides = summary.get("overrides", [])  # the run's --set, part of what it ran
+        overrides = [str(o) for o in overrides] if isinstance(overrides, list) else []
+        scenarios.append((scen, tuple(overrides)))
         for lab in summary["runs"]:
             key = f"{name}/{lab}"
             series_all[key] = series[lab]
@@ -90,12 +92,13 @@ def compare_runs(
                     f"{escape_text(d)}/summary.json: runs.{escape_text(lab)} is not a run "
                     f"quad-ctrl wrote ({escape_text(exc)})"
                 ) from None
-            runs.append({"run": key, "folder": str(d), "scenario": scen, **row})
+            runs.append({"run": key, "folder": str(d), "scenario": scen,
+                         "overrides": overrides, **row})  # fmt: skip
     notes = []
     if len(set(scenarios)) > 1:
         notes.append(
             "the folders hold different scenarios ("
-            + ", ".join(sorted({str(s) for s in scenarios}))
+            + ", ".join(sorted({_scenario_cell(*s) for s in scenarios}))
             + "): the rows compare different tasks"
         )
     doc = {"schema_version": 1, "runs": runs, "notes": notes, "folders": [str(d) for d in dirs]}
@@ -117,11 +120,17 @@ def table(doc: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
     """The comparison table: a row per run, the report's measured columns."""
     head = ["run", "scenario", "law", "result", *(t for _, t in SHOWN_METRICS), "termination"]
     rows = [
-        [r["run"], str(r["scenario"]), r["law"], verdict(r),
+        [r["run"], _scenario_cell(r["scenario"], r.get("overrides", ())), r["law"], verdict(r),
          *(fmt(r[m]) for m, _ in SHOWN_METRICS), r["termination"]]
         for r in doc["runs"]
     ]  # fmt: skip
     return head, rows
+
+
+def _scenario_cell(name: Any, overrides: Any) -> str:
+    """The scenario's name with the run's ``--set`` overrides, e.g. ``paper (--set a=3)``."""
+    sets = " ".join(f"--set {o}" for o in overrides)
+    return f"{name} ({sets})" if sets else str(name)
 
 
 def _markdown(doc: dict[str, Any]) -> str:
