@@ -44,51 +44,52 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = [
-    "KIND_RATE",
-    "KIND_TORQUE",
-    "OBS_ACCEL",
-    "OBS_ALPHA_REF",
-    "OBS_DT",
-    "OBS_GYRO",
-    "OBS_LEN",
-    "OBS_OMEGA_REF",
-    "OBS_QUAT",
-    "OBS_QUAT_REF",
-    "OBS_T",
-    "OBS_TAU_PREV",
-    "OUT_DHAT",
-    "OUT_EXTRA",
-    "OUT_HAS_THRUST",
-    "OUT_KIND",
-    "OUT_LEN",
-    "OUT_RATE",
-    "OUT_THRUST",
-    "OUT_TORQUE",
-    "CompiledLaw",
-]
+from quad_ctrl.slots import Slot, offsets
 
-# --- obs: what the controller sees at one control step ---------------------------------------
-OBS_GYRO = 0  #: (3) gyro reading, body frame [rad/s] (noise and bias included)
-OBS_QUAT = 3  #: (4) attitude it sees (sensor or estimator), body to world, (w, x, y, z)
-OBS_ACCEL = 7  #: (3) accelerometer reading (specific force), body frame [m/s^2]
-OBS_TAU_PREV = 10  #: (3) torque actually applied over the previous control period [N m]
-OBS_QUAT_REF = 13  #: (4) attitude reference, body to world, (w, x, y, z)
-OBS_OMEGA_REF = 17  #: (3) body-rate feed-forward of the reference [rad/s] (zeros: none)
-OBS_ALPHA_REF = 20  #: (3) angular-acceleration feed-forward, body frame [rad/s^2]
-OBS_T = 23  #: simulation time of this control step [s]
-OBS_DT = 24  #: control period [s]
-OBS_LEN = 25
+__all__ = ["KIND_RATE", "KIND_TORQUE", "OBS", "OUT", "OUT_EXTRA", "CompiledLaw"]
 
-# --- out: the command ------------------------------------------------------------------------
-OUT_TORQUE = 0  #: (3) requested body torque [N m] (used when OUT_KIND = KIND_TORQUE)
-OUT_DHAT = 3  #: (3) disturbance estimate, body frame [N m] (logged; zeros without an observer)
-OUT_RATE = 6  #: (3) body-rate command [rad/s] (used when OUT_KIND = KIND_RATE)
-OUT_THRUST = 9  #: collective thrust [N] (used when OUT_HAS_THRUST = 1)
-OUT_KIND = 10  #: KIND_TORQUE (0) or KIND_RATE (1)
-OUT_HAS_THRUST = 11  #: 1 to override the scenario's collective thrust, else 0
-OUT_LEN = 12
-OUT_EXTRA = OUT_LEN  #: (n) the controller's extra signals, in the order of its extra_signals
+# fmt: off
+# --- obs: what the controller sees at one control step (field: the Observation field) -------
+OBS: tuple[Slot, ...] = (
+    Slot("OBS_GYRO", 3, "gyro reading, body frame [rad/s] (noise and bias included)",
+         "gyro_body"),
+    Slot("OBS_QUAT", 4, "attitude it sees (sensor or estimator), body to world, (w, x, y, z)",
+         "quat_wxyz"),
+    Slot("OBS_ACCEL", 3, "accelerometer reading (specific force), body frame [m/s^2]",
+         "accel_body"),
+    Slot("OBS_TAU_PREV", 3, "torque actually applied over the previous control period [N m]",
+         "torque_applied_body"),
+    Slot("OBS_QUAT_REF", 4, "attitude reference, body to world, (w, x, y, z)", "quat_ref_wxyz"),
+    Slot("OBS_OMEGA_REF", 3, "body-rate feed-forward of the reference [rad/s] (zeros: none)",
+         "omega_ref_body"),
+    Slot("OBS_ALPHA_REF", 3, "angular-acceleration feed-forward, body frame [rad/s^2]",
+         "alpha_ref_body"),
+    Slot("OBS_T", 1, "simulation time of this control step [s] (Observation.t, a scalar)"),
+    Slot("OBS_DT", 1, "control period [s] (Observation.dt, a scalar)"),
+)
+
+# --- out: the command -------------------------------------------------------------------------
+OUT: tuple[Slot, ...] = (
+    Slot("OUT_TORQUE", 3, "requested body torque [N m] (used when OUT_KIND = KIND_TORQUE)"),
+    Slot("OUT_DHAT", 3, "disturbance estimate, body frame [N m] (logged; zeros without an "
+                        "observer)"),
+    Slot("OUT_RATE", 3, "body-rate command [rad/s] (used when OUT_KIND = KIND_RATE)"),
+    Slot("OUT_THRUST", 1, "collective thrust [N] (used when OUT_HAS_THRUST = 1)"),
+    Slot("OUT_KIND", 1, "KIND_TORQUE (0) or KIND_RATE (1)"),
+    Slot("OUT_HAS_THRUST", 1, "1 to override the scenario's collective thrust, else 0"),
+)
+# fmt: on
+
+#: the slots' offsets and ``OBS_LEN``/``OUT_LEN``, made from the tables and bound as this
+#: module's constants: OBS_GYRO 0, OBS_QUAT 3, OBS_ACCEL 7, OBS_TAU_PREV 10, OBS_QUAT_REF 13,
+#: OBS_OMEGA_REF 17, OBS_ALPHA_REF 20, OBS_T 23, OBS_DT 24, OBS_LEN 25; OUT_TORQUE 0,
+#: OUT_DHAT 3, OUT_RATE 6, OUT_THRUST 9, OUT_KIND 10, OUT_HAS_THRUST 11, OUT_LEN 12
+#: (tests/test_layout.py checks these numbers)
+OFFSETS: dict[str, int] = {**offsets("OBS", OBS), **offsets("OUT", OUT)}
+globals().update(OFFSETS)
+__all__ += sorted(OFFSETS)  # the generated names: OBS_GYRO, ..., OUT_LEN
+#: (n) the controller's extra signals, in the order of its extra_signals
+OUT_EXTRA = OFFSETS["OUT_LEN"]
 
 KIND_TORQUE = 0.0
 KIND_RATE = 1.0

@@ -32,6 +32,7 @@ from quad_ctrl.controllers.jit import kernel
 from quad_ctrl.scenario import Scenario
 from quad_ctrl.sim import drivers
 from quad_ctrl.sim import layout as L
+from quad_ctrl.sim.arrays import LoopArrays
 from quad_ctrl.sim.configure import _ROWS, clear_vehicle, configure_vehicle, site_position
 from quad_ctrl.sim.drivers import advance
 from quad_ctrl.sim.loop import _Group
@@ -47,9 +48,6 @@ __all__ = ["AgentBatch", "Episode"]
 F64 = NDArray[np.float64]
 #: a vehicle's step budget: its episodes end by the caller's time limit, not the loop's
 _NO_END = 2**62
-#: vehicle-steps of a window of tracks (every vehicle has its own slots): 512 steps at 256
-#: vehicles, 45 MB of tracks at any number of vehicles
-_WINDOW_VEHICLE_STEPS = 131072
 
 
 @dataclass(frozen=True)
@@ -69,7 +67,7 @@ class Episode:
 
 
 @kernel(nogil=True)
-def _begin_at(law: int, rows: np.ndarray, i: int, tbuf: np.ndarray, a: Any) -> None:
+def _begin_at(law: int, rows: np.ndarray, i: int, tbuf: np.ndarray, a: LoopArrays) -> None:
     """The first step's work (up to the command) of a shard's vehicles ``rows`` at loop step i.
 
     ``law``: the law's address (:func:`quad_ctrl.sim.drivers.drive_batch_at`'s).
@@ -120,18 +118,13 @@ class AgentBatch:
             else None
         )
         self._base_inertia = [p.copy() for p in g.principal]
-        # every vehicle its own disturbance and reference slot (each runs on its own clock);
+        # every vehicle its own disturbance and reference slot (each runs on its own clock;
+        # the group made them, with a window of L.WINDOW_VEHICLE_STEPS_AGENTS vehicle-steps):
         # the batch returns to Python every control step, so a window bounds only the tracks'
         # memory (n x window x (TR_LEN + RF_LEN) floats) and its fill's fixed cost per slot
         # (~0.1 ms, a few times the per-step work of a vehicle at the runs' 128-step windows)
-        steps = max(1, min(L.WINDOW_STEPS, _WINDOW_VEHICLE_STEPS // n))
-        g.window = max(1, steps // g.nsub) * g.nsub
-        g.track_owner, g.ref_owner = list(range(n)), list(range(n))
-        g.track_models = {}  # built again for each slot's new owner
         g.vi[:, L.VI_TRACK] = g.vi[:, L.VI_REF] = np.arange(n)
         g.vi[:, L.VI_REF_STEP] = 1
-        g.track = np.zeros((n, g.window, L.TR_LEN))
-        g.ref = np.zeros((n, g.window // g.nsub + 1, L.RF_LEN))
         g.status[:, L.ST_CODE] = L.COMPLETED  # no episode yet
         self._shard_of = np.concatenate(
             [np.full(sh.k1 - sh.k0, s, dtype=np.int64) for s, sh in enumerate(self.shards)]
@@ -281,8 +274,7 @@ class AgentBatch:
             sh.batch.reset(key, rows)
             sh.batch.warning_number()[rows] = 0
         # the loop's rows, configured from the staged state (as at a group's set-up)
-        for name, bit in _STATE:
-            setattr(g, name, self.component(bit))
+        g.stage([self.component(bit) for _, bit in _STATE])
         q = g.quad
         for k, ep in zip(ks, episodes, strict=True):
             g.members[k] = mem = Member(ep.scenario, "agent", None, None)
@@ -310,8 +302,7 @@ class AgentBatch:
             for name, bit in _STATE:
                 self._view(s, bit)[rows] = getattr(g, name)[kk]
             sh.batch.forward(rows)
-        for name, _ in _STATE:
-            setattr(g, name, None)
+        g.stage(None)
         fill_window(g, self.i0, self.i_end, start=self.i, vehicles=ks)
         for s, kk in by_shard.items():
             sh = self.shards[s]

@@ -29,12 +29,15 @@ The mixer and the law do not know the ceiling (they command within T_max); the C
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from quad_ctrl.controllers.jit import kernel
 from quad_ctrl.sim import layout as L
+
+if TYPE_CHECKING:
+    from quad_ctrl.sim.group import Group
 
 __all__ = [
     "AIR_DENSITY",
@@ -85,7 +88,7 @@ def battery_step(k: int, vf: np.ndarray, vs: np.ndarray, force: np.ndarray, h: f
     vs[k, L.VS_BATT_SOC] = max(0.0, vs[k, L.VS_BATT_SOC] - cur * h / vf[k, L.VF_BATT_Q])
 
 
-def configure_battery(g: Any, k: int, model: Any, sc: Any) -> None:
+def configure_battery(g: Group, k: int, model: Any, sc: Any) -> None:
     """Vehicle k's battery from ``[battery]`` (nothing without one)."""
     b = getattr(sc.file, "battery", None)
     if b is None:

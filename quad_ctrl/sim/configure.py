@@ -1,20 +1,20 @@
 """Configuration of a group's vehicles: the loop's arrays, per-vehicle settings, outer loop.
 
-Each function takes the group (:class:`quad_ctrl.sim.loop._Group`) whose arrays it fills.
+Each function takes the group (:class:`quad_ctrl.sim.group.Group`) whose arrays it fills (the
+group's constructor sets its fields; these write into its arrays' rows).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from quad_ctrl import rotations
 from quad_ctrl.controllers import _kernels as K
-from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.disturbances.library import gust_k_flap
 from quad_ctrl.scenario import Scenario
 from quad_ctrl.scenario.schema_vehicle import NOISE_SENSORS
@@ -27,9 +27,11 @@ from quad_ctrl.sim.seeded import configure_imu, configure_seeded
 from quad_ctrl.sim.setup import Member, initial_state
 from quad_ctrl.vehicle.quadmodel import QuadModel
 
+if TYPE_CHECKING:
+    from quad_ctrl.sim.group import Group
+
 __all__ = [
     "ModelFacts",
-    "allocate",
     "assign_slots",
     "clear_vehicle",
     "configure_imu",
@@ -43,64 +45,17 @@ __all__ = [
 F64 = NDArray[np.float64]
 
 
-def allocate(g: Any, record: bool) -> None:
-    """The loop's per-vehicle arrays of group ``g`` (layouts in :mod:`quad_ctrl.sim.layout`)."""
-    n, q = g.B, g.quad
-    mem = g.members
-    adr = np.zeros(L.AD_LEN, dtype=np.int64)
-    adr[L.AD_QPOS_QUAT], adr[L.AD_QVEL_ROT] = q.qpos_quat_adr, q.qvel_rot_adr
-    adr[L.AD_BODY], adr[L.AD_FREE] = q.body_id, 1 if q.mount == "free" else 0
-    adr[L.AD_ROTOR : L.AD_ROTOR + 4] = q.rotor_ids
-    adr[L.AD_TORQUE : L.AD_TORQUE + 3] = q.torque_ids
-    g.adr = adr
-    g.vi = np.zeros((n, L.VI_LEN), dtype=np.int64)
-    g.vf = np.zeros((n, L.VF_LEN))
-    g.vs = np.zeros((n, L.VS_LEN))
-    g.meas = np.zeros((n, L.MS_LEN))
-    sdelay = [sensor_age(m.scenario) for m in mem]
-    rdelay = [round(m.scenario.file.rotors.delay / g.h) for m in mem]
-    g.sring = np.zeros((n, max(sdelay) + 1, L.SR_LEN))
-    g.rring = np.zeros((n, max(rdelay) + 1, 4))
-    g.rng = np.zeros(n, dtype=np.uint64)
-    g.falloc = np.zeros((n, 3, 4))
-    g.alloc = np.zeros((n, 4, 4))
-    g.alloc_inv = np.zeros((n, 4, 4))
-    nf = max([len(m.scenario.file.faults) for m in mem] + [1])
-    g.faults = np.zeros((n, nf, 3))
-    if n == 1:
-        steps = L.WINDOW_STEPS_SINGLE
-    else:  # the largest shard's vehicles x steps bounded: a window stays well under a second
-        per_shard = max((sh.k1 - sh.k0 for sh in g.shards or ()), default=n)
-        steps = max(1, min(L.WINDOW_STEPS, L.WINDOW_VEHICLE_STEPS // per_shard))
-    g.window = max(1, steps // g.nsub) * g.nsub
-    g.obs = np.zeros((n, KA.OBS_LEN))
-    nx = len(g.extra)  # the law's extra signals: after the command in out, after the row in log
-    g.out = np.zeros((n, KA.OUT_LEN + nx))
-    law = g.law
-    np_ = 1 if law is None else law.params.shape[0]
-    ns = 1 if law is None else max(law.state_size, 1)
-    g.cparams = np.zeros((n, np_))
-    g.cstate = np.zeros((n, ns))
-    g.acc = np.zeros((n, L.AC_LEN))
-    for col, value in _ACC_START:
-        g.acc[:, col] = value
-    rows = g.n_max // g.nsub if record else 0
-    g.log = np.zeros((n, rows, L.LG_LEN + nx))
-    g.status = np.zeros((n, L.ST_LEN), dtype=np.int64)
-    g.pos0 = np.zeros((n, 3))
-    g.settling = [None] * n  # each vehicle's quad_ctrl.settling.SettlingRule
-
-
 #: the streamed metrics' values before a run's first control step (the others start at zero)
 _ACC_START = ((L.AC_LAST_OUT, -1.0), (L.AC_POS_LAST_OUT, -1.0), (L.AC_ALT_MIN, np.inf))
 
-#: the per-vehicle arrays :func:`allocate` makes (leading axis B), all zero at the start
+#: the per-vehicle arrays :class:`~quad_ctrl.sim.group.Group` allocates (leading axis B), all
+#: zero at the start
 _ROWS = ("vi", "vf", "vs", "meas", "sring", "rring", "rng", "falloc", "alloc", "alloc_inv",
          "faults", "obs", "out", "cparams", "cstate", "acc", "status", "pos0")  # fmt: skip
 
 
-def clear_vehicle(g: Any, k: int) -> None:
-    """Vehicle k's rows of the loop's arrays as :func:`allocate` made them.
+def clear_vehicle(g: Group, k: int) -> None:
+    """Vehicle k's rows of the loop's arrays as the group allocated them.
 
     Before :func:`configure_vehicle` runs again for the vehicle: an agent's new episode.
     """
@@ -117,37 +72,38 @@ def track_key(sc: Scenario) -> str:
     return repr((models, sc.file.seed))
 
 
-def reference_key(g: Any, k: int) -> str:
+def reference_key(g: Group, k: int) -> str:
     """What vehicle k's reference track depends on (after :func:`configure_vehicle`)."""
     sf = g.members[k].scenario.file
     return repr((sf.reference, sf.altitude, g.pos0[k].tolist(), float(g.vf[k, L.VF_G])))
 
 
-def assign_slots(g: Any) -> None:
+def assign_slots(g: Group) -> tuple[list[int], list[int], F64, F64]:
     """Share the disturbance and reference windows of runs that have the same ones.
 
-    Sets ``vi[:, VI_TRACK]``/``vi[:, VI_REF]`` and allocates ``g.track`` (slots x window x
-    TR_LEN) and ``g.ref`` (slots x rows x RF_LEN); ``g.track_owner``/``g.ref_owner`` name the
-    vehicle whose scenario fills each slot. A sweep varying only inertia or seeds of other
-    things evaluates (and keeps in memory) one copy instead of one per run.
+    Sets ``vi[:, VI_TRACK]``/``vi[:, VI_REF]`` and returns the group's ``track_owner`` and
+    ``ref_owner`` (the vehicle whose scenario fills each slot) and its zero ``track`` (slots x
+    window x TR_LEN) and ``ref`` (slots x rows x RF_LEN). A sweep varying only inertia or seeds
+    of other things evaluates (and keeps in memory) one copy instead of one per run.
     """
     slots: dict[tuple[str, str], int] = {}
-    g.track_owner, g.ref_owner = [], []
-    g.track_models = {}  # track slot -> (its owner's scenario, the built models)
+    track_owner: list[int] = []
+    ref_owner: list[int] = []
     for k, mem in enumerate(g.members):
         key_t = ("t", track_key(mem.scenario))
         if key_t not in slots:
-            slots[key_t] = len(g.track_owner)
-            g.track_owner.append(k)
+            slots[key_t] = len(track_owner)
+            track_owner.append(k)
         g.vi[k, L.VI_TRACK] = slots[key_t]
         key_r = ("r", reference_key(g, k))
         if key_r not in slots:
-            slots[key_r] = len(g.ref_owner)
-            g.ref_owner.append(k)
+            slots[key_r] = len(ref_owner)
+            ref_owner.append(k)
         g.vi[k, L.VI_REF] = slots[key_r]
         g.vi[k, L.VI_REF_STEP] = 1
-    g.track = np.zeros((len(g.track_owner), g.window, L.TR_LEN))
-    g.ref = np.zeros((len(g.ref_owner), g.window // g.nsub + 1, L.RF_LEN))
+    track = np.zeros((len(track_owner), g.window, L.TR_LEN))
+    ref = np.zeros((len(ref_owner), g.window // g.nsub + 1, L.RF_LEN))
+    return track_owner, ref_owner, track, ref
 
 
 def sensor_age(sc: Scenario) -> int:
@@ -179,13 +135,13 @@ class ModelFacts:
     hover: dict[float, F64]
 
 
-def model_facts(g: Any, m: Any) -> ModelFacts:
+def model_facts(g: Group, m: Any) -> ModelFacts:
     """The :class:`ModelFacts` of model ``m`` of group ``g``, read once per model.
 
     A group's models do not change while its vehicles are configured, and a batch on one base
     shares one model: its numbers are read once, not once per vehicle.
     """
-    memo = g.__dict__.setdefault("_model_facts", {})
+    memo = g.facts_by_model
     hit = memo.get(id(m))
     if hit is not None and hit[0] is m:
         return hit[1]
@@ -205,7 +161,7 @@ def model_facts(g: Any, m: Any) -> ModelFacts:
     return facts
 
 
-def configure_vehicle(g: Any, k: int, mem: Member) -> None:
+def configure_vehicle(g: Group, k: int, mem: Member) -> None:
     """Vehicle k's configuration, actuators and initial state in group ``g``."""
     sc, sf = mem.scenario, mem.scenario.file
     q, m = g.quad, g.models[k]
@@ -294,7 +250,7 @@ def configure_vehicle(g: Any, k: int, mem: Member) -> None:
     configure_outer(g, k, mem, q0)
 
 
-def site_position(g: Any, k: int, r_world_body: F64) -> F64:
+def site_position(g: Group, k: int, r_world_body: F64) -> F64:
     """World position [m] of vehicle k's imu site at attitude ``r_world_body`` (its qpos).
 
     Free flight: origin + R r_site; on the stand: pivot + R (r_site - c), c the centre of mass.
@@ -307,7 +263,7 @@ def site_position(g: Any, k: int, r_world_body: F64) -> F64:
     return vf[L.VF_STAND_POS : L.VF_STAND_POS + 3] + r_world_body @ (site - com)
 
 
-def configure_outer(g: Any, k: int, mem: Member, q0: F64) -> None:
+def configure_outer(g: Group, k: int, mem: Member, q0: F64) -> None:
     """Outer loop, drag and flapping coefficients, and the step of the metrics."""
     from quad_ctrl.position.gains import altitude_gains, position_gains
     from quad_ctrl.references import step_spec

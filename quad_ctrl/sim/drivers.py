@@ -39,6 +39,7 @@ from numba.extending import intrinsic
 
 from quad_ctrl.controllers.jit import kernel
 from quad_ctrl.sim.actuation import _fail
+from quad_ctrl.sim.arrays import LoopArrays
 from quad_ctrl.sim.cbatch import mjb_step as _mjb_step_ctypes
 from quad_ctrl.sim.kernel import post_step, pre_step
 from quad_ctrl.sim.layout import (
@@ -146,35 +147,34 @@ def no_law(obs: np.ndarray, params: np.ndarray, state: np.ndarray, out: np.ndarr
 
 
 @kernel
-def advance(law: Any, k: int, i: int, resume: bool, t_now: float, a: Any) -> int:
+def advance(law: Any, k: int, i: int, resume: bool, t_now: float, a: LoopArrays) -> int:
     """Vehicle k's control work for physics step i (before ``mj_step``): the one loop body.
 
-    ``a`` is the loop's tuple of arrays (see :class:`quad_ctrl.sim.loop.Loop`). Returns OK,
+    ``a`` is the loop's arrays by name (:class:`quad_ctrl.sim.arrays.LoopArrays`). Returns OK,
     NEED_COMMAND (a Python law must fill ``out[k]``) or a termination code.
 
     The vehicle's own step is ``i - vi[k, VI_I0]`` (its episode began at loop step
     ``VI_I0``, a control step: 0 for a run, later for an agent's autoreset); the windows' origins
     ``i0``/``row0`` are shifted alike, so the windows are still indexed by the loop's step.
     """
-    (qpos, qvel, ctrl, qfrc, xfrc, warn, adr, vi, vf, vs, meas, sring, rring, rng, falloc,
-     alloc, alloc_inv, faults, track, i0, ref, row0, obs, out, cparams, cstate, acc, log,
-     status, observer) = a  # fmt: skip
+    vi = a.vi
     off = vi[k, VI_I0]
-    ik, i0k, row0k = i - off, i0 - off, row0 - off // vi[k, VI_NSUB]
+    ik, i0k, row0k = i - off, a.i0 - off, a.row0 - off // vi[k, VI_NSUB]
     if not resume:
         code = pre_step(
-            k, ik, t_now, qpos, qvel, warn, adr, vi, vf, vs, meas, sring, rng, falloc, xfrc,
-            ref, row0k, obs, out, status,
+            k, ik, t_now, a.qpos, a.qvel, a.warn, a.adr, vi, a.vf, a.vs, a.meas, a.sring, a.rng,
+            a.falloc, a.xfrc, a.ref, row0k, a.obs, a.out, a.status,
         )  # fmt: skip
         if code != OK:
             return code
         if ik % vi[k, VI_NSUB] == 0:
             if vi[k, VI_EXTERNAL] != 0:
                 return NEED_COMMAND
-            law(obs[k], cparams[k], cstate[k], out[k])
+            law(a.obs[k], a.cparams[k], a.cstate[k], a.out[k])
     return post_step(
-        k, ik, qpos, qvel, ctrl, qfrc, xfrc, adr, vi, vf, vs, meas, track, i0k, ref, row0k, out,
-        obs, alloc, alloc_inv, rring, faults, acc, log, status, observer,
+        k, ik, a.qpos, a.qvel, a.ctrl, a.qfrc, a.xfrc, a.adr, vi, a.vf, a.vs, a.meas, a.track,
+        i0k, a.ref, row0k, a.out, a.obs, a.alloc, a.alloc_inv, a.rring, a.faults, a.acc, a.log,
+        a.status, a.observer,
     )  # fmt: skip
 
 
@@ -189,7 +189,7 @@ def drive_single(
     resume: bool,
     tbuf: np.ndarray,
     errbuf: np.ndarray,
-    a: Any,
+    a: LoopArrays,
 ) -> tuple[int, int]:
     """Steps i_start .. i_stop - 1 of vehicle 0 with ``mj_step``; returns (code, next step).
 
@@ -207,7 +207,7 @@ def drive_single(
         if code != OK:
             return code, i
         if step(m_ptr, d_ptr, errbuf.ctypes.data, tbuf.ctypes.data) != 0:
-            return _fail(a[28], 0, MUJOCO_ERROR, i, 0), i
+            return _fail(a.status, 0, MUJOCO_ERROR, i, 0), i
         i += 1
     return OK, i
 
@@ -226,7 +226,7 @@ def drive_batch(
     resume: bool,
     tbuf: np.ndarray,
     bstat: np.ndarray,
-    a: Any,
+    a: LoopArrays,
 ) -> tuple[int, int, int]:
     """Steps i_start .. i_stop - 1 of a shard's vehicles; returns (code, step, failed).
 
@@ -240,7 +240,7 @@ def drive_batch(
     does not stop the window. ``tbuf`` (nsim, 1) is the time component of the batch's state
     rows. Releases the GIL: shards run side by side.
     """
-    status = a[28]
+    status = a.status
     i = i_start
     while i < i_stop:
         alive = 0
@@ -327,7 +327,7 @@ def drive_single_at(
     resume: bool,
     tbuf: np.ndarray,
     errbuf: np.ndarray,
-    a: Any,
+    a: LoopArrays,
 ) -> tuple[int, int]:
     """:func:`drive_single` with the law and step given as addresses (``CFunction.address``).
 
@@ -347,7 +347,7 @@ def drive_batch_at(
     resume: bool,
     tbuf: np.ndarray,
     bstat: np.ndarray,
-    a: Any,
+    a: LoopArrays,
 ) -> tuple[int, int, int]:
     """:func:`drive_batch` with the law and ``mjb_step`` given as addresses (a package law)."""
     return drive_batch(law_at(law), _mjb_step_at(mjb_step), b_ptr, i_start, i_stop, resume,

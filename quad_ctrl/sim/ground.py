@@ -23,12 +23,15 @@ condition for a sphere on a plane with zero margin).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from quad_ctrl.controllers.jit import kernel
 from quad_ctrl.sim import layout as L
+
+if TYPE_CHECKING:
+    from quad_ctrl.sim.group import Group
 
 __all__ = [
     "GE_CAP_Z_OVER_R",
@@ -64,7 +67,7 @@ def gear_lowest_z(k: int, qpos: np.ndarray, r: np.ndarray, vf: np.ndarray) -> fl
     return low
 
 
-def configure_ground(g: Any, k: int, model: Any, sc: Any) -> None:
+def configure_ground(g: Group, k: int, model: Any, sc: Any) -> None:
     """Vehicle k's ground: rotor radius, rotor and gear positions (``ground = true`` only)."""
     from quad_ctrl.vehicle.ground import gear_lowest_body, rotor_radius
     from quad_ctrl.vehicle.quadmodel import QuadModel

@@ -13,7 +13,6 @@ memory does not grow with the duration except for the optional per-control-step 
 
 from __future__ import annotations
 
-import copy
 import gc
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -27,10 +26,10 @@ from quad_ctrl.controllers import Command, Controller, Observation
 from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.plugin_guard import PluginCallError, error_text, law_budget_bytes, quiet_stdout
 from quad_ctrl.scenario import Scenario
-from quad_ctrl.sim import drivers, mjbinding, mjtrap
+from quad_ctrl.sim import drivers, mjtrap
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.cbatch import EngineError, is_engine_error
-from quad_ctrl.sim.configure import allocate, assign_slots, configure_vehicle
+from quad_ctrl.sim.group import Group
 from quad_ctrl.sim.outcome import (
     TERMINATIONS,
     Outcome,
@@ -38,16 +37,17 @@ from quad_ctrl.sim.outcome import (
     ended_before_start,
     group_outcome,
 )
-from quad_ctrl.sim.prestart import failed_before_start, new_controller
-from quad_ctrl.sim.setup import Member, initial_state, law_bytes, member, plant_models, structure
-from quad_ctrl.sim.shards import Shard, commit_state, make_shards, run_window, stage_state
-from quad_ctrl.sim.tracks import fill_window
+from quad_ctrl.sim.prestart import failed_before_start
+from quad_ctrl.sim.setup import Member, initial_state, law_bytes, member, structure
+from quad_ctrl.sim.shards import run_window
 from quad_ctrl.sim.untimed import untimed
-from quad_ctrl.vehicle.quadmodel import QuadModel
+from quad_ctrl.slots import fields
 
 __all__ = ["TERMINATIONS", "Outcome", "initial_state", "run_loop"]
 
 F64 = NDArray[np.float64]
+#: the Observation's array fields: (field, offset in ``obs``, width), from kernel_api.OBS
+_OBS_FIELDS = tuple(fields(KA.OBS))
 
 
 def run_loop(
@@ -141,140 +141,10 @@ def _run_group(
 # one group
 
 
-class _Group:
-    """B runs of one structure: the model, the batch (or MjData) and the loop's arrays."""
+class _Group(Group):
+    """A group (:class:`quad_ctrl.sim.group.Group`, its fields and builder) and its loop."""
 
-    def __init__(
-        self,
-        members: list[Member],
-        record: bool,
-        nthread: int,
-        poll: Callable[[], None] | None,
-        *,
-        agent: tuple[mujoco.MjModel, mujoco.MjData] | None = None,
-        agents: bool = False,
-    ) -> None:
-        """The group of ``members``; ``agent`` and ``agents`` are the environments' forms.
-
-        ``agent``: a Session's B = 1 model and data. ``agents``: B vehicles commanded from
-        outside (:class:`quad_ctrl.sim.agents.AgentBatch`), always an mjBatch whose plant
-        inertia is per vehicle (expanded) when the vehicles share one base model.
-        """
-        mjbinding.probe()  # once per process: the C binding reads what the Python binding wrote
-        self.members = members
-        self.poll = poll
-        self.engine_errors: dict[int, str] = {}  # vehicle -> MuJoCo's message (MUJOCO_ERROR)
-        self.errbuf = np.zeros(mjtrap.ERRBUF_LEN, np.uint8)  # the trapped step's message
-        self.B = n = len(members)
-        sc0 = members[0].scenario
-        # each run's model made the same way alone or in a batch: bit-identical numbers
-        if agent is not None:  # a Session: the caller's model and data, the caller's commands
-            q_a = QuadModel.from_model(agent[0])
-            self.models, one_base = [agent[0]], True
-            self.principal = [np.array(agent[0].body_inertia[q_a.body_id])]
-        else:
-            self.models, self.principal, one_base = plant_models(
-                [mem.scenario for mem in members], batched=n > 1 or agents
-            )
-        # the plant's body-frame diagonal (reported): the principal moments when the principal
-        # axes are the body axes (every shared base), else the compiled model's own
-        self.inertias = [
-            pk.copy() if (one_base and n > 1) else QuadModel.from_model(mk).inertia.copy()
-            for mk, pk in zip(self.models, self.principal, strict=True)
-        ]
-        self.model = self.models[0]
-        self.quad = QuadModel.from_model(self.model)
-        # the mixer path (rotors, or a wrench-form vehicle's thrust and moments: no lag, delay
-        # or faults, each channel clipped to its range)
-        self.rotors = sc0.file.vehicle.mixed
-        self.wrench = sc0.file.vehicle.actuation == "wrench"
-        self.nsub = sc0.n_sub
-        self.period = sc0.file.control.period
-        self.h = float(self.model.opt.timestep)
-        self.n_steps = np.array([m.scenario.n_steps for m in members], dtype=np.int64)
-        self.n_max = int(self.n_steps.max())
-        law = members[0].law
-        self.law = law
-        self.external = law is None
-        self.extra = members[0].extra  # the law's extra signals (one structure: the same for all)
-        if agent is not None or agents:
-            self.has_observer = False
-            self.pyctrl = None
-        else:
-            spec0 = sc0.controller(members[0].label)
-            self.has_observer = bool(spec0.cls.has_observer)
-        if agent is not None or agents:
-            pass
-        elif self.external and n == 1:  # a numpy controller (a batch: one per shard)
-            self.pyctrl: Controller | None = new_controller(spec0, self.period, n)
-        else:
-            self.pyctrl = None
-        try:  # the law compiled for the drivers' row types (a plugin's may refuse them)
-            self.law_update = drivers.law_pointer(drivers.no_law if law is None else law.update)
-        except Exception as exc:
-            raise PluginCallError(f"in its compiled law: {error_text(exc)}") from exc
-        self.shards: list[Shard] | None = None
-        m = self.model
-        if n == 1 and not agents:
-            self.data = mujoco.MjData(m) if agent is None else agent[1]
-            d = self.data
-            if agent is None:
-                mujoco.mj_resetDataKeyframe(m, d, m.key("hover").id)
-            self.qpos, self.qvel = d.qpos.reshape(1, -1), d.qvel.reshape(1, -1)
-            self.ctrl = d.ctrl.reshape(1, -1)
-            self.qfrc = d.qfrc_applied.reshape(1, -1)
-            self.xfrc = d.xfrc_applied.reshape(1, -1)  # (1, 6 nbody): force, torque per body
-            self.warn = d.warning.number.reshape(1, -1)
-            self.time = np.zeros(1)
-        else:
-            self.data = None
-            same = not agents and one_base
-            same = same and all(np.array_equal(p, self.principal[0]) for p in self.principal)
-            if same:
-                # one plant for all: the batch runs one model, made as a single run's is
-                # (expanded fields are applied before every step and cost more)
-                m = copy.copy(m)
-                m.body_inertia[self.quad.body_id] = self.principal[0]
-                mujoco.mj_setConst(m, mujoco.MjData(m))
-                self.model, self.models = m, [m] * n
-            self.shards = make_shards(self, nthread, same, one_base and not same)
-            stage_state(self, self.shards)
-            if self.external and not agents:
-                for sh in self.shards:
-                    sh.pyctrl = new_controller(spec0, self.period, sh.k1 - sh.k0)
-        allocate(self, record)
-        for k, mem in enumerate(members):
-            configure_vehicle(self, k, mem)
-        assign_slots(self)
-        self.track_written: set[tuple[int, int]] = set()  # (track slot, column) holding values
-        self.ref_constant: set[int] = set()  # reference slots that no longer change
-        if self.shards is not None:
-            commit_state(self, self.shards)
-        else:
-            mujoco.mj_forward(m, self.data)
-
-    # -- tracks -----------------------------------------------------------------------------------
-    def _fill_window(self, i0: int, i_end: int) -> None:
-        fill_window(self, i0, i_end)
-
-    def _args(
-        self, i0: int, rows: slice = slice(None), state: tuple[Any, ...] | None = None
-    ) -> tuple[Any, ...]:
-        """The drivers' argument tuple (the layout :func:`drivers.advance` unpacks).
-
-        ``rows`` selects the vehicles (a shard's), ``state`` their (qpos, qvel, ctrl, qfrc,
-        xfrc, warn) views (default: the single run's MjData views); the windows are shared.
-        """
-        if state is None:
-            state = (self.qpos, self.qvel, self.ctrl, self.qfrc, self.xfrc, self.warn)
-        r = rows
-        return (
-            *state, self.adr, self.vi[r], self.vf[r], self.vs[r], self.meas[r], self.sring[r],
-            self.rring[r], self.rng[r], self.falloc[r], self.alloc[r], self.alloc_inv[r],
-            self.faults[r], self.track, i0, self.ref, i0 // self.nsub, self.obs[r], self.out[r],
-            self.cparams[r], self.cstate[r], self.acc[r], self.log[r], self.status[r],
-            self.has_observer,
-        )  # fmt: skip
+    __slots__ = ()
 
     # -- Python laws ----------------------------------------------------------------------------
     def _python_command(
@@ -290,15 +160,9 @@ class _Group:
         o = self.obs[k0:k1].copy()  # the controller's own copy: views of it below
         n = k1 - k0
         obs = Observation(
-            gyro_body=o[:, KA.OBS_GYRO : KA.OBS_GYRO + 3],
-            quat_wxyz=o[:, KA.OBS_QUAT : KA.OBS_QUAT + 4],
-            accel_body=o[:, KA.OBS_ACCEL : KA.OBS_ACCEL + 3],
-            torque_applied_body=o[:, KA.OBS_TAU_PREV : KA.OBS_TAU_PREV + 3],
-            quat_ref_wxyz=o[:, KA.OBS_QUAT_REF : KA.OBS_QUAT_REF + 4],
+            **{name: o[:, at : at + width] for name, at, width in _OBS_FIELDS},
             dt=self.period,
             t=i * self.h,
-            omega_ref_body=o[:, KA.OBS_OMEGA_REF : KA.OBS_OMEGA_REF + 3],
-            alpha_ref_body=o[:, KA.OBS_ALPHA_REF : KA.OBS_ALPHA_REF + 3],
         )
         try:
             cmd = ctrl.compute(obs)
@@ -352,7 +216,7 @@ class _Group:
         i_end = min(i0 + self.window, self.n_max + 1)
         self._fill_window(i0, i_end)
         if self.shards is None:
-            a = self._args(i0)
+            a = self.loop_arrays(i0)
             d = self.data
             resume = False
             while True:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -14,6 +14,9 @@ from quad_ctrl.controllers import Command
 from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.metrics import Metrics
 from quad_ctrl.sim import layout as L
+
+if TYPE_CHECKING:
+    from quad_ctrl.sim.group import Group
 
 __all__ = [
     "TERMINATIONS",
@@ -293,8 +296,8 @@ def describe(status: int, detail: int, t: float, label: str, extra: tuple[str, .
     return f"status {status} at t = {t:.6g} s"
 
 
-def group_outcome(g: Any, k: int, wall: float, error: str) -> Outcome:
-    """The outcome of vehicle k of a loop group ``g`` (:class:`quad_ctrl.sim.loop._Group`).
+def group_outcome(g: Group, k: int, wall: float, error: str) -> Outcome:
+    """The outcome of vehicle k of a loop group ``g`` (:class:`quad_ctrl.sim.group.Group`).
 
     Args:
         g: the group after its last window.

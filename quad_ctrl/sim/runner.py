@@ -25,6 +25,7 @@ torque applied over the following step and the true disturbance over the followi
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,6 +36,7 @@ from quad_ctrl.scenario import Scenario
 from quad_ctrl.scenario.model import ControllerSpec
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.loop import TERMINATIONS, Outcome, initial_state, run_loop
+from quad_ctrl.slots import fields
 
 __all__ = ["TERMINATIONS", "RunResult", "Simulation", "initial_state", "run", "run_scenario"]
 
@@ -143,52 +145,51 @@ class RunResult:
         return rotations.geodesic_angle(self.quat_wxyz, self.quat_ref_wxyz)
 
 
+#: logged columns that a run has only with the Outcome flag named (else the field is None)
+_LOGGED_WHEN = {
+    "dhat_body": "has_observer",
+    "rotor_thrust": "rotors",
+    "rotor_thrust_actual": "rotors",
+    "thrust_collective": "rotors",
+    "saturated": "rotors",
+    "battery_voltage": "battery",
+    "battery_charge": "battery",
+}
+
+
 def result_from_outcome(o: Outcome) -> RunResult:
-    """The typed result of one recorded run."""
+    """The typed result of one recorded run.
+
+    Its per-control-step arrays are the log's columns named by the layout's table
+    (``layout.LG``: each slot's ``field`` is the RunResult field it fills).
+    """
     nx = len(o.extra_signals)
     log = o.log if o.log is not None else np.zeros((0, L.LG_LEN + nx))
-
-    def col(start: int, width: int) -> F64:
-        return log[:, start : start + width].copy()
-
-    pos = col(L.LG_POS, 3)
+    logged: dict[str, Any] = {}
+    for name, at, width in fields(L.LG):
+        flag = _LOGGED_WHEN.get(name)
+        if flag is not None and not getattr(o, flag):
+            logged[name] = None
+        else:
+            logged[name] = (log[:, at] if width == 1 else log[:, at : at + width]).copy()
+    if logged["saturated"] is not None:
+        logged["saturated"] = logged["saturated"] > 0.5
     return RunResult(
         label=o.label,
         controller=o.controller,
         termination=o.termination,
         termination_time=o.termination_time,
         message=o.message,
-        t=log[:, L.LG_T].copy(),
-        quat_wxyz=col(L.LG_QUAT, 4),
-        omega_body=col(L.LG_OMEGA, 3),
-        pos_world=pos,
-        torque_cmd_body=col(L.LG_TAU_CMD, 3),
-        torque_body=col(L.LG_TAU, 3),
-        dist_body=col(L.LG_D, 3),
-        dhat_body=col(L.LG_DHAT, 3) if o.has_observer else None,
-        rotor_thrust=col(L.LG_F_CMD, 4) if o.rotors else None,
+        **logged,
         plant_inertia=o.plant_inertia,
         controller_inertia=o.controller_inertia,
         metrics=o.metrics,
         wall_time_s=o.wall_time_s,
-        quat_ref_wxyz=col(L.LG_QREF, 4),
-        quat_meas_wxyz=col(L.LG_QMEAS, 4),
-        quat_est_wxyz=col(L.LG_QEST, 4),
-        gyro_meas_body=col(L.LG_GYRO, 3),
-        rotor_thrust_actual=col(L.LG_F_ACT, 4) if o.rotors else None,
-        thrust_collective=log[:, L.LG_THRUST].copy() if o.rotors else None,
-        saturated=log[:, L.LG_SAT] > 0.5 if o.rotors else None,
         saturation_counts=np.array(o.metrics.saturation_counts, dtype=np.int64)
         if o.metrics.saturation_counts is not None
         else None,
-        vel_world=col(L.LG_VEL, 3),
-        pos_ref_world=col(L.LG_POS_REF, 3),
-        vel_ref_world=col(L.LG_VEL_REF, 3),
         peak_error_after=o.peak_error_after,
         altitude_peak_error=o.altitude_peak_error,
-        quat_nom_wxyz=col(L.LG_QNOM, 4),
-        battery_voltage=log[:, L.LG_BATT_V].copy() if o.battery else None,
-        battery_charge=log[:, L.LG_BATT_Q].copy() if o.battery else None,
         extra={n: log[:, L.LG_EXTRA + j].copy() for j, n in enumerate(o.extra_signals)},
         extra_units=dict(zip(o.extra_signals, o.extra_units, strict=True)),
     )

@@ -10,7 +10,7 @@ with another seed copies that and runs only :func:`configure_seeded`
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,10 +19,13 @@ from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.mekf import MEKF_BIAS0_STD, MEKF_NV2_FLOOR, MEKF_RA_FLOOR, MEKF_RQ_FLOOR
 from quad_ctrl.vehicle.imus import sensor_matrix
 
+if TYPE_CHECKING:
+    from quad_ctrl.sim.group import Group
+
 __all__ = ["configure_imu", "configure_seeded"]
 
 
-def configure_seeded(g: Any, k: int, sc: Scenario) -> None:
+def configure_seeded(g: Group, k: int, sc: Scenario) -> None:
     """All of vehicle k's configuration that depends on the scenario's seed (the rest does not).
 
     The disturbances' draws, then the per-run gyro bias and the IMU model (its accelerometer
@@ -39,7 +42,7 @@ def configure_seeded(g: Any, k: int, sc: Scenario) -> None:
     g.rng[k] = np.uint64(sf.seed) ^ np.uint64(0x5DEECE66D)
 
 
-def configure_imu(g: Any, k: int, s: Any, rng: np.random.Generator) -> None:
+def configure_imu(g: Group, k: int, s: Any, rng: np.random.Generator) -> None:
     """Vehicle k's IMU error model (:mod:`quad_ctrl.vehicle.imus`) from ``[sensors]`` ``s``.
 
     After the gyro bias's draw from the scenario's generator ``rng``, the accelerometer's

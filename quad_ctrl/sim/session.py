@@ -93,7 +93,7 @@ class Session:
         g.vi[0, L.VI_REF_STEP] = 1  # as assign_slots: slot 0 of each window, one per step
         g.ref_constant.clear()
         g.engine_errors.clear()
-        g.n_max = int(g.n_steps[0])
+        g.set_n_max(int(g.n_steps[0]))
         g.time[0] = 0.0  # the time buffer as the group made it
         self.scenario = scenario
         self._start(quat0_wxyz, omega0_body, max_steps)
@@ -111,7 +111,7 @@ class Session:
         g.pos0[0] = site_position(g, 0, rotations.quat_to_matrix(qn))
         if max_steps is not None:
             g.vi[0, L.VI_NSTEPS] = int(max_steps)
-            g.n_max = int(max_steps)
+            g.set_n_max(int(max_steps))
         mujoco.mj_forward(self.model, self.data)
         self.i = 0
         self.i_end = 0
@@ -187,7 +187,7 @@ class Session:
                     i0 = self.i
                     self.i_end = i0 + g.window
                     g._fill_window(i0, self.i_end)
-                    self._args = g._args(i0)
+                    self._args = g.loop_arrays(i0)
                 code, self.i = drivers.drive_single_at(
                     self._law, self._step, self._m_adr, self._d_adr, self.i, self.i_end, resume,
                     g.time, g.errbuf, self._args,

@@ -21,7 +21,7 @@ import itertools
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -30,7 +30,13 @@ from quad_ctrl import signals
 from quad_ctrl.plugin_guard import PluginCallError, error_text
 from quad_ctrl.sim import drivers
 from quad_ctrl.sim import layout as L
+from quad_ctrl.sim.arrays import LoopArrays
 from quad_ctrl.sim.cbatch import CBatch
+
+if TYPE_CHECKING:
+    from quad_ctrl.controllers import Controller
+    from quad_ctrl.sim.group import Group
+    from quad_ctrl.sim.loop import _Group
 
 __all__ = [
     "SHARD_MIN",
@@ -91,18 +97,18 @@ class Shard:
     k0: int
     k1: int
     batch: CBatch
-    pyctrl: Any = None
+    pyctrl: Controller | None = None
 
-    def args(self, g: Any, i0: int) -> tuple[Any, ...]:
-        """The driver's argument tuple of the shard's rows and state views from step i0."""
+    def args(self, g: Group, i0: int) -> LoopArrays:
+        """The driver's arrays of the shard's rows and state views from step i0."""
         b = self.batch
         state = [b.component(bit) for _, bit in _STATE]
         if state[4].shape[1] != 6 * g.model.nbody:
             raise AssertionError("the batch's state rows do not match the model")
-        return g._args(i0, slice(self.k0, self.k1), (*state, b.warning_number()))
+        return g.loop_arrays(i0, slice(self.k0, self.k1), (*state, b.warning_number()))
 
 
-def make_shards(g: Any, nthread: int, same: bool, one_base: bool) -> list[Shard]:
+def make_shards(g: Group, nthread: int, same: bool, one_base: bool) -> list[Shard]:
     """The shards of group ``g`` (its model, models and principal inertias set), reset.
 
     ``same``: one plant for all (the batch's model as is); ``one_base``: one base model with
@@ -127,26 +133,26 @@ def make_shards(g: Any, nthread: int, same: bool, one_base: bool) -> list[Shard]
     return out
 
 
-def stage_state(g: Any, shards: list[Shard]) -> None:
-    """The group's (B, ...) state arrays to configure, from the shards' reset states."""
-    for name, bit in _STATE:
-        setattr(g, name, np.concatenate([sh.batch.component(bit) for sh in shards]))
+def stage_state(shards: list[Shard]) -> list[np.ndarray]:
+    """The (B, ...) state arrays to configure, from the shards' reset states (``_STATE``'s order).
+
+    The group stages them (:meth:`quad_ctrl.sim.group.Group.stage`).
+    """
+    return [np.concatenate([sh.batch.component(bit) for sh in shards]) for _, bit in _STATE]
 
 
-def commit_state(g: Any, shards: list[Shard]) -> None:
-    """Write the configured state into the shards' rows and compute their forward stages.
+def commit_state(g: Group, shards: list[Shard]) -> None:
+    """Write the group's staged state into the shards' rows and compute their forward stages.
 
-    The staging arrays are dropped: from here on the shards' rows are the only state.
+    The group then drops its staging arrays: the shards' rows are the only state.
     """
     for sh in shards:
         for name, bit in _STATE:
             sh.batch.component(bit)[:] = getattr(g, name)[sh.k0 : sh.k1]
         sh.batch.forward()
-    for name, _ in _STATE:
-        setattr(g, name, None)
 
 
-def mark_engine_errors(g: Any, sh: Shard, i: int) -> None:
+def mark_engine_errors(g: Group, sh: Shard, i: int) -> None:
     """End the shard's live vehicles whose simulation failed in step i as ``MUJOCO_ERROR``.
 
     MuJoCo's message of each is kept in ``g.engine_errors`` (vehicle -> message).
@@ -159,7 +165,7 @@ def mark_engine_errors(g: Any, sh: Shard, i: int) -> None:
 
 
 def run_window(
-    g: Any, shards: list[Shard], pool: ThreadPoolExecutor | None, i0: int, i_end: int
+    g: _Group, shards: list[Shard], pool: ThreadPoolExecutor | None, i0: int, i_end: int
 ) -> bool:
     """Steps i0 .. i_end - 1 of every shard (side by side); True when every vehicle ended."""
     law, mjb = g.law_update, drivers.mjb_step_fn()
@@ -196,7 +202,7 @@ def run_window(
 
 
 def bare_rate(
-    g: Any, n_runs: int, n_steps: int, nthread: int = 0, *, python_law: bool = False
+    g: Group, n_runs: int, n_steps: int, nthread: int = 0, *, python_law: bool = False
 ) -> float:
     """Steps/s of bare ``mjb_step`` on the shards of a batch of ``n_runs`` runs of ``g``'s run.
 

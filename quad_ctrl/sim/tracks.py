@@ -8,43 +8,29 @@ and track columns no disturbance produces are never written (the buffers start z
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from quad_ctrl.references import constant_from, reference_tracks
 from quad_ctrl.sim import layout as L
+from quad_ctrl.slots import fields
+
+if TYPE_CHECKING:
+    from quad_ctrl.sim.group import Group
 
 __all__ = ["fill_window"]
 
-#: reference track columns: (offset in ``ref``, key of quad_ctrl.references.reference_tracks, width)
-_REF_COLUMNS = (
-    (L.RF_QUAT, "quat_ref_wxyz", 4),
-    (L.RF_OMEGA, "omega_ref_body", 3),
-    (L.RF_ALPHA, "alpha_ref_body", 3),
-    (L.RF_POS, "pos_ref_world", 3),
-    (L.RF_VEL, "vel_ref_world", 3),
-    (L.RF_ACC, "acc_ref_world", 3),
-    (L.RF_JERK, "jerk_ref_world", 3),
-    (L.RF_SNAP, "snap_ref_world", 3),
-    (L.RF_YAW, "yaw_ref", 1),
-    (L.RF_YAW_RATE, "yaw_rate_ref", 1),
-    (L.RF_YAW_ACC, "yaw_acc_ref", 1),
-)
-
-
-#: disturbance track columns: (offset in ``track``, field of quad_ctrl.disturbances.WrenchTracks)
-_WRENCH_COLUMNS = (
-    (L.TR_TORQUE_BODY, "torque_body"),
-    (L.TR_TORQUE_WORLD, "torque_world"),
-    (L.TR_FORCE_BODY, "force_body"),
-    (L.TR_FORCE_WORLD, "force_world"),
-    (L.TR_WIND, "wind_world"),
-)
+#: reference track columns: (key of quad_ctrl.references.reference_tracks, offset in ``ref``,
+#: width), from the layout's table (``layout.RF``)
+_REF_COLUMNS = tuple(fields(L.RF))
+#: disturbance track columns: (field of quad_ctrl.disturbances.WrenchTracks, offset in
+#: ``track``, width), from the layout's table (``layout.TR``)
+_WRENCH_COLUMNS = tuple(fields(L.TR))
 
 
 def fill_window(
-    g: Any, i0: int, i_end: int, *, start: int | None = None, vehicles: Any = None
+    g: Group, i0: int, i_end: int, *, start: int | None = None, vehicles: Any = None
 ) -> None:
     """Disturbance wrench of steps i0 .. i_end - 1 and reference of their control rows.
 
@@ -74,13 +60,13 @@ def fill_window(
             built = g.track_models[slot] = (sc, models)
         w = sc.evaluate_tracks(built[1], t)
         tk = g.track[slot]
-        for col, name in _WRENCH_COLUMNS:
+        for name, col, width in _WRENCH_COLUMNS:
             v = getattr(w, name)
             if v.any():
-                tk[c0 : c0 + n, col : col + 3] = v
+                tk[c0 : c0 + n, col : col + width] = v
                 g.track_written.add((slot, col))
             elif (slot, col) in g.track_written:  # the buffer starts zero: write zeros once
-                tk[c0 : c0 + n, col : col + 3] = 0.0
+                tk[c0 : c0 + n, col : col + width] = 0.0
                 if c0 == 0:
                     g.track_written.discard((slot, col))
     for slot, k in enumerate(g.ref_owner):  # and the same reference and start
@@ -97,7 +83,7 @@ def fill_window(
         tr = reference_tracks(sc, t_eval, pos0_world=g.pos0[k], g=float(g.vf[k, L.VF_G]))
         block = g.ref[slot]
         at = 0 if constant else r0  # a constant slot is read at its row 0
-        for col, name, width in _REF_COLUMNS:
+        for name, col, width in _REF_COLUMNS:
             v = np.asarray(tr[name]).reshape(-1, width)
             block[at : at + len(t_eval), col : col + width] = v
         if constant:
