@@ -126,10 +126,11 @@ def reference_key(g: Any, k: int) -> str:
 def assign_slots(g: Any) -> None:
     """Share the disturbance and reference windows of runs that have the same ones.
 
-    Sets ``vi[:, VI_TRACK]``/``vi[:, VI_REF]`` and allocates ``g.track`` (slots x window x
-    TR_LEN) and ``g.ref`` (slots x rows x RF_LEN); ``g.track_owner``/``g.ref_owner`` name the
-    vehicle whose scenario fills each slot. A sweep varying only inertia or seeds of other
-    things evaluates (and keeps in memory) one copy instead of one per run.
+    Sets ``vi[:, VI_TRACK]``/``vi[:, VI_REF]`` and allocates ``g.track`` (slots x
+    ``g.fill_steps`` x TR_LEN, :func:`fill_steps`) and ``g.ref`` (slots x rows x RF_LEN);
+    ``g.track_owner``/``g.ref_owner`` name the vehicle whose scenario fills each slot. A
+    sweep varying only inertia or seeds of other things evaluates (and keeps in memory) one
+    copy instead of one per run.
     """
     slots: dict[tuple[str, str], int] = {}
     g.track_owner, g.ref_owner = [], []
@@ -146,8 +147,20 @@ def assign_slots(g: Any) -> None:
             g.ref_owner.append(k)
         g.vi[k, L.VI_REF] = slots[key_r]
         g.vi[k, L.VI_REF_STEP] = 1
-    g.track = np.zeros((len(g.track_owner), g.window, L.TR_LEN))
-    g.ref = np.zeros((len(g.ref_owner), g.window // g.nsub + 1, L.RF_LEN))
+    g.fill_steps = fill_steps(g.window, len(g.track_owner), g.n_max + 1)
+    g.track = np.zeros((len(g.track_owner), g.fill_steps, L.TR_LEN))
+    g.ref = np.zeros((len(g.ref_owner), g.fill_steps // g.nsub + 1, L.RF_LEN))
+
+
+def fill_steps(window: int, slots: int, n_steps: int) -> int:
+    """Physics steps of one track fill: whole windows, within :data:`~L.FILL_SLOT_STEPS`.
+
+    As many ``window``-step windows as ``slots`` disturbance slots fit in the budget, at most
+    :data:`~L.WINDOW_STEPS` steps (one window when the window is longer) and no more windows
+    than the ``n_steps`` steps of the run need.
+    """
+    per_fill = min(L.WINDOW_STEPS // window, L.FILL_SLOT_STEPS // max(1, slots * window))
+    return window * max(1, min(per_fill, -(-n_steps // window)))
 
 
 def sensor_age(sc: Scenario) -> int:

@@ -274,3 +274,8 @@ WINDOW_STEPS_SINGLE = 16384
 #: per window, so that the compiled code returns to Python (where a signal is seen) well
 #: within a second even on a loaded machine (~0.65 s at 40 us per vehicle-step)
 WINDOW_VEHICLE_STEPS = 16384
+#: disturbance-track slot-steps a batch fills at once (slots x steps, at most 60 MiB of
+#: ``track``): the fill's fixed cost per slot (~0.1 ms) is paid once per fill, not once per
+#: window, when many vehicles make the windows short (a fill spans whole windows, at most
+#: ``WINDOW_STEPS``; 4,096 gust runs: 128-step fills of 8-step windows)
+FILL_SLOT_STEPS = 2**19

@@ -7,8 +7,8 @@ one steps a plain ``MjData``. Per-vehicle differences a group carries: plant ine
 state, disturbances, reference, sensor noise/bias/delay, rotor lag/delay/faults, mixer,
 altitude hold, limits, controller parameters (compiled laws) and the run's duration.
 
-Disturbances and references are evaluated window by window (a few thousand physics steps), so
-memory does not grow with the duration except for the optional per-control-step log.
+Disturbances and references are evaluated a few windows of physics steps at a time, so memory
+does not grow with the duration except for the optional per-control-step log.
 """
 
 from __future__ import annotations
@@ -350,9 +350,10 @@ class _Group:
         error = ""
         i0 = i
         i_end = min(i0 + self.window, self.n_max + 1)
-        self._fill_window(i0, i_end)
+        if i0 % self.fill_steps == 0:  # a fill spans whole windows (configure.fill_steps)
+            self._fill_window(i0, min(i0 + self.fill_steps, self.n_max + 1))
         if self.shards is None:
-            a = self._args(i0)
+            a = self._args(i0 - i0 % self.fill_steps)  # the tracks from the fill's first step
             d = self.data
             resume = False
             while True:
@@ -384,7 +385,7 @@ class _Group:
                 resume = True
             done = code != L.OK
         else:
-            done = run_window(self, self.shards, pool, i0, i_end)
+            done = run_window(self, self.shards, pool, i0, i_end, i0 - i0 % self.fill_steps)
             i = i_end
         if self.poll is not None:
             self.poll()

@@ -159,14 +159,22 @@ def mark_engine_errors(g: Any, sh: Shard, i: int) -> None:
 
 
 def run_window(
-    g: Any, shards: list[Shard], pool: ThreadPoolExecutor | None, i0: int, i_end: int
+    g: Any,
+    shards: list[Shard],
+    pool: ThreadPoolExecutor | None,
+    i0: int,
+    i_end: int,
+    origin: int | None = None,
 ) -> bool:
-    """Steps i0 .. i_end - 1 of every shard (side by side); True when every vehicle ended."""
+    """Steps i0 .. i_end - 1 of every shard (side by side); True when every vehicle ended.
+
+    ``origin``: the first step of the filled tracks (``g.track``'s row 0; default ``i0``).
+    """
     law, mjb = g.law_update, drivers.mjb_step_fn()
 
     def one(sh: Shard) -> int:
         b = sh.batch
-        a = sh.args(g, i0)
+        a = sh.args(g, i0 if origin is None else origin)
         tbuf, bstat = b.component(mujoco.mjtState.mjSTATE_TIME), b.status()
         i, resume = i0, False
         while True:
