@@ -78,13 +78,14 @@ def reference_key(g: Group, k: int) -> str:
     return repr((sf.reference, sf.altitude, g.pos0[k].tolist(), float(g.vf[k, L.VF_G])))
 
 
-def assign_slots(g: Group) -> tuple[list[int], list[int], F64, F64]:
+def assign_slots(g: Group) -> tuple[list[int], list[int], F64, F64, int]:
     """Share the disturbance and reference windows of runs that have the same ones.
 
     Sets ``vi[:, VI_TRACK]``/``vi[:, VI_REF]`` and returns the group's ``track_owner`` and
-    ``ref_owner`` (the vehicle whose scenario fills each slot) and its zero ``track`` (slots x
-    window x TR_LEN) and ``ref`` (slots x rows x RF_LEN). A sweep varying only inertia or seeds
-    of other things evaluates (and keeps in memory) one copy instead of one per run.
+    ``ref_owner`` (the vehicle whose scenario fills each slot), its zero ``track`` (slots x
+    fill x TR_LEN) and ``ref`` (slots x fill // nsub + 1 x RF_LEN), and ``fill``, the physics
+    steps of one track fill (:func:`fill_steps`). A sweep varying only inertia or seeds of
+    other things evaluates (and keeps in memory) one copy instead of one per run.
     """
     slots: dict[tuple[str, str], int] = {}
     track_owner: list[int] = []
@@ -101,9 +102,21 @@ def assign_slots(g: Group) -> tuple[list[int], list[int], F64, F64]:
             ref_owner.append(k)
         g.vi[k, L.VI_REF] = slots[key_r]
         g.vi[k, L.VI_REF_STEP] = 1
-    track = np.zeros((len(track_owner), g.window, L.TR_LEN))
-    ref = np.zeros((len(ref_owner), g.window // g.nsub + 1, L.RF_LEN))
-    return track_owner, ref_owner, track, ref
+    fill = fill_steps(g.window, len(track_owner), g.n_max + 1)
+    track = np.zeros((len(track_owner), fill, L.TR_LEN))
+    ref = np.zeros((len(ref_owner), fill // g.nsub + 1, L.RF_LEN))
+    return track_owner, ref_owner, track, ref, fill
+
+
+def fill_steps(window: int, slots: int, n_steps: int) -> int:
+    """Physics steps of one track fill: whole windows, within :data:`~L.FILL_SLOT_STEPS`.
+
+    As many ``window``-step windows as ``slots`` disturbance slots fit in the budget, at most
+    :data:`~L.WINDOW_STEPS` steps (one window when the window is longer) and no more windows
+    than the ``n_steps`` steps of the run need.
+    """
+    per_fill = min(L.WINDOW_STEPS // window, L.FILL_SLOT_STEPS // max(1, slots * window))
+    return window * max(1, min(per_fill, -(-n_steps // window)))
 
 
 def sensor_age(sc: Scenario) -> int:

@@ -89,8 +89,10 @@ class Group:
         settling: each vehicle's settling rule (quad_ctrl.settling.SettlingRule).
         track_owner, ref_owner: the vehicle whose scenario fills each track / reference slot.
         track_models: track slot -> (its owner's scenario, the disturbance models built).
-        track, ref: the disturbance and reference windows (slots, window, TR_LEN) and
-            (slots, window // nsub + 1, RF_LEN).
+        track, ref: the disturbance and reference tracks of one fill (slots, fill_steps,
+            TR_LEN) and (slots, fill_steps // nsub + 1, RF_LEN).
+        fill_steps: physics steps of one track fill, whole windows
+            (:func:`~quad_ctrl.sim.configure.fill_steps`; an AgentBatch's: one window).
         track_written: (track slot, column) holding nonzero values.
         ref_constant: reference slots that no longer change.
         facts_by_model: model id -> (model, :class:`~quad_ctrl.sim.configure.ModelFacts`).
@@ -155,6 +157,7 @@ class Group:
     track_models: dict[int, tuple[Scenario, list[Any]]]
     track: F64
     ref: F64
+    fill_steps: int
     track_written: set[tuple[int, int]]
     ref_constant: set[int]
     facts_by_model: dict[int, tuple[mujoco.MjModel, ModelFacts]]
@@ -260,8 +263,11 @@ class Group:
             self.track_owner, self.ref_owner = list(range(n)), list(range(n))
             self.track = np.zeros((n, self.window, L.TR_LEN))
             self.ref = np.zeros((n, self.window // self.nsub + 1, L.RF_LEN))
+            self.fill_steps = self.window  # (an AgentBatch fills window by window itself)
         else:
-            self.track_owner, self.ref_owner, self.track, self.ref = assign_slots(self)
+            self.track_owner, self.ref_owner, self.track, self.ref, self.fill_steps = assign_slots(
+                self
+            )
         self.track_models = {}  # track slot -> (its owner's scenario, the built models)
         self.track_written = set()  # (track slot, column) holding values
         self.ref_constant = set()  # reference slots that no longer change
