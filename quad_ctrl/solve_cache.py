@@ -33,7 +33,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-__all__ = ["ExactCache", "solve_clean"]
+__all__ = ["ExactCache", "numba_cache_folder", "solve_clean"]
 
 _T = TypeVar("_T")
 #: version of the file format on disk (a change makes every older file a miss)
@@ -119,7 +119,7 @@ class ExactCache:
     def folder(self) -> Path | None:
         """The disk folder of the answers (numba's cache folder of ``disk_of``), or None."""
         if self._folder is False:
-            self._folder = None if self._disk_of is None else _numba_cache_folder(self._disk_of)
+            self._folder = None if self._disk_of is None else numba_cache_folder(self._disk_of)
         return self._folder if isinstance(self._folder, Path) else None
 
     def _path(self, key: str) -> Path | None:
@@ -180,7 +180,7 @@ def _digest(key: str, shape: Any, values: Any) -> str:
     return hashlib.sha256(json.dumps([key, shape, values]).encode()).hexdigest()
 
 
-def _numba_cache_folder(fn: Callable[..., Any]) -> Path | None:
+def numba_cache_folder(fn: Callable[..., Any]) -> Path | None:
     """Where numba would cache a kernel defined as ``fn`` (created), or None if nowhere."""
     from numba.core import caching
 

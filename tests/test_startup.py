@@ -4,7 +4,9 @@ Facts, not timings: a warm process imports neither ``scipy.optimize`` (the torqu
 linear programmes come from :mod:`quad_ctrl.solve_cache`) nor numba's lowering registries
 (``numba.np.arraymath``, which imports ``scipy.linalg``: the package's cached kernels load
 without numba's full target refresh, :func:`quad_ctrl.controllers.jit._light_loader`), nor
-``tqdm`` (no terminal, no bar); and what is kept equals a fresh solve bit for bit.
+``tqdm`` (no terminal, no bar), and compiles no MuJoCo model (each is the kept MJB of its
+compile, :mod:`quad_ctrl.vehicle.model_cache`); and what is kept equals a fresh solve bit for
+bit.
 """
 
 from __future__ import annotations
@@ -31,14 +33,21 @@ LAZY = ("scipy.optimize", "scipy.linalg", "numba.np.arraymath", "tqdm")
 
 _PROBE = """
 import json, sys
+import mujoco
+compiles = []
+real = mujoco.MjSpec.compile
+def counted(spec, *a):
+    compiles.append(1)
+    return real(spec, *a)
+mujoco.MjSpec.compile = counted
 from quad_ctrl.cli import main
 code = main(["-q", "run", "paper", "--set", "duration=0.02", "--force", "--out", sys.argv[1]])
 with open(sys.argv[2], "w") as fh:
-    json.dump({"code": code, "modules": sorted(sys.modules)}, fh)
+    json.dump({"code": code, "modules": sorted(sys.modules), "compiles": len(compiles)}, fh)
 """
 
 
-def _probe(tmp: Path, name: str) -> tuple[set[str], dict[str, bytes]]:
+def _probe(tmp: Path, name: str) -> tuple[set[str], dict[str, bytes], int]:
     out, mods = tmp / name, tmp / f"{name}.json"
     env = dict(os.environ, PYTHONPATH=str(ROOT), MUJOCO_GL="egl")
     cmd = [sys.executable, "-c", _PROBE, str(out), str(mods)]
@@ -49,15 +58,18 @@ def _probe(tmp: Path, name: str) -> tuple[set[str], dict[str, bytes]]:
     assert p.returncode == 0, p.stderr
     data = json.loads(mods.read_text())
     assert data["code"] == 0, p.stderr
-    return set(data["modules"]), {f.name: f.read_bytes() for f in sorted(out.glob("*.csv"))}
+    csvs = {f.name: f.read_bytes() for f in sorted(out.glob("*.csv"))}
+    return set(data["modules"]), csvs, int(data["compiles"])
 
 
 @pytest.mark.slow
 def test_a_warm_run_imports_neither_the_lp_solver_nor_numbas_lowering(tmp_path: Path) -> None:
-    _, first = _probe(tmp_path, "first")  # fills the caches (kernels, authority) if cold
-    modules, second = _probe(tmp_path, "second")
+    _, first, _ = _probe(tmp_path, "first")  # fills the caches (kernels, authority, models)
+    modules, second, compiles = _probe(tmp_path, "second")
     assert {"quad_ctrl.vehicle.authority", "quad_ctrl.sim.drivers"} <= modules  # it ran
     assert [m for m in LAZY if m in modules] == []
+    assert compiles == 0  # every model is the kept MJB of its compile (vehicle.model_cache)
+    assert "quad_ctrl.vehicle.model_cache" in modules
     assert second == first and len(first) == 2  # the same CSVs, byte for byte
 
 

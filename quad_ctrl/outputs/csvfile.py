@@ -192,19 +192,33 @@ def _csv_text(result: RunResult) -> str:
     mat = np.hstack([before, result.dhat_body, after] if with_dhat else [before, after])
     fmts = ["%.12g"] * (mat.shape[1] - len(extra)) + [_EXTRA_FORMAT] * len(extra)
     # column by column: a column equal to an earlier one with the same format (a reading
-    # without noise, an estimate that is the reading, zeros) is formatted once
+    # without noise, an estimate that is the reading, zeros) is formatted once, a constant
+    # column's value once; each column's numbers in one printf call (the same bytes as one
+    # call per number: the same conversion)
     cols: list[list[str]] = []
     formatted: dict[tuple[str, bytes], list[str]] = {}
     for j, fmt in enumerate(fmts):
-        key = (fmt, np.ascontiguousarray(mat[:, j]).tobytes())
+        col = np.ascontiguousarray(mat[:, j])
+        key = (fmt, col.tobytes())
         text = formatted.get(key)
         if text is None:
-            text = formatted[key] = list(map(fmt.__mod__, mat[:, j].tolist()))
+            text = formatted[key] = _formatted(col, fmt)
         cols.append(text)
     if not with_dhat:  # dhat_x, dhat_y, dhat_z: empty without an observer
         cols[before.shape[1] : before.shape[1]] = [[""] * n] * 3
     lines = [",".join(csv_columns(result)), *map(",".join, zip(*cols, strict=True))]
     return "\n".join(lines) + "\n"
+
+
+def _formatted(col: np.ndarray, fmt: str) -> list[str]:
+    """``[fmt % v for v in col]``: a constant column's text once, else one printf call."""
+    n = len(col)
+    if n == 0:
+        return []
+    bits = col.view(np.uint64) if col.dtype == np.float64 else None
+    if bits is not None and np.all(bits == bits[0]):  # the same bits throughout (zeros, ...)
+        return [fmt % float(col[0])] * n
+    return ((fmt + "\n") * n % tuple(col.tolist())).split("\n")[:n]
 
 
 def write_csv(result: RunResult, path: Path) -> None:

@@ -6,7 +6,8 @@ cache warm (everything a user waits for: imports, set-up, both runs, CSVs and su
 to back; ``startup_ratio`` is the median of the per-pair ratios (each figure the median over the
 repeats). ``startup_cold_s`` is one run with an empty kernel cache (``NUMBA_CACHE_DIR`` set to a
 new folder: what the first run after an install pays; the torque authority's kept answers live
-there too, :mod:`quad_ctrl.solve_cache`), ``startup_cold_ratio`` its ratio to the median import
+there too, :mod:`quad_ctrl.solve_cache`, and so do the compiled vehicle models,
+:mod:`quad_ctrl.vehicle.model_cache`), ``startup_cold_ratio`` its ratio to the median import
 time. Python's own bytecode cache counts as warm as well: the runs are measured with
 ``PYTHONDONTWRITEBYTECODE`` unset, so a checkout pays its source compilation once, in the
 warm-up run, as an installed package does at install.

@@ -37,6 +37,7 @@ Modules, one job each:
 :mod:`~quad_ctrl.vehicle.wrench`                   the wrench form: thrust and moments, limits
 :mod:`~quad_ctrl.vehicle.checked`                  the first compile of a file, checked and cached
 :mod:`~quad_ctrl.vehicle.build`                    the MjSpec edits and :func:`build_model`
+:mod:`~quad_ctrl.vehicle.model_cache`              compiled models kept as MJB, by exact inputs
 :mod:`~quad_ctrl.vehicle.quadmodel`                :class:`QuadModel`, :class:`VehicleInfo`
 :mod:`~quad_ctrl.vehicle.inspection`               :func:`inspect_vehicle` (load-time numbers)
 :mod:`~quad_ctrl.vehicle.aero`                     the drag a run flies with (``[vehicle] drag``)

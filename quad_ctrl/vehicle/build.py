@@ -23,7 +23,6 @@ from quad_ctrl.vehicle.constants import (
     _META,
     _SENSOR_KIND,
     _SENSOR_TYPES,
-    F64,
     HOVER_HEIGHT,
     ROTORS,
     SENSORS,
@@ -31,8 +30,9 @@ from quad_ctrl.vehicle.constants import (
     WRENCH,
     Mount,
 )
-from quad_ctrl.vehicle.geometry import _quat2mat
-from quad_ctrl.vehicle.mjcf import _compile, _drop_missing_assets, _load_spec
+from quad_ctrl.vehicle.geometry import _quat2mat, _sensor_site_name, _site_pos
+from quad_ctrl.vehicle.mjcf import _compile, _drop_missing_assets, _load_spec, _load_spec_files
+from quad_ctrl.vehicle.model_cache import clean_compile, keep_model, load_model, model_key
 from quad_ctrl.vehicle.quadmodel import QuadModel, VehicleInfo
 
 
@@ -135,7 +135,27 @@ def _build(
     if integrator is not None and integrator not in _INTEGRATORS:
         raise ValueError(f"unknown integrator {integrator!r}; valid: {', '.join(_INTEGRATORS)}")
     ck = _checked(vehicle, names)
-    spec = _load_spec(ck.path)
+    spec, files_sha256 = _load_spec_files(ck.path)
+    edit = (inertia_scale, inertia, timestep, integrator, rotor_time_constant, rotor_delay)
+    edit += (sensor_delay, payload_mass, payload_offset, fluid, ground)
+    # the compile of the same files, check and edits, kept as MJB (quad_ctrl.vehicle.model_cache)
+    key = model_key("build", files_sha256, (ck, mount, *edit))
+    kept = load_model(key)
+    if kept is not None:
+        return kept
+    first = [spec]  # a compile that warned is made again from the files (never kept)
+    model, clean = clean_compile(
+        lambda: _edited(first.pop() if first else _load_spec(ck.path), ck, mount, *edit)
+    )
+    if clean:
+        keep_model(key, model)
+    return model
+
+
+def _edited(spec: mujoco.MjSpec, ck: Any, mount: str, *edit: Any) -> mujoco.MjModel:
+    """The file's spec edited as :func:`build_model` says, compiled."""
+    (inertia_scale, inertia, timestep, integrator, rotor_time_constant, rotor_delay) = edit[:6]
+    (sensor_delay, payload_mass, payload_offset, fluid, ground) = edit[6:]
     _drop_missing_assets(spec, ck.path)
     added: list[str] = []
     for key in list(spec.keys):
@@ -369,26 +389,6 @@ def _copy_for_inertia(spec: mujoco.MjSpec) -> mujoco.MjSpec:
     for k in list(s.keys):
         s.delete(k)
     return s
-
-
-def _sensor_site_name(spec: mujoco.MjSpec, sensor: str) -> str:
-    sen = spec.sensor(sensor)
-    if sen.objtype == mujoco.mjtObj.mjOBJ_SITE:
-        return str(sen.objname)
-    raise ConfigError(f"the gyro sensor {sensor!r} must be on a site")
-
-
-def _site_pos(spec: mujoco.MjSpec, name: str) -> F64:
-    site = spec.site(name)
-    pos = np.array(site.pos, dtype=float)
-    parent = site.parent
-    # sites on welded child bodies: chain the child poses up to the vehicle body
-    while parent is not None and len(parent.joints) == 0 and parent.parent is not None:
-        if parent.parent.name == "world":
-            break
-        pos = _quat2mat(parent.quat) @ pos + np.asarray(parent.pos, float)
-        parent = parent.parent
-    return pos
 
 
 @functools.lru_cache(maxsize=1)

@@ -31,7 +31,7 @@ from quad_ctrl.vehicle.constants import (
     WRENCH,
 )
 from quad_ctrl.vehicle.geometry import _allocation, _composite, _site_in_body
-from quad_ctrl.vehicle.mjcf import _compile, _drop_missing_assets, _load_spec
+from quad_ctrl.vehicle.mjcf import _compile_cached, _drop_missing_assets, _load_spec_files
 from quad_ctrl.vehicle.quadmodel import VehicleInfo
 from quad_ctrl.vehicle.resolve import _Resolved, model_sha256, resolve_vehicle
 from quad_ctrl.vehicle.wrench import is_wrench_form, wrench_actuators
@@ -63,11 +63,11 @@ class _Checked:
 def _check_file(label: str, path: Path, sha: str, names_json: str) -> _Checked:
     nm = _names(json.loads(names_json), str(path))
     nm["_given"] = set(json.loads(names_json).keys())
-    spec = _load_spec(path)
+    spec, files_sha256 = _load_spec_files(path)
     warnings = _drop_missing_assets(spec, path)
     for key in list(spec.keys):  # the testbed makes its own hover keyframe
         spec.delete(key)
-    m = _compile(spec, path)
+    m = _compile_cached(spec, path, files_sha256)
     _check_finite(m, path)
     body = _find_body(spec, m, nm, path)
     bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body)

@@ -121,3 +121,23 @@ def _is_ancestor(m: mujoco.MjModel, anc: int, b: int) -> bool:
             return True
         b = int(m.body_parentid[b])
     return False
+
+
+def _sensor_site_name(spec: mujoco.MjSpec, sensor: str) -> str:
+    sen = spec.sensor(sensor)
+    if sen.objtype == mujoco.mjtObj.mjOBJ_SITE:
+        return str(sen.objname)
+    raise ConfigError(f"the gyro sensor {sensor!r} must be on a site")
+
+
+def _site_pos(spec: mujoco.MjSpec, name: str) -> F64:
+    site = spec.site(name)
+    pos = np.array(site.pos, dtype=float)
+    parent = site.parent
+    # sites on welded child bodies: chain the child poses up to the vehicle body
+    while parent is not None and len(parent.joints) == 0 and parent.parent is not None:
+        if parent.parent.name == "world":
+            break
+        pos = _quat2mat(parent.quat) @ pos + np.asarray(parent.pos, float)
+        parent = parent.parent
+    return pos

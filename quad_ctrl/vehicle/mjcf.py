@@ -92,13 +92,19 @@ def _key(name: str) -> str:
 
 def _load_spec(path: Path) -> mujoco.MjSpec:
     """Parse ``path`` and the files it names from what :func:`read_mjcf` read (bounded)."""
+    return _load_spec_files(path)[0]
+
+
+def _load_spec_files(path: Path) -> tuple[mujoco.MjSpec, str]:
+    """:func:`_load_spec` and the SHA-256 of every byte it read (``MjcfFiles.files_sha256``)."""
     from quad_ctrl.vehicle.mjcf_files import read_mjcf
 
     files = read_mjcf(path)
     try:
-        return mujoco.MjSpec.from_string(files.xml, include=files.includes, assets=files.assets)
+        spec = mujoco.MjSpec.from_string(files.xml, include=files.includes, assets=files.assets)
     except Exception as exc:  # MuJoCo raises ValueError with the parser's message
         raise ConfigError(f"{path}: not a valid MJCF file: {_oneline(exc)}") from None
+    return spec, files.files_sha256
 
 
 def _oneline(exc: BaseException) -> str:
@@ -110,3 +116,14 @@ def _compile(spec: mujoco.MjSpec, path: Path) -> mujoco.MjModel:
         return spec.compile()
     except Exception as exc:
         raise ConfigError(f"{path}: MuJoCo cannot compile the model: {_oneline(exc)}") from None
+
+
+def _compile_cached(spec: mujoco.MjSpec, path: Path, files_sha256: str) -> mujoco.MjModel:
+    """:func:`_compile` of a file's own spec (missing assets and keyframes dropped), kept.
+
+    The key is the files' bytes and the path (:mod:`quad_ctrl.vehicle.model_cache`).
+    """
+    from quad_ctrl.vehicle.model_cache import cached_model, clean_compile, model_key
+
+    key = model_key("file", files_sha256, [str(path)])
+    return cached_model(key, lambda: clean_compile(lambda: _compile(spec, path)))

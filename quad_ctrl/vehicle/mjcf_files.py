@@ -59,6 +59,9 @@ class MjcfFiles:
         sha256: SHA-256 of the model text then every include, depth first (``vehicle.sha256``).
         total_bytes: bytes read.
         text_paths: the model file and every include read, in the order hashed.
+        files_sha256: SHA-256 of every byte MuJoCo reads: the model text, then each include
+            and each asset read, by base name (the compiled-model cache's key,
+            :mod:`quad_ctrl.vehicle.model_cache`).
     """
 
     path: Path
@@ -69,6 +72,7 @@ class MjcfFiles:
     sha256: str = ""
     total_bytes: int = 0
     text_paths: list[Path] = field(default_factory=list)
+    files_sha256: str = ""
 
 
 def _parse(blob: bytes, path: Path) -> ET.Element:
@@ -209,4 +213,10 @@ def read_mjcf(path: str | Path, *, assets: bool = True) -> MjcfFiles:
     r.walk(root, blob, (root,))
     r.assets()
     r.files.sha256 = r.hash.hexdigest()
+    everything = hashlib.sha256(b"xml\0%d\0" % len(blob) + blob)
+    for kind, named in ((b"include", r.files.includes), (b"asset", r.files.assets)):
+        for name in sorted(named):
+            data = named[name]
+            everything.update(b"\0%s\0%s\0%d\0" % (kind, name.encode(), len(data)) + data)
+    r.files.files_sha256 = everything.hexdigest()
     return r.files
