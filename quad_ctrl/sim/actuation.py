@@ -17,7 +17,19 @@ from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.battery import battery_step
 from quad_ctrl.sim.ground import ground_effect_factor
 
-__all__ = ["command", "rotors"]
+__all__ = ["command", "div_n", "mod_n", "rotors"]
+
+
+@kernel
+def mod_n(i: int, n: int) -> int:
+    """``i % n`` (Python's, n > 0) without the integer division when n = 1 (most groups)."""
+    return 0 if n == 1 else i % n
+
+
+@kernel
+def div_n(i: int, n: int) -> int:
+    """``i // n`` (Python's, n > 0) without the integer division when n = 1 (most groups)."""
+    return i if n == 1 else i // n
 
 
 @kernel
@@ -137,8 +149,8 @@ def rotors(
     """
     nr = rring.shape[1]
     for j in range(4):
-        rring[k, i % nr, j] = vs[k, L.VS_F_CMD + j]
-    src = (i - vi[k, L.VI_RDELAY]) % nr
+        rring[k, mod_n(i, nr), j] = vs[k, L.VS_F_CMD + j]
+    src = mod_n(i - vi[k, L.VI_RDELAY], nr)
     while vs[k, L.VS_FAULT_NEXT] < vi[k, L.VI_NFAULT]:
         fi = int(vs[k, L.VS_FAULT_NEXT])
         if faults[k, fi, 0] > i:

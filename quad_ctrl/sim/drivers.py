@@ -38,7 +38,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from quad_ctrl.controllers.jit import kernel
-from quad_ctrl.sim.actuation import _fail
+from quad_ctrl.sim.actuation import _fail, div_n, mod_n
 from quad_ctrl.sim.cbatch import mjb_step as _mjb_step_ctypes
 from quad_ctrl.sim.kernel import post_step, pre_step
 from quad_ctrl.sim.layout import (
@@ -160,7 +160,8 @@ def advance(law: Any, k: int, i: int, resume: bool, t_now: float, a: Any) -> int
      alloc, alloc_inv, faults, track, i0, ref, row0, obs, out, cparams, cstate, acc, log,
      status, observer) = a  # fmt: skip
     off = vi[k, VI_I0]
-    ik, i0k, row0k = i - off, i0 - off, row0 - off // vi[k, VI_NSUB]
+    nsub = vi[k, VI_NSUB]
+    ik, i0k, row0k = i - off, i0 - off, row0 - div_n(off, nsub)
     if not resume:
         code = pre_step(
             k, ik, t_now, qpos, qvel, warn, adr, vi, vf, vs, meas, sring, rng, falloc, xfrc,
@@ -168,7 +169,7 @@ def advance(law: Any, k: int, i: int, resume: bool, t_now: float, a: Any) -> int
         )  # fmt: skip
         if code != OK:
             return code
-        if ik % vi[k, VI_NSUB] == 0:
+        if mod_n(ik, nsub) == 0:
             if vi[k, VI_EXTERNAL] != 0:
                 return NEED_COMMAND
             law(obs[k], cparams[k], cstate[k], out[k])

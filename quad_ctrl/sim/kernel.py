@@ -25,7 +25,7 @@ from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2, stack_z
 from quad_ctrl.disturbances.library import gust_drag_force_r
 from quad_ctrl.position.control import altitude_control, position_control
 from quad_ctrl.sim import layout as L
-from quad_ctrl.sim.actuation import _fail, command, rotors
+from quad_ctrl.sim.actuation import _fail, command, div_n, mod_n, rotors
 from quad_ctrl.sim.record import record
 from quad_ctrl.sim.sensors import measure, sample_sensors
 
@@ -153,6 +153,7 @@ def pre_step(
     sdelay = vi[k, L.VI_SDELAY]
     ns = sring.shape[1]
     va = adr[L.AD_QVEL_ROT]
+    ctrl_step = mod_n(i, nsub) == 0
     if i == 0:  # the history starts from the initial state (at rest before it: no transient)
         for j in range(3):
             vs[k, L.VS_VEL_PREV + j] = qvel[k, j] if adr[L.AD_FREE] != 0 else 0.0
@@ -161,15 +162,15 @@ def pre_step(
         for s in range(1, ns):
             for j in range(sring.shape[2]):
                 sring[k, s, j] = sring[k, 0, j]
-    elif (i + sdelay) % nsub == 0:  # this state is read at a later (or this) control step
-        sample_sensors(k, qpos, qvel, adr, vf, vs, sring[k, i % ns])
+    elif mod_n(i + sdelay, nsub) == 0:  # this state is read at a later (or this) control step
+        sample_sensors(k, qpos, qvel, adr, vf, vs, sring[k, mod_n(i, ns)])
     for j in range(3):  # the velocities of this step, for the next step's accelerometer
         vs[k, L.VS_VEL_PREV + j] = qvel[k, j] if adr[L.AD_FREE] != 0 else 0.0
         vs[k, L.VS_OMEGA_PREV + j] = qvel[k, va + j]
-    if i % nsub != 0:
+    if not ctrl_step:
         return L.OK
     measure(k, i, vi, vf, vs, meas, sring, rng)
-    row = (i // nsub - row0) * vi[k, L.VI_REF_STEP]
+    row = (div_n(i, nsub) - row0) * vi[k, L.VI_REF_STEP]
     o = obs[k]
     rf = ref[vi[k, L.VI_REF], row]  # row 0 of a constant window
     for j in range(3):
@@ -226,7 +227,7 @@ def post_step(
 ) -> int:
     """The command (control steps), the rotors, the disturbance, metrics and the log row."""
     nsub = vi[k, L.VI_NSUB]
-    ctrl_step = i % nsub == 0
+    ctrl_step = mod_n(i, nsub) == 0
     if ctrl_step:
         for j in range(KA.OUT_EXTRA, out.shape[1]):  # the law's extra signals (none: no pass)
             if not math.isfinite(out[k, j]):

@@ -14,6 +14,7 @@ from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2
 from quad_ctrl.sim import layout as L
+from quad_ctrl.sim.actuation import div_n
 from quad_ctrl.sim.ground import TAKEOFF_CLEARANCE_M, gear_lowest_z
 
 __all__ = ["record"]
@@ -93,8 +94,7 @@ def record(
     log: np.ndarray,
 ) -> None:
     """Streamed metrics of the control step from the true state, and its log row."""
-    nsub = vi[k, L.VI_NSUB]
-    row = i // nsub
+    row = div_n(i, vi[k, L.VI_NSUB])
     dt = vf[k, L.VF_DT]
     t = i * vf[k, L.VF_H]
     qa = adr[L.AD_QPOS_QUAT]
@@ -140,13 +140,10 @@ def record(
             for m in range(3):
                 origin[j] -= r[j, m] * vf[k, L.VF_COM_BODY + m]
     p_site = stack_empty(3)
-    p_com = stack_empty(3)
     for j in range(3):
         p_site[j] = origin[j]
-        p_com[j] = origin[j]
         for m in range(3):
             p_site[j] += r[j, m] * vf[k, L.VF_SITE_POS + m]
-            p_com[j] += r[j, m] * vf[k, L.VF_COM_BODY + m]
     o = out[k]
     acc[k, L.AC_IAE] += e * dt
     acc[k, L.AC_ISE] += e * e * dt
@@ -203,6 +200,11 @@ def record(
             acc[k, L.AC_TOUCHDOWN] = max(0.0, -qvel[k, 2])
     if row >= log.shape[1]:
         return
+    p_com = stack_empty(3)  # the log's position: the centre of mass
+    for j in range(3):
+        p_com[j] = origin[j]
+        for m in range(3):
+            p_com[j] += r[j, m] * vf[k, L.VF_COM_BODY + m]
     lr = log[k, row]
     lr[L.LG_T] = t
     for j in range(4):

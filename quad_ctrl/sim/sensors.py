@@ -12,6 +12,7 @@ import numpy as np
 from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2, stack_zeros
 from quad_ctrl.sim import layout as L
+from quad_ctrl.sim.actuation import mod_n
 from quad_ctrl.sim.mekf import mekf_init, mekf_update
 from quad_ctrl.sim.noise import normal
 
@@ -142,8 +143,7 @@ def measure(
     ``meas[L.MS_BIAS]``), with 2 the MEKF (:func:`quad_ctrl.sim.mekf.mekf_update`), gives the
     attitude.
     """
-    ns = sring.shape[1]
-    slot = (i - vi[k, L.VI_SDELAY]) % ns
+    slot = mod_n(i - vi[k, L.VI_SDELAY], sring.shape[1])
     src = sring[k, slot]
     noisy = vi[k, L.VI_NOISE] != 0
     imu = vi[k, L.VI_IMU] != 0
@@ -166,11 +166,12 @@ def measure(
         for j in range(3):
             n = normal(rng, k) * sa if (noisy and sa > 0.0) else 0.0
             meas[k, L.MS_ACCEL + j] = src[L.SR_ACCEL + j] + n
-    v0, v1, v2 = 0.0, 0.0, 0.0
+    dq = stack_empty(4)
     if noisy and sq > 0.0:
         v0, v1, v2 = normal(rng, k) * sq, normal(rng, k) * sq, normal(rng, k) * sq
-    dq = stack_empty(4)
-    K.rotvec_to_quat(v0, v1, v2, dq)
+        K.rotvec_to_quat(v0, v1, v2, dq)
+    else:  # rotvec_to_quat(0, 0, 0) exactly, without its square roots and divisions
+        dq[0], dq[1], dq[2], dq[3] = 1.0, 0.0, 0.0, 0.0
     qm = stack_empty(4)
     K.quat_mul_into(src[L.SR_QUAT : L.SR_QUAT + 4], dq, qm)
     for j in range(4):
