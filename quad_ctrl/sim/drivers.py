@@ -38,7 +38,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from quad_ctrl.controllers.jit import kernel
-from quad_ctrl.sim.actuation import _fail
+from quad_ctrl.sim.actuation import _fail, div_n, mod_n
 from quad_ctrl.sim.arrays import LoopArrays
 from quad_ctrl.sim.cbatch import mjb_step as _mjb_step_ctypes
 from quad_ctrl.sim.kernel import post_step, pre_step
@@ -159,7 +159,8 @@ def advance(law: Any, k: int, i: int, resume: bool, t_now: float, a: LoopArrays)
     """
     vi = a.vi
     off = vi[k, VI_I0]
-    ik, i0k, row0k = i - off, a.i0 - off, a.row0 - off // vi[k, VI_NSUB]
+    nsub = vi[k, VI_NSUB]
+    ik, i0k, row0k = i - off, a.i0 - off, a.row0 - div_n(off, nsub)
     if not resume:
         code = pre_step(
             k, ik, t_now, a.qpos, a.qvel, a.warn, a.adr, vi, a.vf, a.vs, a.meas, a.sring, a.rng,
@@ -167,7 +168,7 @@ def advance(law: Any, k: int, i: int, resume: bool, t_now: float, a: LoopArrays)
         )  # fmt: skip
         if code != OK:
             return code
-        if ik % vi[k, VI_NSUB] == 0:
+        if mod_n(ik, nsub) == 0:
             if vi[k, VI_EXTERNAL] != 0:
                 return NEED_COMMAND
             law(a.obs[k], a.cparams[k], a.cstate[k], a.out[k])
