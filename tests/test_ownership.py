@@ -168,6 +168,41 @@ def test_max_memory_accepts_exactly_its_help_range(text, ok):
             _byte_size(text)
 
 
+def test_a_disk_that_fills_while_the_outputs_are_written_is_one_line_exit_74_and_no_folder(
+    tmp_path, capsys, monkeypatch
+):
+    """The free-space check passed, then the disk filled: one line, exit 74, nothing kept
+    (it was a traceback and exit 1)."""
+    import errno
+
+    from quad_ctrl.outputs import staging
+
+    real = staging._StagingMixin.stage_text
+
+    def full(self, name, text):
+        path = real(self, name, text)  # the temporary is made, as a real write would
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    short = tmp_path / "short.toml"
+    short.write_text(PAPER.read_text().replace("duration = 10.0", "duration = 0.05"))
+    monkeypatch.setattr(staging._StagingMixin, "stage_text", full)
+    out = tmp_path / "o"
+    assert main(["run", str(short), "--out", str(out)]) == EXIT_IO == 74
+    err = capsys.readouterr().err
+    assert "no space left on the device" in err and "nothing was kept" in err
+    errors = [line for line in err.splitlines() if line.startswith("quad-ctrl: error:")]
+    assert "Traceback" not in err and len(errors) == 1
+    assert not out.exists()  # rolled back: no folder, no lock, no temporary
+    # any other OSError is not the machine's: it stays an exception (a bug shows its traceback)
+    monkeypatch.setattr(
+        staging._StagingMixin,
+        "stage_text",
+        lambda self, n, t: (_ for _ in ()).throw(OSError(errno.EBADF, "Bad file descriptor")),
+    )
+    with pytest.raises(OSError, match="Bad file descriptor"):
+        main(["run", str(short), "--out", str(tmp_path / "o2")])
+
+
 @pytest.mark.slow
 def test_a_full_stdout_is_one_line_and_exit_74():
     with open("/dev/full", "w") as full:

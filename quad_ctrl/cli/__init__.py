@@ -17,6 +17,7 @@ handlers are installed before anything heavy loads. ``python -m quad_ctrl.cli`` 
 from __future__ import annotations
 
 import contextlib
+import errno
 import sys
 
 from quad_ctrl import progress
@@ -85,9 +86,13 @@ def main(
             signals.restore()
 
 
+#: errors of the machine, not of the input or the code: a write failed (exit 74)
+_ENVIRONMENT_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EROFS, errno.EFBIG})
+
+
 def _main(argv: list[str] | None) -> int:
     from quad_ctrl import signals
-    from quad_ctrl.cli.streams import EnvironmentFailed, check_cwd
+    from quad_ctrl.cli.streams import EnvironmentFailed, _reason, check_cwd
     from quad_ctrl.errors import FolderLocked, escape_text
 
     parser = _parser()
@@ -141,3 +146,12 @@ def _main(argv: list[str] | None) -> int:
         signals.raise_if_requested()
         print(f"quad-ctrl: error: {escape_text(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except OSError as exc:
+        if exc.errno not in _ENVIRONMENT_ERRNOS:
+            raise  # not the machine's fault: a bug, which a traceback should show
+        # the machine failed a write (a full disk, quota, I/O): the folder was rolled back
+        # (quad_ctrl.outputs.folder.close_all above), one line and EX_IOERR
+        signals.raise_if_requested()
+        where = f": {escape_text(exc.filename)}" if exc.filename else ""
+        print(f"quad-ctrl: error: {_reason(exc)}{where}; nothing was kept", file=sys.stderr)
+        return EXIT_IO
