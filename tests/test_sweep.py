@@ -149,6 +149,8 @@ def test_sweep_cli_outputs(sweep_file, tmp_path, capsys):
         ),
         (('key = "plant.inertia_scale"', 'key = "plant.inertia_scal"'), "unknown key"),
         (("low = 1.0\nhigh = 1.8", "low = 1.8\nhigh = 1.0"), "low < high"),
+        # numpy draws low + (high - low) u: a range that overflows was numpy's traceback
+        (("low = 1.0\nhigh = 1.8", "low = -1e308\nhigh = 1e308"), "finite range high - low"),
         (('dist = "so3_uniform"', 'dist = "uniform"'), "so3_uniform"),
     ],
 )

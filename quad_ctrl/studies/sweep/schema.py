@@ -70,14 +70,14 @@ class Parameter(_Strict):
                 raise ValueError(f"@low: {d} needs low < high (got {self.low}, {self.high})")
             if d == "loguniform" and self.low <= 0:
                 raise ValueError(f"@low: loguniform needs low > 0 (got {self.low})")
+            if not math.isfinite(self.high - self.low):  # numpy draws low + (high - low) u
+                raise ValueError(
+                    f"@high: {d} needs a finite range high - low (got {self.low}, {self.high})"
+                )
         if d == "normal" and (self.mean is None or self.std is None):
             raise ValueError("@mean: normal needs mean and std")
         if d in ("choice", "grid") and not self.values:
             raise ValueError(f"@values: {d} needs a non-empty values list")
-        if d == "so3_uniform" and self.key != "initial.attitude":
-            raise ValueError("@key: so3_uniform applies to key 'initial.attitude'")
-        if self.key == "initial.attitude" and d != "so3_uniform":
-            raise ValueError("@dist: initial.attitude takes dist = 'so3_uniform'")
         if not re.fullmatch(r"[A-Za-z_][\w]*(\[\d+\])?(\.[A-Za-z_]\w*(\[\d+\])?)*", self.key):
             raise ValueError(f"@key: not a key path: {self.key!r}")
         return self
