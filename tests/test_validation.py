@@ -177,3 +177,27 @@ def test_a_time_step_whose_ratio_overflows_is_refused_naming_control_period():
 def test_a_plant_inertia_beyond_mujocos_range_is_refused_naming_the_key():
     text = PAPER.read_text().replace("inertia_scale = 1.4", "inertia_scale = 1e300", 1)
     _refused(text, "plant.inertia_scale", "mjMAXVAL")
+
+
+@pytest.mark.parametrize("name", [".", "..", "..."])
+def test_a_name_of_only_dots_is_refused_it_names_no_output_folder(name):
+    """`..` passed validate, then `run` wrote into runs/.. (the working folder's own files)."""
+    text = PAPER.read_text().replace('name = "paper"', f'name = "{name}"')
+    with pytest.raises(ConfigError, match=r"name: String should match pattern"):
+        parse_scenario(text)
+    parse_scenario(PAPER.read_text().replace('name = "paper"', 'name = "p.1"'))  # dots inside: fine
+
+
+@pytest.mark.parametrize("kind", ["sweep", "tune"])
+def test_a_sweep_or_tune_name_of_only_dots_is_refused(kind):
+    import re
+
+    from quad_ctrl.studies.sweep.schema import SweepFile
+    from quad_ctrl.studies.tune.schema import TuneFile
+
+    field = (SweepFile if kind == "sweep" else TuneFile).model_fields["name"]
+    pattern = next(m.pattern for m in field.metadata if hasattr(m, "pattern"))
+    for bad in (".", "..", "..."):
+        assert not re.fullmatch(pattern, bad)
+    for good in ("gust_mc", "gust_mc.v2", ".hidden", "a"):
+        assert re.fullmatch(pattern, good)

@@ -12,7 +12,13 @@ from typing import Any
 from pydantic import Field, SerializerFunctionWrapHandler, model_serializer, model_validator
 
 from quad_ctrl.scenario.schema_battery import Battery
-from quad_ctrl.scenario.schema_common import NonNeg, Positive, _Strict, omit_defaults
+from quad_ctrl.scenario.schema_common import (
+    FOLDER_NAME,
+    NonNeg,
+    Positive,
+    _Strict,
+    omit_defaults,
+)
 from quad_ctrl.scenario.schema_flight import (
     POSITION_REFERENCES,
     Altitude,
@@ -132,7 +138,7 @@ class ScenarioFile(_Strict):
         default=None,
         min_length=1,
         max_length=64,
-        pattern=r"^[A-Za-z0-9_.-]+$",
+        pattern=FOLDER_NAME,
         description="scenario name (default: file stem); names the default output folder",
     )
     description: str = Field(default="", max_length=4000, description="free text")

@@ -25,3 +25,8 @@ def omit_defaults(data: dict[str, Any], model: BaseModel, keys: tuple[str, ...])
     return {
         k: v for k, v in data.items() if not (k in keys and getattr(model, k) == fields[k].default)
     }
+
+
+#: a name that is also an output folder's (scenario, sweep, tune): letters, digits, ``_.-``,
+#: not only dots (``.`` and ``..`` would name the folder above, or the working one)
+FOLDER_NAME = r"^[A-Za-z0-9_.-]*[A-Za-z0-9_-][A-Za-z0-9_.-]*$"

@@ -13,6 +13,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from quad_ctrl.errors import ConfigError, ResourceLimitError, escape_text
 from quad_ctrl.scenario import Scenario, load_scenario, scenario_from_data
+from quad_ctrl.scenario.schema_common import FOLDER_NAME
 from quad_ctrl.studies.sweep.draws import draw, scenario_for
 
 __all__ = [
@@ -97,7 +98,11 @@ class Success(_Strict):
 class SweepFile(_Strict):
     """A sweep file."""
 
-    name: str = Field(pattern=r"^[A-Za-z0-9_.-]{1,64}$", description="sweep name")
+    name: str = Field(
+        max_length=64,
+        pattern=FOLDER_NAME,
+        description="sweep name",
+    )
     base: str = Field(min_length=1, description="base scenario: a shipped name or a path")
     seed: int = Field(ge=0, le=2**63 - 1, description="seed of the parameter draws")
     runs: Annotated[int, Field(ge=1, le=1_000_000)] = Field(

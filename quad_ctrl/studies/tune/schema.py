@@ -20,6 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from quad_ctrl.errors import ConfigError, escape_text
 from quad_ctrl.scenario import Scenario, load_scenario
 from quad_ctrl.scenario.schema import Acceptance
+from quad_ctrl.scenario.schema_common import FOLDER_NAME
 from quad_ctrl.studies.sweep.schema import METRICS, Parameter
 
 __all__ = [
@@ -223,7 +224,11 @@ class Search(_Strict):
 class TuneFile(_Strict):
     """A tune file."""
 
-    name: str = Field(pattern=r"^[A-Za-z0-9_.-]{1,64}$", description="tune name")
+    name: str = Field(
+        max_length=64,
+        pattern=FOLDER_NAME,
+        description="tune name",
+    )
     base: str = Field(min_length=1, description="base scenario: a shipped name or a path")
     controller: str = Field(min_length=1, description="label of the controller to design")
     vehicle: str | None = Field(
