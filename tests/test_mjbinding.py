@@ -21,7 +21,7 @@ import pyarrow.parquet as pq
 import pytest
 from conftest import run_cli, scenario_text
 
-import quad_ctrl.sim.loop as loop_mod
+import quad_ctrl.sim.group as group_mod
 from quad_ctrl.errors import MuJoCoBindingError
 from quad_ctrl.scenario import load_scenario
 from quad_ctrl.sim import cbatch, mjbinding, mjtrap
@@ -177,7 +177,7 @@ def _corrupt(monkeypatch, bad: set[int]) -> list[bool]:
     MuJoCo's ``mj_step`` then raises "invalid integrator" (an engine error) in those runs'
     first step; returns the ``batched`` flags plant_models was called with.
     """
-    orig = loop_mod.plant_models
+    orig = group_mod.plant_models
     calls: list[bool] = []
 
     def patched(scenarios, *, batched):
@@ -188,7 +188,7 @@ def _corrupt(monkeypatch, bad: set[int]) -> list[bool]:
             models[k].opt.integrator = 99
         return models, principal, False
 
-    monkeypatch.setattr(loop_mod, "plant_models", patched)
+    monkeypatch.setattr(group_mod, "plant_models", patched)
     return calls
 
 
@@ -353,7 +353,7 @@ def test_cli_run_whose_engine_fails_mid_run_exits_1_with_mujocos_message(tmp_pat
     # compiled single-run driver, where MuJoCo's own handler would have called exit(1)
     code = (
         "import copy, sys\n"
-        "import quad_ctrl.sim.loop as L\n"
+        "import quad_ctrl.sim.group as L\n"
         "orig = L.plant_models\n"
         "def bad(scs, *, batched):\n"
         "    ms, p, one = orig(scs, batched=batched)\n"
