@@ -70,6 +70,7 @@ from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
 from quad_ctrl.sim import drivers  # noqa: E402
+from quad_ctrl.sim import group as GROUP  # noqa: E402
 from quad_ctrl.sim import loop as LOOP  # noqa: E402
 from quad_ctrl.studies.sweep import plotting, table  # noqa: E402
 from quad_ctrl.studies.sweep import run as SWEEP_RUN  # noqa: E402
@@ -102,7 +103,7 @@ def _instrument() -> None:
     """Wrap the shared steps by name (module globals the loop and the sweep look up)."""
     LOOP.run_window = _timed("stepping", LOOP.run_window)
     drivers.drive_single = _timed("stepping_single", drivers.drive_single)
-    LOOP.fill_window = _timed("fill", LOOP.fill_window)
+    GROUP.fill_window = _timed("fill", GROUP.fill_window)  # Group._fill_window calls it
     LOOP.member = _timed("setup_member", LOOP.member)
     LOOP._Group.__init__ = _timed("setup_group", LOOP._Group.__init__)
     LOOP._Group.run = _timed("loop", LOOP._Group.run)

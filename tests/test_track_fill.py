@@ -15,8 +15,9 @@ from quad_ctrl.sim.configure import fill_steps
 
 
 def test_a_fill_is_whole_windows_within_the_slot_step_budget():
-    # 4,096 gust runs of 0.5 s in two shards: 8-step windows, 128-step fills (2^19 slot-steps)
-    assert fill_steps(8, 4096, 501) == 128
+    # 4,096 gust runs of 0.5 s in two shards: 8-step windows, 256-step fills (2^20 slot-steps)
+    assert LY.FILL_SLOT_STEPS == 2**20
+    assert fill_steps(8, 4096, 501) == 256
     # a 256-run chunk (128-step windows): as many windows as the 501 steps need, 4
     assert fill_steps(128, 256, 501) == 512
     assert fill_steps(128, 256, 5001) == LY.WINDOW_STEPS  # at most WINDOW_STEPS

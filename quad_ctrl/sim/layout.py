@@ -349,8 +349,9 @@ WINDOW_VEHICLE_STEPS = 16384
 #: batch returns to Python every control step): 512 steps at 256 vehicles, 45 MB of tracks at
 #: any number of vehicles (quad_ctrl.sim.agents)
 WINDOW_VEHICLE_STEPS_AGENTS = 131072
-#: disturbance-track slot-steps a batch fills at once (slots x steps, at most 60 MiB of
+#: disturbance-track slot-steps a batch fills at once (slots x steps, at most 120 MiB of
 #: ``track``): the fill's fixed cost per slot (~0.1 ms) is paid once per fill, not once per
 #: window, when many vehicles make the windows short (a fill spans whole windows, at most
-#: ``WINDOW_STEPS``; 4,096 gust runs: 128-step fills of 8-step windows)
-FILL_SLOT_STEPS = 2**19
+#: ``WINDOW_STEPS``; 4,096 gust runs: 256-step fills of 8-step windows; 2^19 measured 14.7 % of
+#: a 4,096 x 5 s gust batch in the fill, benchmarks/sweep_total.py)
+FILL_SLOT_STEPS = 2**20
