@@ -519,6 +519,39 @@ def test_cmaes_in_the_unit_box_finds_a_quadratic_minimum_and_replays(n, pop):
     assert all(np.array_equal(x, y) for x, y in zip(asked, drive(b, 100), strict=True))
 
 
+def test_an_interrupted_rerun_keeps_the_finished_tunes_chunks_for_resume(tmp_path, monkeypatch):
+    """A rerun (no --resume) of a finished tune killed in its second generation: the finished
+    tune's outputs and its three chunks stay, and --resume replays them (they were deleted at
+    the rerun's start, so --resume ran every generation again)."""
+    from quad_ctrl import signals
+    from quad_ctrl.studies.tune import evaluate
+
+    tf = _small_tune(tmp_path)
+    out = tmp_path / "a"
+    a = tune(tf, out, progress=False)
+    before = {p.name: p.read_bytes() for p in (out / ".chunks").iterdir()}
+    assert sorted(before) == [f"gen-0000{g}.parquet" for g in range(3)]
+    real = evaluate.Evaluator.run
+    calls = {"n": 0}
+
+    def interrupted(self, params):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise signals.Interrupted(15)
+        return real(self, params)
+
+    monkeypatch.setattr(evaluate.Evaluator, "run", interrupted)
+    with pytest.raises(signals.Interrupted):
+        tune(tf, out, progress=False)
+    after = {p.name: p.read_bytes() for p in (out / ".chunks").iterdir()}
+    assert after == before  # generation 0 was rewritten with the same bytes, 1 and 2 kept
+    monkeypatch.setattr(evaluate.Evaluator, "run", real)
+    c = tune(tf, out, resume=True, progress=False)
+    assert c.best == a.best
+    # all three generations replayed from the kept chunks, none searched again
+    assert json.loads((out / "tune.json").read_text())["search"]["generations_resumed"] == 3
+
+
 @pytest.mark.slow
 def test_resume_with_more_generations_extends_a_finished_tune(tmp_path):
     """generations is not the tune's identity: 3 then --resume with 4 equals 4 from scratch."""

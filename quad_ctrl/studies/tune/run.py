@@ -218,11 +218,10 @@ def search(tr: TuneRun, od: Any, *, resume: bool, progress: bool = True) -> dict
             "since quad-ctrl wrote it (sha256 differs from the manifest); move it away or "
             "choose another --out"
         )
-    if not resume or not isinstance(prev, dict):
-        for key in chunks:
-            if od.still_ours(key) and od._inside(od.path / key):
-                (od.path / key).unlink(missing_ok=True)
-            del od.files[key]
+    # A new search keeps the earlier chunks until it commits: each generation's chunk replaces
+    # its own, the commit removes the rest (OutputDir.commit), so an interrupted rerun leaves a
+    # finished tune's work for --resume (a chunk is replayed only if its rows are exactly the
+    # generation's candidates: _chunk_ok).
     od.prepare_dir(".chunks")
     od.extra["tune"] = {"hash": digest, **tr.identity}
     od.save_manifest()
