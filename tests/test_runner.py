@@ -108,6 +108,28 @@ def test_envelope():
     assert r.termination == "out_of_envelope" and r.termination_time == 0.0
 
 
+def test_validate_and_run_refuse_a_start_beyond_the_envelope(tmp_path, capsys):
+    """The API runs it (out_of_envelope at t = 0, above); the CLI refuses it up front, naming
+    the key: it passed validate, then every metric of the run was nan."""
+    from quad_ctrl.cli import main
+
+    text = scenario_text(
+        controllers=ZERO,
+        initial="omega_body = [0.0, 0.0, 20.0]",
+        extra="[limits]\nomega_max = 10.0\n",
+    )
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    assert main(["validate", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert "initial.omega_body" in err and "|omega| = 20 rad/s" in err
+    assert "limits.omega_max = 10 rad/s" in err and "Traceback" not in err
+    assert main(["run", str(p), "--out", str(tmp_path / "o")]) == 2
+    assert not (tmp_path / "o").exists()
+    p.write_text(text.replace("omega_max = 10.0", "omega_max = 20.0"))  # at the bound: healthy
+    assert main(["validate", str(p)]) == 0
+
+
 @pytest.mark.slow
 def test_same_seed_bit_identical_in_process_and_across_processes():
     sc = load_scenario(PAPER)

@@ -75,6 +75,7 @@ def preflight(
 
     src = escape_text(scenario.source)
     check_model(scenario)
+    _check_start_rate(scenario, src)
     try:
         with np.errstate(all="raise", under="ignore"):
             authority = authority_report(scenario)
@@ -87,6 +88,25 @@ def preflight(
         for lab in labels:
             _set_up(scenario, lab, src)
     return authority
+
+
+def _check_start_rate(scenario: Any, src: str) -> None:
+    """Refuse a start beyond the health envelope: the run would end at t = 0, every metric nan."""
+    from quad_ctrl.sim.setup import initial_state
+
+    sf = scenario.file
+    with np.errstate(all="ignore"):
+        omega0 = np.asarray(initial_state(scenario)[1], dtype=float)
+        rate = float(np.sqrt(omega0 @ omega0))
+    if not rate <= sf.limits.omega_max:
+        key = (
+            "initial.omega_body" if sf.initial.omega_body is not None else "initial.euler_rates_zyx"
+        )
+        raise ConfigError(
+            f"{src}: {key}: the initial body rate |omega| = {rate:.6g} rad/s exceeds "
+            f"limits.omega_max = {sf.limits.omega_max:g} rad/s: the run would end as "
+            "out_of_envelope at t = 0; lower the rate or raise limits.omega_max"
+        )
 
 
 def _set_up(scenario: Any, label: str, src: str) -> None:
