@@ -33,7 +33,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-__all__ = ["ExactCache", "numba_cache_folder", "solve_clean"]
+__all__ = ["ExactCache", "numba_cache_folder", "solve_clean", "write_atomic"]
 
 _T = TypeVar("_T")
 #: version of the file format on disk (a change makes every older file a miss)
@@ -157,19 +157,28 @@ class ExactCache:
                 "digest": _digest(key, shape, values),
             }
         )
+        write_atomic(path, text.encode("utf-8"))  # a failed write: the next process solves
+
+
+def write_atomic(path: Path, data: bytes) -> bool:
+    """Write ``data`` to ``path`` atomically; False if the cache folder is read-only or full.
+
+    A reader sees no file, the old one or the whole new one; no temporary is left behind.
+    """
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".tmp")
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
         tmp = None
-        try:
-            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".tmp")
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                fh.write(text)
-            os.replace(tmp, path)  # atomic: a reader sees the old file or the whole new one
-            tmp = None
-        except OSError:
-            pass  # a read-only or full cache: the next process solves again
-        finally:
-            if tmp is not None:
-                with contextlib.suppress(OSError):
-                    os.unlink(tmp)
+        return True
+    except OSError:
+        return False
+    finally:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
 
 
 def _digest(key: str, shape: Any, values: Any) -> str:

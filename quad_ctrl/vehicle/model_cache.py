@@ -38,7 +38,6 @@ import dataclasses
 import functools
 import hashlib
 import os
-import tempfile
 import warnings
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -213,20 +212,10 @@ def _write(folder: Path, key: str, model: mujoco.MjModel) -> None:
     mujoco.mj_saveModel(model, None, buf)
     blob = buf.tobytes()
     path = folder / f"{_PREFIX}{key[:32]}-{_digest(key, blob)}.mjb"
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{path.stem}.", suffix=".tmp")
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(blob)
-        os.replace(tmp, path)  # atomic: a reader sees no file or the whole file
-        tmp = None
+    from quad_ctrl.solve_cache import write_atomic
+
+    if write_atomic(path, blob):  # else a read-only or full cache: the next process compiles
         _evict(folder)
-    except OSError:
-        pass  # a read-only or full cache: the next process compiles again
-    finally:
-        if tmp is not None:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
 
 
 def _digest(key: str, blob: bytes) -> str:
