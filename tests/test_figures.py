@@ -216,6 +216,7 @@ def _fake_runs(path, keys, n=40):
     pq.write_table(pa.Table.from_pylist(rows, schema=_schema(keys)), path)
 
 
+@pytest.mark.slow
 def test_sweep_figures_share_bins_have_units_and_readable_names(tmp_path, monkeypatch):
     p = tmp_path / "s.toml"
     p.write_text(SWEEP.format(base=PAPER))

@@ -151,6 +151,7 @@ def test_gain_margin_sides_pick_the_nearest_crossover_on_each_side():
     assert gain_margin_sides([]) == (None, None)
 
 
+@pytest.mark.slow
 def test_sweep_intervals_are_exact_clopper_pearson(built):
     _, res = built
     (s,) = res.doc["sweeps"]

@@ -59,6 +59,7 @@ def test_free_flight_writes_position_and_path_and_no_disturbance_figure(circle_r
     assert "position.png, path.png" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_position_panels_hold_the_csv_positions_references_and_error(circle_run):
     series, summary = load_run_dir(circle_run)
     facts = figrun.facts_from_summary(summary)

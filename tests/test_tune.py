@@ -519,6 +519,7 @@ def test_cmaes_in_the_unit_box_finds_a_quadratic_minimum_and_replays(n, pop):
     assert all(np.array_equal(x, y) for x, y in zip(asked, drive(b, 100), strict=True))
 
 
+@pytest.mark.slow
 def test_an_interrupted_rerun_keeps_the_finished_tunes_chunks_for_resume(tmp_path, monkeypatch):
     """A rerun (no --resume) of a finished tune killed in its second generation: the finished
     tune's outputs and its three chunks stay, and --resume replays them (they were deleted at
