@@ -4,7 +4,7 @@ The one implementation of the mixers (:func:`mix`, :func:`mix_prioritized`) and 
 complementary filter (:func:`cf_update`); the numpy-facing mixer and the closed loop
 (:mod:`quad_ctrl.sim.kernel`) call them. Scalar loops, no allocation per call. The built-in laws
 live in :mod:`quad_ctrl.controllers.laws` (one module each); the rotation kernels are public in
-:mod:`quad_ctrl.controllers.rotation_kernels` (the loop's modules reach them here as K.<name>).
+:mod:`quad_ctrl.controllers.rotation_kernels` (every module imports them from there).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 
 from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2
 
-# the rotation kernels live in the public module; the loop's modules reach them as K.<name>
+# the complementary filter's rotations (the public rotation kernels)
 from quad_ctrl.controllers.rotation_kernels import (
     error_quat,
     quat_mul_into,

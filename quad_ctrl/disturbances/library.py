@@ -12,8 +12,8 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import Field, model_validator
 
-from quad_ctrl.controllers._kernels import quat_to_mat
 from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2
+from quad_ctrl.controllers.rotation_kernels import quat_to_mat
 from quad_ctrl.disturbances.base import Disturbance, DisturbanceParams, Vec3, check_force_point
 from quad_ctrl.disturbances.registry import DISTURBANCES
 

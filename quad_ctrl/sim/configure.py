@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quad_ctrl import rotations
-from quad_ctrl.controllers import _kernels as K
+from quad_ctrl.controllers import rotation_kernels as R
 from quad_ctrl.disturbances.library import gust_k_flap
 from quad_ctrl.scenario import Scenario
 from quad_ctrl.scenario.schema_vehicle import NOISE_SENSORS
@@ -162,7 +162,7 @@ def model_facts(g: Group, m: Any) -> ModelFacts:
     mixer = Mixer.from_model(m) if g.rotors else None
     imu = int(m.sensor("gyro").objid[0])
     site_r = np.empty((3, 3))
-    K.quat_to_mat(np.array(m.site_quat[imu], dtype=float), site_r)  # the loop's rotation kernel
+    R.quat_to_mat(np.array(m.site_quat[imu], dtype=float), site_r)  # the loop's rotation kernel
     lo, hi, gain, falloc = np.zeros(4), np.zeros(4), np.zeros(4), np.zeros((3, 4))
     if mixer is not None:
         for j, aid in enumerate(g.quad.rotor_ids):

@@ -19,8 +19,8 @@ import math
 
 import numpy as np
 
-from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers import kernel_api as KA
+from quad_ctrl.controllers import rotation_kernels as R
 from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2, stack_zeros
 from quad_ctrl.disturbances.library import gust_drag_force_r
 from quad_ctrl.position.control import altitude_control, position_control
@@ -241,7 +241,7 @@ def post_step(
     va = adr[L.AD_QVEL_ROT]
     b = adr[L.AD_BODY]
     r = stack_empty2(3, 3)
-    K.quat_to_mat(qpos[k, qa : qa + 4], r)
+    R.quat_to_mat(qpos[k, qa : qa + 4], r)
     if vi[k, L.VI_ROTORS] != 0:
         rotors(k, i, ctrl, adr, vi, vf, vs, rring, faults, qpos, r)
     tr = track[vi[k, L.VI_TRACK], i - i0]

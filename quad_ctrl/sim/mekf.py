@@ -33,7 +33,7 @@ import math
 
 import numpy as np
 
-from quad_ctrl.controllers import _kernels as K
+from quad_ctrl.controllers import rotation_kernels as R
 from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2, stack_zeros
 
 __all__ = [
@@ -88,9 +88,9 @@ def _inv3(a: np.ndarray, out: np.ndarray) -> None:
 def _reset(q: np.ndarray, bias: np.ndarray, dx: np.ndarray) -> None:
     """The reset: q <- q (x) exp(dx[0:3] / 2) (normalised), b <- b + dx[3:6]."""
     dq = stack_empty(4)
-    K.rotvec_to_quat(dx[0], dx[1], dx[2], dq)
+    R.rotvec_to_quat(dx[0], dx[1], dx[2], dq)
     out = stack_empty(4)
-    K.quat_mul_into(q, dq, out)
+    R.quat_mul_into(q, dq, out)
     n = math.sqrt(out[0] ** 2 + out[1] ** 2 + out[2] ** 2 + out[3] ** 2)
     for j in range(4):
         q[j] = out[j] / n
@@ -179,14 +179,14 @@ def mekf_update(
     """
     w0, w1, w2 = gyro[0] - bias[0], gyro[1] - bias[1], gyro[2] - bias[2]
     dq = stack_empty(4)
-    K.rotvec_to_quat(w0 * dt, w1 * dt, w2 * dt, dq)
+    R.rotvec_to_quat(w0 * dt, w1 * dt, w2 * dt, dq)
     qn = stack_empty(4)
-    K.quat_mul_into(q, dq, qn)
+    R.quat_mul_into(q, dq, qn)
     n = math.sqrt(qn[0] ** 2 + qn[1] ** 2 + qn[2] ** 2 + qn[3] ** 2)
     for j in range(4):
         q[j] = qn[j] / n
     th = stack_empty2(3, 3)  # R(dq): Theta = exp(-[w]x T) = R(dq)^T
-    K.quat_to_mat(dq, th)
+    R.quat_to_mat(dq, th)
     fp = stack_empty2(6, 6)  # Phi P
     for a in range(3):
         for b in range(6):
@@ -219,7 +219,7 @@ def mekf_update(
     an = math.sqrt(accel[0] ** 2 + accel[1] ** 2 + accel[2] ** 2)
     if use_acc and an > 1e-6:
         rm = stack_empty2(3, 3)
-        K.quat_to_mat(q, rm)
+        R.quat_to_mat(q, rm)
         vx, vy, vz = rm[2, 0], rm[2, 1], rm[2, 2]  # R^T e_z
         r[0], r[1], r[2] = accel[0] / an - vx, accel[1] / an - vy, accel[2] / an - vz
         h[0, 0], h[0, 1], h[0, 2] = 0.0, -vz, vy
@@ -228,7 +228,7 @@ def mekf_update(
         _update(q, bias, p, h, r, ra)
     if use_att:
         qe = stack_empty(4)
-        K.error_quat(q_meas, q, qe)  # q^-1 (x) q_meas
+        R.error_quat(q_meas, q, qe)  # q^-1 (x) q_meas
         sg = 2.0 if qe[0] >= 0.0 else -2.0
         for a in range(3):
             r[a] = sg * qe[1 + a]

@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
-from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers import kernel_api as KA
+from quad_ctrl.controllers import rotation_kernels as R
 from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.actuation import div_n
@@ -45,7 +45,7 @@ def _step_progress(
     """
     if vi[k, L.VI_STEP] == 1:
         qe = stack_empty(4)
-        K.error_quat(q, vf[k, L.VF_STEP_Q_BEFORE : L.VF_STEP_Q_BEFORE + 4], qe)
+        R.error_quat(q, vf[k, L.VF_STEP_Q_BEFORE : L.VF_STEP_Q_BEFORE + 4], qe)
         if qe[0] < 0.0:
             for j in range(4):
                 qe[j] = -qe[j]
@@ -103,7 +103,7 @@ def record(
     qref = obs[k, KA.OBS_QUAT_REF : KA.OBS_QUAT_REF + 4]  # what the law was given
     rf = ref[vi[k, L.VI_REF], (row - row0) * vi[k, L.VI_REF_STEP]]
     qe = stack_empty(4)
-    K.error_quat(q, qref, qe)
+    R.error_quat(q, qref, qe)
     e = 2.0 * math.atan2(math.sqrt(qe[1] ** 2 + qe[2] ** 2 + qe[3] ** 2), abs(qe[0]))
     tau_app = stack_empty(3)
     if vi[k, L.VI_ROTORS] != 0:
@@ -156,7 +156,7 @@ def record(
     acc[k, L.AC_PEAK_U2] = max(acc[k, L.AC_PEAK_U2], u2)
     acc[k, L.AC_ENERGY] += u2 * dt
     re = stack_empty2(3, 3)
-    K.quat_to_mat(qe, re)
+    R.quat_to_mat(qe, re)
     y0, y1, y2 = re[1, 2] - re[2, 1], re[2, 0] - re[0, 2], re[0, 1] - re[1, 0]
     w2 = qvel[k, va] ** 2 + qvel[k, va + 1] ** 2 + qvel[k, va + 2] ** 2
     acc[k, L.AC_Z2] += (y0 * y0 + y1 * y1 + y2 * y2 + w2 + u2) * dt
@@ -167,7 +167,7 @@ def record(
     # trajectory; attitude references: the reference the law was given, the same quaternion)
     e_nom = e
     if vi[k, L.VI_POSREF] != 0:
-        K.error_quat(q, rf[L.RF_QUAT : L.RF_QUAT + 4], qe)
+        R.error_quat(q, rf[L.RF_QUAT : L.RF_QUAT + 4], qe)
         e_nom = 2.0 * math.atan2(math.sqrt(qe[1] ** 2 + qe[2] ** 2 + qe[3] ** 2), abs(qe[0]))
     acc[k, L.AC_ISE_NOM] += e_nom * e_nom * dt
     acc[k, L.AC_FINAL] = e

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from quad_ctrl.controllers import _kernels as K
+from quad_ctrl.controllers import rotation_kernels as R
 from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2, stack_zeros
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.actuation import mod_n
@@ -48,14 +49,14 @@ def sample_sensors(
     va = adr[L.AD_QVEL_ROT]
     r = stack_empty2(3, 3)
     quat_b = qpos[k, qa : qa + 4]
-    K.quat_to_mat(quat_b, r)
+    R.quat_to_mat(quat_b, r)
     sq = vf[k, L.VF_SITE_QUAT : L.VF_SITE_QUAT + 4]
     rs = vf[k, L.VF_SITE_R : L.VF_SITE_R + 9].reshape(3, 3)  # constant, from set-up
     w = qvel[k, va : va + 3]
     for j in range(3):
         out[L.SR_GYRO + j] = rs[0, j] * w[0] + rs[1, j] * w[1] + rs[2, j] * w[2]
     qs = stack_empty(4)
-    K.quat_mul_into(quat_b, sq, qs)
+    R.quat_mul_into(quat_b, sq, qs)
     for j in range(4):
         out[L.SR_QUAT + j] = qs[j]
     sp = vf[k, L.VF_SITE_POS : L.VF_SITE_POS + 3]
@@ -169,11 +170,11 @@ def measure(
     dq = stack_empty(4)
     if noisy and sq > 0.0:
         v0, v1, v2 = normal(rng, k) * sq, normal(rng, k) * sq, normal(rng, k) * sq
-        K.rotvec_to_quat(v0, v1, v2, dq)
+        R.rotvec_to_quat(v0, v1, v2, dq)
     else:  # rotvec_to_quat(0, 0, 0) exactly, without its square roots and divisions
         dq[0], dq[1], dq[2], dq[3] = 1.0, 0.0, 0.0, 0.0
     qm = stack_empty(4)
-    K.quat_mul_into(src[L.SR_QUAT : L.SR_QUAT + 4], dq, qm)
+    R.quat_mul_into(src[L.SR_QUAT : L.SR_QUAT + 4], dq, qm)
     for j in range(4):
         meas[k, L.MS_QMEAS + j] = qm[j]
     sp, sv = vf[k, L.VF_POS_STD], vf[k, L.VF_VEL_STD]

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quad_ctrl.controllers import _kernels as K
+from quad_ctrl.controllers import rotation_kernels as R
 from quad_ctrl.scenario import Scenario
 from quad_ctrl.studies.margins.law import LinearLaw
 
@@ -36,11 +37,11 @@ def _step(sc: Scenario, q_point: F64, accel: F64, x: F64, y: F64) -> F64:
     s = sc.file.sensors
     q_est = np.empty(4)
     dq = np.empty(4)
-    K.rotvec_to_quat(float(x[0]), float(x[1]), float(x[2]), dq)
-    K.quat_mul_into(q_point, dq, q_est)
+    R.rotvec_to_quat(float(x[0]), float(x[1]), float(x[2]), dq)
+    R.quat_mul_into(q_point, dq, q_est)
     q_m = np.empty(4)
-    K.rotvec_to_quat(float(y[0]), float(y[1]), float(y[2]), dq)
-    K.quat_mul_into(q_point, dq, q_m)
+    R.rotvec_to_quat(float(y[0]), float(y[1]), float(y[2]), dq)
+    R.quat_mul_into(q_point, dq, q_m)
     bias = np.array(x[3:6], dtype=np.float64)
     gyro = np.array(y[3:6], dtype=np.float64)
     K.cf_update(
@@ -49,7 +50,7 @@ def _step(sc: Scenario, q_point: F64, accel: F64, x: F64, y: F64) -> F64:
     )  # fmt: skip
     conj = np.array([q_point[0], -q_point[1], -q_point[2], -q_point[3]])
     qe = np.empty(4)
-    K.quat_mul_into(conj, q_est, qe)
+    R.quat_mul_into(conj, q_est, qe)
     if qe[0] < 0:
         qe = -qe
     sn = float(np.linalg.norm(qe[1:]))

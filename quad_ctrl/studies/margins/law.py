@@ -27,8 +27,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from quad_ctrl import rotations
-from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers import kernel_api as KA
+from quad_ctrl.controllers import rotation_kernels as R
 from quad_ctrl.scenario import Scenario
 from quad_ctrl.sim.setup import member
 
@@ -68,7 +68,7 @@ class _Eval:
         o = self.obs0.copy()
         o[KA.OBS_GYRO : KA.OBS_GYRO + 3] = y[3:6]
         dq = np.empty(4)
-        K.rotvec_to_quat(float(y[0]), float(y[1]), float(y[2]), dq)
+        R.rotvec_to_quat(float(y[0]), float(y[1]), float(y[2]), dq)
         o[KA.OBS_QUAT : KA.OBS_QUAT + 4] = rotations.quat_mul(self.q_meas, dq)
         o[KA.OBS_TAU_PREV : KA.OBS_TAU_PREV + 3] = u_prev
         if accel is not None:
