@@ -28,11 +28,19 @@ from pathlib import Path
 from typing import Any
 
 import numba
+from llvmlite import ir
 from numba import types
 from numba.core import caching, cgutils, errors
 from numba.extending import intrinsic
 
-__all__ = ["kernel", "package_stamp", "stack_empty", "stack_empty2", "stack_zeros"]
+__all__ = [
+    "function_at",
+    "kernel",
+    "package_stamp",
+    "stack_empty",
+    "stack_empty2",
+    "stack_zeros",
+]
 
 _PACKAGE = Path(__file__).resolve().parent.parent
 
@@ -53,6 +61,10 @@ def package_stamp() -> str:
     return h.hexdigest()
 
 
+#: cache folders that passed numba's writability check in this process
+_WRITABLE: set[str] = set()
+
+
 class _PackageStamp:
     """Cache-locator mixin: kernels defined in the package are stamped with the package's hash."""
 
@@ -66,6 +78,19 @@ class _PackageStamp:
 
     def get_source_stamp(self) -> str:
         return package_stamp()
+
+    def ensure_cache_path(self) -> None:
+        """The cache folder check of numba (make it, write a temporary file) once per folder.
+
+        numba runs it for every decorated function at import, about 70 file creations for the
+        package; a folder that passed stays writable for the process (it is only re-made if
+        removed since).
+        """
+        path = self.get_cache_path()
+        if path in _WRITABLE and os.path.isdir(path):
+            return
+        super().ensure_cache_path()  # type: ignore[misc]
+        _WRITABLE.add(path)
 
 
 class _UserProvidedLocator(_PackageStamp, caching.UserProvidedCacheLocator):
@@ -147,9 +172,7 @@ def _ready_for_loading(target_context: Any) -> None:
     if id(target_context) in _READY:
         return
     import numba.experimental.function_type  # noqa: F401  (typeof of a C function pointer)
-    from numba.core.runtime import rtsys
 
-    rtsys.initialize(target_context)
     _READY.add(id(target_context))
 
 
@@ -215,3 +238,31 @@ def stack_empty2(typingctx: Any, n: Any, m: Any) -> Any:
     """(n, m) float64 on the caller's stack, uninitialised; literal sizes."""
     aryty, codegen = _stack_array((_literal(n), _literal(m)), False)
     return aryty(n, m), codegen
+
+
+def function_at(sig: Any) -> Any:
+    """An intrinsic: the first-class function of type ``sig`` at a C address (an int).
+
+    What numba's unboxing of a ``WrapperAddressProtocol`` argument makes (the C pointer, no
+    Python object, no jit entry), built in compiled code: unboxing one costs ~10 us of Python
+    per call (it unpickles the signature and calls ``__wrapper_address__``). A kernel that
+    takes the address as an ``int`` stays cacheable on disk (no address is frozen into it).
+    """
+    fnty = types.FunctionType(sig)
+
+    @intrinsic
+    def at(typingctx: Any, address: Any) -> Any:
+        if not isinstance(address, types.Integer):
+            return None
+
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            voidptr = context.get_value_type(types.voidptr)
+            f = cgutils.create_struct_proxy(fnty)(context, builder)
+            f.c_addr = builder.inttoptr(args[0], voidptr)
+            f.py_addr = ir.Constant(voidptr, None)
+            f.jit_addr = ir.Constant(voidptr, None)
+            return f._getvalue()
+
+        return fnty(address), codegen
+
+    return at

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -11,6 +12,7 @@ import numpy as np
 from quad_ctrl import signals
 from quad_ctrl.controllers.base import EXTRA_PREFIX, is_signal_name
 from quad_ctrl.locking import MARKER
+from quad_ctrl.outputs.csvformat import CONSTANT, EMPTY, FORMAT, SAME_AS, format_rows
 from quad_ctrl.outputs.fileio import _UMASK, _fsync_write
 from quad_ctrl.rotations import geodesic_angle, quat_to_rpy
 from quad_ctrl.sim.runner import RunResult
@@ -110,8 +112,8 @@ EXTRA_COLUMNS = {
     "name (extra_signals, in their order; quad-ctrl list --json lists them), as its compute "
     "(Command.extra) or compiled law (out[OUT_EXTRA + j]) gave it; 17 significant digits (exact)",
 }
-#: printf format of the extra signals: 17 significant digits round-trip a float64 exactly
-_EXTRA_FORMAT = "%.17g"
+#: significant digits of the extra signals (printf ``%.17g``): they round-trip a float64 exactly
+_EXTRA_DIGITS = 17
 
 
 def is_extra(column: str) -> bool:
@@ -134,7 +136,12 @@ def _or_zeros(a: Any, n: int, width: int) -> Any:
     return a if a is not None else np.zeros((n, width))
 
 
-def _csv_text(result: RunResult) -> str:
+def _csv_chunks(result: RunResult) -> Iterator[bytes]:
+    """The CSV's bytes (UTF-8, LF), in chunks: the header line, then row blocks.
+
+    Each number is exactly ``"%.12g" % x`` (extra signals ``"%.17g"``), made in compiled code
+    (:mod:`quad_ctrl.outputs.csvformat`).
+    """
     rpy = quat_to_rpy(result.quat_wxyz) if len(result.t) else np.zeros((0, 3))
     parts = [
         result.t[:, None],
@@ -189,36 +196,42 @@ def _csv_text(result: RunResult) -> str:
             [after, np.column_stack([extra[k] for k in extra]).reshape(n, len(extra))]
         )
     with_dhat = result.dhat_body is not None
-    mat = np.hstack([before, result.dhat_body, after] if with_dhat else [before, after])
-    fmts = ["%.12g"] * (mat.shape[1] - len(extra)) + [_EXTRA_FORMAT] * len(extra)
-    # column by column: a column equal to an earlier one with the same format (a reading
-    # without noise, an estimate that is the reading, zeros) is formatted once, a constant
-    # column's value once; each column's numbers in one printf call (the same bytes as one
-    # call per number: the same conversion)
-    cols: list[list[str]] = []
-    formatted: dict[tuple[str, bytes], list[str]] = {}
-    for j, fmt in enumerate(fmts):
+    dhat = result.dhat_body if with_dhat else np.zeros((n, 3))  # empty columns without one
+    mat = np.ascontiguousarray(np.hstack([before, dhat, after]), dtype=np.float64)
+    precs = [12] * (mat.shape[1] - len(extra)) + [_EXTRA_DIGITS] * len(extra)
+    yield (",".join(csv_columns(result)) + "\n").encode()
+    yield from format_rows(mat, *_column_kinds(mat, precs, () if with_dhat else (17, 18, 19)))
+
+
+def _column_kinds(
+    mat: np.ndarray, precs: list[int], empty: tuple[int, ...]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[int, str]]:
+    """:func:`quad_ctrl.outputs.csvformat.format_rows`'s column kinds for ``mat``.
+
+    A column equal bit for bit to an earlier one of the same precision (a reading without
+    noise, an estimate that is the reading) repeats that column's text; a column of one value
+    throughout (zeros, ...) is that value's text; ``empty`` columns are left empty.
+    """
+    m = mat.shape[1]
+    kind = np.full(m, FORMAT, dtype=np.int64)
+    src = np.full(m, -1, dtype=np.int64)
+    constants: dict[int, str] = {}
+    first: dict[tuple[int, bytes], int] = {}
+    for j in range(m):
+        if j in empty:
+            kind[j] = EMPTY
+            continue
         col = np.ascontiguousarray(mat[:, j])
-        key = (fmt, col.tobytes())
-        text = formatted.get(key)
-        if text is None:
-            text = formatted[key] = _formatted(col, fmt)
-        cols.append(text)
-    if not with_dhat:  # dhat_x, dhat_y, dhat_z: empty without an observer
-        cols[before.shape[1] : before.shape[1]] = [[""] * n] * 3
-    lines = [",".join(csv_columns(result)), *map(",".join, zip(*cols, strict=True))]
-    return "\n".join(lines) + "\n"
-
-
-def _formatted(col: np.ndarray, fmt: str) -> list[str]:
-    """``[fmt % v for v in col]``: a constant column's text once, else one printf call."""
-    n = len(col)
-    if n == 0:
-        return []
-    bits = col.view(np.uint64) if col.dtype == np.float64 else None
-    if bits is not None and np.all(bits == bits[0]):  # the same bits throughout (zeros, ...)
-        return [fmt % float(col[0])] * n
-    return ((fmt + "\n") * n % tuple(col.tolist())).split("\n")[:n]
+        bits = col.view(np.uint64)
+        key = (precs[j], bits.tobytes())
+        if key in first:
+            kind[j], src[j] = SAME_AS, first[key]
+            continue
+        first[key] = j
+        if len(bits) and np.all(bits == bits[0]):
+            kind[j] = CONSTANT
+            constants[j] = f"%.{precs[j]}g" % float(col[0])
+    return kind, src, np.asarray(precs, dtype=np.int64), constants
 
 
 def write_csv(result: RunResult, path: Path) -> None:
@@ -226,7 +239,7 @@ def write_csv(result: RunResult, path: Path) -> None:
     path = Path(path)
     tmp = path.with_name(f".{path.stem}.{MARKER}.partial{path.suffix}")
     try:
-        _fsync_write(tmp, _csv_text(result).encode("utf-8"))
+        _fsync_write(tmp, _csv_chunks(result))
         os.chmod(tmp, 0o666 & ~_UMASK)
         os.replace(tmp, path)
     except BaseException:
@@ -243,5 +256,5 @@ def write_csvs(out: OutputDir, results: dict[str, RunResult], staging: Any = Non
     out.claim([*names, "summary.json"])
     for label, r in results.items():
         signals.raise_if_requested()
-        out.stage_text(f"{label}.csv", _csv_text(r))
+        _fsync_write(out.stage(f"{label}.csv"), _csv_chunks(r))
     return names
