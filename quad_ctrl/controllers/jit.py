@@ -135,28 +135,31 @@ def kernel(fn: Callable[..., Any] | None = None, **options: Any) -> Any:
 
         cache.save_overload = save_overload
     if cache is not None and hasattr(cache, "_load_overload"):
-        cache.load_overload = _light_loader(cache)
+        cache.load_overload = _light_loader(cache, bool(opts["_nrt"]))
     return disp
 
 
-def _light_loader(cache: Any) -> Callable[[Any, Any], Any]:
+def _light_loader(cache: Any, nrt: bool) -> Callable[[Any, Any], Any]:
     """A kernel's ``load_overload`` without numba's full target refresh before the disk read.
 
     numba refreshes its whole target context before every cache read: it imports and installs
     every lowering registry (``numba.np.arraymath``, which imports ``scipy.linalg``, and some
     200 other modules), 0.4 s of a warm ``quad-ctrl run`` that only loads compiled code. A
     loaded kernel needs none of it: its machine code is linked already, the C helpers and math
-    symbols are in place from the context's creation, and what remains is the runtime's symbols
-    (``rtsys.initialize``) and the typing of first-class function arguments (the drivers' law
-    and step pointers, :mod:`numba.experimental.function_type`). A miss compiles as before (the
-    compiler refreshes the context itself); a read that fails any other way is tried again the
-    numba way, after the full refresh.
+    symbols are in place from the context's creation, and what remains is the typing of
+    first-class function arguments (the drivers' law and step pointers,
+    :mod:`numba.experimental.function_type`) and, for a kernel compiled with the runtime
+    (``nrt``: ``kernel(_nrt=True)``), the runtime's symbols (``rtsys.initialize``, which
+    compiles them: 15-30 ms, for nothing when no kernel uses them; a kernel that uses them
+    and is loaded without them crashes the process). A miss compiles as before (the compiler
+    refreshes the context itself); a read that fails any other way is tried again the numba
+    way, after the full refresh.
     """
     full = cache.load_overload
 
     def load_overload(sig: Any, target_context: Any) -> Any:
         try:
-            _ready_for_loading(target_context)
+            _ready_for_loading(target_context, nrt)
             return cache._load_overload(sig, target_context)
         except Exception:
             return full(sig, target_context)
@@ -164,16 +167,20 @@ def _light_loader(cache: Any) -> Callable[[Any, Any], Any]:
     return load_overload
 
 
-_READY: set[int] = set()
+_READY: set[tuple[int, bool]] = set()
 
 
-def _ready_for_loading(target_context: Any) -> None:
+def _ready_for_loading(target_context: Any, nrt: bool) -> None:
     """What a cached kernel needs of numba before it is loaded and called (once per context)."""
-    if id(target_context) in _READY:
+    if (id(target_context), nrt) in _READY:
         return
     import numba.experimental.function_type  # noqa: F401  (typeof of a C function pointer)
 
-    _READY.add(id(target_context))
+    if nrt:
+        from numba.core.runtime import rtsys
+
+        rtsys.initialize(target_context)
+    _READY.add((id(target_context), nrt))
 
 
 def _literal(x: Any) -> int:
