@@ -18,7 +18,9 @@ NonNeg = Annotated[float, Field(ge=0)]
 class DisturbanceParams(BaseModel):
     """Common keys of every disturbance entry (``[[disturbances]]`` in a scenario)."""
 
-    model_config = ConfigDict(strict=True, extra="forbid", frozen=True, allow_inf_nan=False)
+    model_config = ConfigDict(
+        strict=True, extra="forbid", frozen=True, allow_inf_nan=False, defer_build=True
+    )
 
     type: str = Field(description="registered disturbance name")
     frame: Literal["body", "world"] = Field(

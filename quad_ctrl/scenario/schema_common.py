@@ -12,7 +12,9 @@ Vec3 = tuple[float, float, float]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(strict=True, extra="forbid", frozen=True, allow_inf_nan=False)
+    model_config = ConfigDict(
+        strict=True, extra="forbid", frozen=True, allow_inf_nan=False, defer_build=True
+    )
 
 
 def omit_defaults(data: dict[str, Any], model: BaseModel, keys: tuple[str, ...]) -> dict[str, Any]:
