@@ -39,3 +39,36 @@ def test_a_run_without_the_timer_is_bit_identical_to_one_with_it(monkeypatch) ->
         np.testing.assert_array_equal(a.log, b.log)
         assert a.metrics == b.metrics
     assert timer_callback() is not None
+
+
+def test_blas_runs_one_thread_inside_and_the_pools_are_scanned_once_per_module_set(
+    monkeypatch,
+) -> None:
+    """The BLAS limit holds inside and is lifted after; the library scan is not repeated."""
+    import sys
+    import types
+
+    import threadpoolctl
+
+    from quad_ctrl.sim import untimed as U
+
+    scans = []
+    real = threadpoolctl.ThreadpoolController
+
+    def counting() -> object:
+        scans.append(1)
+        return real()
+
+    monkeypatch.setattr(threadpoolctl, "ThreadpoolController", counting)
+    monkeypatch.setattr(U, "_POOLS", None)
+    before = [p["num_threads"] for p in real().info()]
+    for _ in range(3):
+        with U.untimed():
+            inside = real().info()
+            assert inside and all(p["num_threads"] == 1 for p in inside)
+    assert [p["num_threads"] for p in real().info()] == before
+    assert len(scans) == 1
+    monkeypatch.setitem(sys.modules, "quad_ctrl_test_new_module", types.ModuleType("m"))
+    with U.untimed():
+        pass
+    assert len(scans) == 2  # a module came: its pools could have come with it

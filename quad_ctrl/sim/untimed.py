@@ -12,7 +12,7 @@ that asked for it ends).
 
 The environments step one control period per call (:mod:`quad_ctrl.sim.session`,
 :mod:`quad_ctrl.sim.agents`) and take the timer off around each call with ``blas=False``
-(a few microseconds): the limit's threadpool scan costs milliseconds, and between their calls
+(a few microseconds): setting the limit costs tens of microseconds, and between their calls
 the caller's own code (a policy) runs with the caller's threads.
 """
 
@@ -47,6 +47,27 @@ def timer_callback() -> int | None:
     return _pointer().value
 
 
+_POOLS: tuple[int, Any] | None = None
+
+
+def _pools() -> Any:
+    """The controller (threadpoolctl) of the process's thread pools, found once per module set.
+
+    Finding them scans every loaded library (1-2 ms, about 5 % of a 5 s paper run); a pool's
+    library comes with the extension module that loads it, so the scan is repeated only when
+    ``sys.modules`` has grown or shrunk since.
+    """
+    global _POOLS
+    import sys
+
+    n = len(sys.modules)
+    if _POOLS is None or _POOLS[0] != n:
+        from threadpoolctl import ThreadpoolController
+
+        _POOLS = (n, ThreadpoolController())
+    return _POOLS[1]
+
+
 @contextlib.contextmanager
 def untimed(*, blas: bool = True) -> Iterator[None]:
     """``mjcb_time`` = NULL inside the block, and single-threaded BLAS if ``blas`` (restored)."""
@@ -59,9 +80,7 @@ def untimed(*, blas: bool = True) -> Iterator[None]:
         _DEPTH += 1
         if blas:
             if _BLAS_DEPTH == 0:
-                from threadpoolctl import threadpool_limits
-
-                _LIMITS = threadpool_limits(limits=1)
+                _LIMITS = _pools().limit(limits=1)
             _BLAS_DEPTH += 1
     try:
         yield
