@@ -193,3 +193,24 @@ def test_rotor_run_records_thrusts_within_limits_and_applied_torque():
         r.torque_body[1:], r.rotor_thrust_actual[1:] @ alloc[1:].T, atol=1e-12
     )
     assert r.metrics.saturation_counts is not None and r.metrics.time_saturated is not None
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("n_runs", [1, 2])
+def test_a_healthy_run_of_300000_steps_is_not_taken_for_a_reset(n_runs):
+    """MuJoCo's summed time drifts from i h by rounding alone (1e-9 s at 3e5 steps of 10 us).
+
+    The reset check once compared within 1e-6 h and ended such runs, single and batched, as
+    ``diverged`` after 281,895 steps of 10 us (t = 2.819 s); a reset moves time back by h or
+    more, rounding by far less.
+    """
+    from quad_ctrl.sim.loop import run_loop
+
+    sc = load_scenario(
+        PAPER, overrides=["physics.timestep=1e-5", "control.period=1e-3", "duration=3.0"]
+    )
+    assert sc.n_steps == 300_000
+    drift = abs(sum([1e-5] * 300_000) - 3.0)  # the running sum MuJoCo keeps (time += h)
+    assert drift > 1e-6 * 1e-5  # beyond the old tolerance: the test would fail without the fix
+    for r in run_loop([(sc, "hinf")] * n_runs):
+        assert r.termination == "completed", r.message

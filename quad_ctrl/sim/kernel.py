@@ -48,14 +48,19 @@ def check_health(
     """Status of the state step i - 1 produced (L.OK if healthy; the failure is recorded).
 
     MuJoCo warning counters (BADQPOS/BADQVEL/BADQACC mean divergence and a silent reset), time
-    equal to i h (a reset sends it back to 0), finite qpos/qvel, |omega| <= omega_max.
+    equal to i h within the running sum's rounding (a reset sends it back to 0), finite
+    qpos/qvel, |omega| <= omega_max.
     """
     h = vf[k, L.VF_H]
+    # MuJoCo's time is a running sum (time += h): after i steps its rounding error is at most
+    # i^2 h 2^-53 (each addition errs by half an ulp of a time <= i h); a reset sends it back by
+    # at least h, which exceeds this tolerance for any i < 4e15
+    tol = h * (0.5 + 1.2e-16 * float(i) * float(i))
     for w in range(warn.shape[1]):
         if warn[k, w] > 0:
             code = L.DIVERGED if (w == 3 or w == 4 or w == 5) else L.MUJOCO_WARNING
             return _fail(status, k, code, i, w)
-    if i > 0 and abs(t_now - i * h) > 1e-6 * h:
+    if i > 0 and abs(t_now - i * h) > tol:
         return _fail(status, k, L.DIVERGED, i, -1)
     for j in range(qvel.shape[1]):
         if not math.isfinite(qvel[k, j]):
