@@ -28,6 +28,7 @@ class ScriptedParams(ControllerParams):
     torque: tuple[float, float, float] = (0.0, 0.0, 0.0)
     nan_after: float | None = Field(default=None, ge=0)
     raise_after: float | None = Field(default=None, ge=0)
+    dhat_nan_after: float | None = Field(default=None, ge=0)
 
 
 class ScriptedController(Controller):
@@ -47,7 +48,12 @@ class ScriptedController(Controller):
         tau = np.tile(np.asarray(self.params.torque, float), (obs.gyro_body.shape[0], 1))
         if self.params.nan_after is not None and obs.t >= self.params.nan_after - 1e-12:
             tau[:, 1] = np.nan
-        return Command(torque_body=tau)
+        if self.params.dhat_nan_after is None:
+            return Command(torque_body=tau)
+        dhat = np.zeros_like(tau)
+        if obs.t >= self.params.dhat_nan_after - 1e-12:
+            dhat[:, 2] = np.nan
+        return Command(torque_body=tau, dhat_body=dhat)
 
 
 class NanAfterParams(DisturbanceParams):

@@ -58,6 +58,25 @@ def test_nan_controller_output_ends_the_run_named():
     assert len(r.t) == 500 and np.all(np.isfinite(r.torque_body))
 
 
+@pytest.mark.parametrize("observer", [False, True])
+def test_a_nan_disturbance_estimate_ends_the_run_named_not_logged_as_zero(monkeypatch, observer):
+    """A NaN dhat_body is the law's failure (controller_nonfinite), never a made-up 0.
+
+    Like every output the law returns, whether or not it declares an observer.
+    """
+    from conftest import ScriptedController
+
+    monkeypatch.setattr(ScriptedController, "has_observer", observer, raising=False)
+    text = scenario_text(
+        controllers='[controllers.c]\ncontroller = "test_scripted"\ndhat_nan_after = 0.25\n'
+    )
+    r = run(parse_scenario(text), "c")
+    assert r.termination == "controller_nonfinite"
+    assert r.termination_time == pytest.approx(0.25)
+    assert "dhat_body (axis z)" in r.message
+    assert r.dhat_body is None or np.all(np.isfinite(r.dhat_body))
+
+
 def test_raising_controller_ends_its_run_named(capsys):
     from quad_ctrl.cli import main
 

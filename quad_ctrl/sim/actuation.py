@@ -12,7 +12,7 @@ import numpy as np
 
 from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers import kernel_api as KA
-from quad_ctrl.controllers.jit import kernel, stack_empty, stack_zeros
+from quad_ctrl.controllers.jit import kernel, stack_empty
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.battery import battery_step
 from quad_ctrl.sim.ground import ground_effect_factor
@@ -78,10 +78,11 @@ def command(
     has_thrust = o[KA.OUT_HAS_THRUST] != 0.0
     if has_thrust and not math.isfinite(o[KA.OUT_THRUST]):
         return _fail(status, k, L.CONTROLLER_NONFINITE, i, 3)
-    dhat = stack_zeros(3)
-    for j in range(3):
-        if math.isfinite(o[KA.OUT_DHAT + j]):
-            dhat[j] = o[KA.OUT_DHAT + j]
+    dhat = stack_empty(3)
+    for j in range(3):  # zero unless the law estimates; a made-up 0 for a NaN would be scored
+        dhat[j] = o[KA.OUT_DHAT + j]
+        if not math.isfinite(dhat[j]):
+            return _fail(status, k, L.CONTROLLER_NONFINITE, i, L.ND_DHAT + j)
     thrust = o[KA.OUT_THRUST] if has_thrust else vs[k, L.VS_OUTER_THRUST]
     tau_ctrl = stack_empty(3)
     sat = False

@@ -335,6 +335,8 @@ def view(array: np.ndarray, name: str) -> np.ndarray:
 
 #: CONTROLLER_NONFINITE's ST_DETAIL: 0-2 a torque axis, 3 the thrust, ND_EXTRA + j extra signal j
 ND_EXTRA = 4
+#: ... and ND_DHAT + j the disturbance estimate's axis j (beyond any extra signal's index)
+ND_DHAT = 1_000_000
 
 #: physics steps per window of a batch (disturbance and reference tracks are evaluated per
 #: window: memory per track slot, and the time between two polls for a signal)

@@ -286,6 +286,12 @@ def describe(status: int, detail: int, t: float, label: str, extra: tuple[str, .
     if status == L.OUT_OF_ENVELOPE:
         return f"body rate above limits.omega_max at t = {t:.6g} s"
     if status == L.CONTROLLER_NONFINITE:
+        if detail >= L.ND_DHAT:
+            axis = "xyz"[detail - L.ND_DHAT]
+            return (
+                f"controller {label!r} returned a non-finite disturbance estimate dhat_body "
+                f"(axis {axis}) at t = {t:.6g} s"
+            )
         if detail >= L.ND_EXTRA:
             j = detail - L.ND_EXTRA
             name = extra[j] if j < len(extra) else str(j)
