@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
+import errno
 import os
 from pathlib import Path
 
-__all__ = ["models_dir", "resolve_scenario", "scenarios_dir", "shipped_scenarios"]
+__all__ = [
+    "broken_link",
+    "models_dir",
+    "resolve_scenario",
+    "scenarios_dir",
+    "shipped_scenarios",
+]
 
 _PKG = Path(__file__).resolve().parent
 
@@ -54,3 +61,21 @@ def resolve_scenario(name: str | os.PathLike[str]) -> Path:
     if (p.exists() and not p.is_dir()) or p.suffix == ".toml" or "/" in text or os.sep in text:
         return p
     return shipped_scenarios().get(text, p)
+
+
+def broken_link(path: Path) -> str | None:
+    """Why a path that does not exist is missing, when a symbolic link is the cause, else None.
+
+    ``Path.exists`` is False alike for a missing file, a link to one and a link loop; the loop
+    (``a.toml -> b.toml -> a.toml``, or a folder on the way that loops) is named as such, and
+    a dangling link names where it points, so that "not found" is said only of a missing file.
+    """
+    try:
+        os.stat(path)
+    except OSError as exc:
+        if exc.errno == errno.ELOOP:
+            return "is a symlink loop (too many levels of symbolic links); not read"
+        if os.path.islink(path):
+            return f"is a symlink to {os.readlink(path)!r}, which does not exist"
+        return None
+    return None

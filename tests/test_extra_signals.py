@@ -81,6 +81,17 @@ class NumpyLogged(Controller):
             extra["tau_norm"] = extra["tau_norm"] + 1j
         elif bad == "text":
             extra["tau_norm"] = np.full(n, "1.5")
+        elif bad == "masked":  # what np.ma.masked_invalid makes of a value it hides
+            extra["tau_norm"] = np.ma.masked_array(extra["tau_norm"], mask=np.ones(n, bool))
+        elif bad == "int64":  # a counter beyond 2**53: float64 would round it
+            extra["tau_norm"] = np.full(n, 2**63 - 1, dtype=np.int64)
+        elif bad == "uint64":
+            extra["tau_norm"] = np.full(n, 2**64 - 1, dtype=np.uint64)
+        elif bad == "longdouble" and np.finfo(np.longdouble).nmant > 52:  # x86: 64-bit mantissa
+            extra["tau_norm"] = np.full(n, np.longdouble(1) / 3)
+        elif bad == "exact":  # each converts to float64 without change: logged as given
+            extra["tau_norm"] = np.full(n, 2**60 + 2**8, dtype=np.int64)
+            extra["t_seen"] = np.ma.masked_array(np.full(n, np.float16(0.1)), mask=False)
         NumpyLogged.returned.append({k: np.array(v, copy=True) for k, v in extra.items()})
         return Command(torque_body=tau, extra=None if bad == "absent" else extra)
 
@@ -268,6 +279,19 @@ def test_a_controller_without_extras_writes_the_csv_it_always_did(tmp_path):
         # the imaginary part is never dropped in silence (numpy's cast would only warn)
         ("complex", "returned extra signal 'tau_norm' of dtype complex128, expected real numbers"),
         ("text", "returned extra signal 'tau_norm' of dtype <U3, expected real numbers"),
+        # the log has no missing values: the data under a mask is never logged as measured
+        ("masked", "returned extra signal 'tau_norm' as a masked array with 1 masked value(s)"),
+        # float64 holds integers exactly only to 2**53: a rounded counter is refused, not logged
+        (
+            "int64",
+            "'tau_norm' holding 9223372036854775807 (int64), which float64 cannot hold "
+            "exactly (it would be logged as 9.223372036854776e+18)",
+        ),
+        (
+            "uint64",
+            "'tau_norm' holding 18446744073709551615 (uint64), which float64 cannot "
+            "hold exactly (it would be logged as 1.8446744073709552e+19)",
+        ),
     ],
 )
 def test_a_wrong_return_ends_the_run_naming_the_controller_and_the_signal(logged, bad, fragment):
@@ -275,6 +299,24 @@ def test_a_wrong_return_ends_the_run_naming_the_controller_and_the_signal(logged
     assert r.termination == "controller_error" and r.termination_time == 0.0
     assert r.message.startswith("controller 'c' raised at t = 0 s: in compute(): ValueError: ")
     assert fragment in r.message
+
+
+@pytest.mark.skipif(np.finfo(np.longdouble).nmant <= 52, reason="longdouble is float64 here")
+def test_a_longdouble_extra_that_float64_would_round_is_refused(logged):
+    r = run(_scenario("test_np_logged", bad="longdouble"), "c")
+    assert r.termination == "controller_error" and r.termination_time == 0.0
+    assert "controller 'c'" in r.message and "extra signal 'tau_norm' holding 0.333" in r.message
+    assert "(it would be logged as 0.3333333333333333)" in r.message
+
+
+def test_extras_that_convert_exactly_are_logged_as_the_values_returned(logged):
+    # an int64 beyond 2**53 that float64 holds (2**60 + 2**8), and a float16 (0.1 in float16
+    # is 0.0999755859375 exactly) in a masked array hiding nothing: logged without change
+    r = run(_scenario("test_np_logged", bad="exact"), "c")
+    assert r.completed and len(r.t) == 100
+    assert np.all(r.extra["tau_norm"] == 2.0**60 + 2.0**8)
+    assert int(r.extra["tau_norm"][0]) == 2**60 + 2**8
+    assert np.all(r.extra["t_seen"] == 0.0999755859375)
 
 
 def test_a_run_that_fails_at_its_first_step_writes_a_csv_of_no_rows(logged, tmp_path):

@@ -366,3 +366,63 @@ def test_a_folder_of_the_previous_manifest_format_is_still_ours(short, tmp_path)
     assert main(["run", str(short), "--out", str(d)]) == 0  # no --force needed
     assert main(["plot", str(d)]) == 0  # replaces the old figure it owns
     assert (d / "figures" / "attitude.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_runs_plots_inside_its_out_folder_are_its_own(short, tmp_path, monkeypatch):
+    """--plots OUT/figures: listed in OUT's manifest as the run's (they were a foreign folder
+    to the next run), replaced by the next run, removed by one without --plots; a run that
+    fails after drawing them leaves no folder behind."""
+    out = tmp_path / "o"
+    argv = ["run", str(short), "--controller", "hinf", "--out", str(out)]
+    assert main([*argv, "--plots", str(out / "figures")]) == 0
+    files = json.loads((out / MANIFEST).read_text())["files"]
+    assert files["figures/attitude.png"]["command"] == "run"
+    assert not (out / "figures" / MANIFEST).exists()  # one manifest: the run folder's
+    summary = json.loads((out / "summary.json").read_text())
+    assert "figures/attitude.png" in summary["files"]
+    assert main([*argv, "--plots", str(out / "figures")]) == 0  # no --force: all ours
+    assert main(argv) == 0  # no --force; the figures of the data it replaces go
+    assert not (out / "figures").exists()
+    assert "figures/attitude.png" not in json.loads((out / MANIFEST).read_text())["files"]
+
+    import quad_ctrl.outputs.video as video
+    from quad_ctrl.errors import OutputError
+
+    def fail(*args, **kwargs):
+        raise OutputError("--video: the encoder failed")
+
+    monkeypatch.setattr(video, "write_video", fail)
+    new = tmp_path / "n"
+    bad = ["run", str(short), "--controller", "hinf", "--out", str(new)]
+    assert main([*bad, "--plots", str(new / "figs"), "--video", str(new / "v.mp4")]) == 2
+    assert not new.exists()  # nothing half-written: no figures folder, no manifest
+
+
+def test_figures_an_earlier_release_wrote_as_a_folder_of_their_own_are_adopted(short, tmp_path):
+    """0.8.0's run --plots OUT/figures gave the figures a manifest of their own; the next run
+    took the folder for a foreign one. Exactly such a folder (its manifest and the unchanged
+    PNGs it lists as run's) is adopted; anything else in it keeps it foreign."""
+    out = tmp_path / "o"
+    argv = ["run", str(short), "--controller", "hinf", "--out", str(out)]
+    assert main(argv) == 0
+
+    def legacy_figures():
+        with OutputDir(out / "figures", command="run", option="--plots") as od:
+            od.stage_text("attitude.png", "a figure")
+            od.commit()
+
+    legacy_figures()
+    (out / "figures" / "notes.txt").write_text("mine")  # not a run's figure: stays foreign
+    assert main(argv) == 2
+    (out / "figures" / "notes.txt").unlink()
+    (out / "figures" / "attitude.png").write_text("edited")  # no longer what quad-ctrl wrote
+    assert main(argv) == 2
+    (out / "figures" / "attitude.png").unlink()
+    legacy_figures()
+    assert main(argv) == 0  # adopted as the run's outputs: removed as stale, folder and all
+    assert not (out / "figures").exists()
+    legacy_figures()
+    assert main([*argv, "--plots", str(out / "figures")]) == 0  # replaced, its manifest gone
+    assert not (out / "figures" / MANIFEST).exists()
+    files = json.loads((out / MANIFEST).read_text())["files"]
+    assert files["figures/attitude.png"]["command"] == "run"

@@ -57,7 +57,11 @@ def test_a_run_with_set_equals_the_file_edited_by_hand(tmp_path):
 @pytest.mark.parametrize(
     ("arg", "needle"),
     [("controllers.hinf.a=-1", "controllers.hinf.a"), ("plant.nokey=1", "plant.nokey"),
-     ("nonsense", "KEY=VALUE"), ("plant.inertia_scale=[1, ", "not a TOML value")],
+     ("nonsense", "KEY=VALUE"), ("plant.inertia_scale=[1, ", "not a TOML value"),
+     # a scale that is no number was a TypeError traceback (a list or text times the amplitude)
+     ("disturbances[0].scale=abc", "disturbances[0].scale: a scale is a number (got 'abc')"),
+     ("disturbances[0].scale=true", "disturbances[0].scale: a scale is a number (got True)"),
+     ("disturbances[0].scale=[1, 2]", "a scale is a number (got [1, 2])")],
 )  # fmt: skip
 def test_a_bad_set_exits_2_naming_the_key_and_writes_nothing(tmp_path, capsys, arg, needle):
     out = tmp_path / "o"
@@ -139,3 +143,61 @@ def test_vehicle_takes_the_names_its_folder_carries(tmp_path):
     (renamed / "quad.names.toml").write_text("rotors = [")
     with pytest.raises(ConfigError, match=r"quad\.names\.toml"):
         load_scenario("step_reference", vehicle=str(renamed / "quad.xml"))
+
+
+def test_a_scale_that_overflows_the_amplitude_names_the_key_set():
+    # 1e308 x 2.0 is inf: it was reported as disturbances[0].amplitude[0], a key nobody set
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(PAPER, overrides=["disturbances[0].scale=1e308"])
+    assert list(exc.value.messages) == [
+        f"{PAPER}: --set disturbances[0].scale: 1e+308 times amplitude 2.0 is inf, beyond "
+        "float64's range (the scale must leave the amplitude finite)"
+    ]
+    raw = {"disturbances": [{"amplitude": [1.0, 2.0, 3.0], "offset": 1e-300}]}
+    set_key(raw, "disturbances[0].scale", 1e300)  # a finite product: scaled as before
+    assert raw["disturbances"][0]["amplitude"] == [1e300, 2e300, 3e300]
+
+
+@pytest.mark.parametrize(
+    ("args", "want"),
+    [
+        # a key --set gave: "(from --set)", not a line of the file (the file does not hold it)
+        (
+            ["controllers.hinf.lamda=1"],
+            "(from --set): controllers.hinf.lamda: unknown key (value 1); did you mean 'gamma'?",
+        ),
+        (
+            ["plant.inertia_scal=2"],
+            "(from --set): plant.inertia_scal: unknown key (value 2); "
+            "did you mean 'inertia_scale' or 'inertia'?",
+        ),
+        (
+            ["controllers.hinf.a=-1"],
+            "(from --set): controllers.hinf.a: Input should be greater than 0 (got -1)",
+        ),
+        # a table --set made (not in the file) is --set's too
+        (
+            ["controllers.mine.controller=hinff"],
+            "(from --set): controllers.mine: unknown controller 'hinff'",
+        ),
+        # the step count overflows: physics.timestep's fault, not control.period's
+        (["physics.timestep=5e-324"], "(from --set): physics.timestep: 5e-324 s is too small"),
+    ],
+)
+def test_messages_about_keys_from_set_say_so_instead_of_a_line(args, want):
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(PAPER, overrides=args)
+    assert list(exc.value.messages) == [f"{PAPER} {want}"] or any(
+        m.startswith(f"{PAPER} {want}") for m in exc.value.messages
+    ), exc.value.messages
+
+
+def test_a_key_of_the_file_keeps_its_line_beside_set(tmp_path):
+    # a file key refused because of a --set elsewhere still points at its own line
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(PAPER, overrides=["physics.timestep=0.0007"])
+    (msg,) = exc.value.messages
+    head = f"{PAPER} (with --set):"
+    assert msg.startswith(head) and "control.period" in msg, msg
+    line = int(msg[len(head) :].split(":", 1)[0])
+    assert PAPER.read_text().splitlines()[line - 1].startswith("period = 0.001")

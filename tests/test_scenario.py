@@ -301,6 +301,76 @@ def test_missing_file_and_folder(tmp_path):
         load_scenario(tmp_path)
 
 
+def test_a_symlink_loop_and_a_dangling_link_are_named_as_such(tmp_path, capsys):
+    (tmp_path / "a.toml").symlink_to("b.toml")
+    (tmp_path / "b.toml").symlink_to("a.toml")
+    (tmp_path / "d.toml").symlink_to("gone.toml")
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(tmp_path / "a.toml")
+    assert str(exc.value) == (
+        f"{tmp_path / 'a.toml'}: is a symlink loop (too many levels of symbolic links); not read"
+    )
+    with pytest.raises(ConfigError, match=r"d.toml: is a symlink to 'gone.toml', which does not"):
+        load_scenario(tmp_path / "d.toml")
+    assert main(["validate", str(tmp_path / "a.toml")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "symlink loop" in err and "not found" not in err
+
+
+def test_a_timestep_whose_step_count_overflows_names_the_timestep(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(mutate("timestep = 0.001 ", "timestep = 5e-324 "))
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(f)
+    (msg,) = exc.value.messages
+    line = TEXT.splitlines().index(next(x for x in TEXT.splitlines() if x.startswith("timestep")))
+    assert msg.startswith(f"{f}:{line + 1}: physics.timestep: 5e-324 s is too small"), msg
+    assert "control.period" not in msg.split(":", 3)[2] and "1e+08" in msg
+
+
+@pytest.mark.parametrize(
+    ("angles", "ok"),
+    [("[1e308, 0.0, 0.0]", False), ("[0.0, 0.0, -7.0]", False), ("[0.0, 14.3, 0.0]", False),
+     ("[6.283185307179586, -6.283185307179586, 4.71238898038469]", True)],
+)  # fmt: skip
+def test_initial_angles_beyond_one_turn_are_refused_naming_the_key(tmp_path, angles, ok):
+    f = tmp_path / "s.toml"
+    f.write_text(mutate("euler_zyx = [0.25, 0.25, 0.25]", f"euler_zyx = {angles}"))
+    if ok:  # every attitude has angles within one turn; up to 2 pi itself is accepted
+        assert load_scenario(f).file.initial.euler_zyx == tuple(
+            float(a) for a in angles[1:-1].split(",")
+        )
+        return
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(f)
+    (msg,) = exc.value.messages
+    assert re.match(rf"{re.escape(str(f))}:\d+: initial\.euler_zyx\[[012]\]: Input should be", msg)
+    assert "6.283185307179586" in msg
+
+
+def test_an_unknown_key_suggests_the_close_valid_keys_of_its_table(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(
+        mutate("duration = 10.0", "duraton = 10.0")
+        .replace("lambda = 1.0", "lamda = 1.0", 1)
+        .replace("[metrics]", "[metrics]\nsettling_bnd = 0.1", 1)
+    )
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(f)
+    msgs = exc.value.messages
+    assert any(
+        m.endswith("duraton: unknown key (value 10.0); did you mean 'duration'?") for m in msgs
+    )
+    assert any(
+        "settling_bnd: unknown key (value 0.1); did you mean 'settling_band' or" in m for m in msgs
+    )
+    assert any("lamda: unknown key (value 1.0); did you mean 'lambda'" in m for m in msgs), msgs
+    f.write_text("bogus = 1\n" + TEXT)  # nothing close: no suggestion
+    with pytest.raises(ConfigError) as exc:
+        load_scenario(f)
+    assert exc.value.messages[0].endswith("bogus: unknown key (value 1)")
+
+
 @pytest.mark.parametrize("path", sorted(SCENARIOS.glob("*.toml")), ids=lambda p: p.stem)
 def test_every_shipped_scenario_validates(path):
     sc = load_scenario(path)

@@ -143,6 +143,12 @@ def test_sweep_cli_outputs(sweep_file, tmp_path, capsys):
     [
         (("runs = 12", "runs = 0"), "runs"),
         (("seed = 3", "seed = 3\nbogus = 1"), "bogus: unknown key"),
+        # an unknown key gets the close valid keys of its table (the file's and a swept key's)
+        (("runs = 12", "run = 12"), r"run: unknown key \(value 12\); did you mean 'runs'\?"),
+        (
+            ('key = "plant.inertia_scale"', 'key = "plant.inertia_scal"'),
+            "plant.inertia_scal: unknown key .*; did you mean 'inertia_scale' or 'inertia'\\?",
+        ),
         (
             ('dist = "loguniform"\nlow = 0.5', 'dist = "loguniform"\nlow = -0.5'),
             "loguniform needs low > 0",
@@ -261,3 +267,16 @@ def test_so3_draws_are_uniform(tmp_path):
     # uniform on SO(3): the rotation angle has density (1 - cos a) / pi, mean pi/2 + 2/pi
     assert np.mean(ang) == pytest.approx(np.pi / 2 + 2 / np.pi, abs=0.03)
     assert np.mean(ang < np.pi / 2) == pytest.approx((np.pi / 2 - 1) / np.pi, abs=0.02)
+
+
+def test_a_scale_that_overflows_the_amplitude_is_that_runs_invalid_parameters(tmp_path):
+    """disturbances[0].scale x amplitude beyond float64 names the scale, and only its run."""
+    from quad_ctrl.studies.sweep.draws import scenario_for
+
+    p = tmp_path / "s.toml"
+    p.write_text(SWEEP.format(base=PAPER))
+    sweep = load_sweep(p)
+    got = scenario_for(sweep, {"disturbances[0].scale": 1e308})
+    assert isinstance(got, str)  # the run's message, not an exception ending the sweep
+    assert "disturbances[0].scale: 1e+308 times amplitude 2.0 is inf" in got
+    assert not isinstance(scenario_for(sweep, {"disturbances[0].scale": 1e300}), str)

@@ -87,20 +87,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
         out = stack.enter_context(OutputDir(out_path, force=args.force, command="run"))
         out.claim([f"{lab}.csv" for lab in labels] + ["summary.json"])
         plots = None
+        fig_sub = ""  # --plots inside --out: the figures are the run's own (out's manifest)
         if args.plots:
             same = Path(args.plots).absolute() == out.path.absolute() or (
                 Path(args.plots).exists() and Path(args.plots).resolve() == out.path.resolve()
             )
+            inside = None if same else out.sub_key(args.plots)
+            fig_sub = f"{inside}/" if inside is not None else ""
             plots = (
                 out
-                if same
+                if same or inside is not None
                 else stack.enter_context(
                     OutputDir(args.plots, force=args.force, command="run", option="--plots")
                 )
             )
             from quad_ctrl.outputs.plots import FIGURES
 
-            plots.claim(list(FIGURES))
+            plots.claim([fig_sub + n for n in FIGURES])
         rrd_tmp = out.stage_external(rrd, "--rrd") if rrd is not None else None
         video_tmp = out.stage_external(video, "--video") if video is not None else None
         from quad_ctrl.studies.acceptance import evaluate
@@ -133,10 +136,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
             series = {k: series_from_result(v) for k, v in results.items()}
             facts = facts_from_scenario(sc)
-            plot_names = write_figures(plots.path, series, staging=plots, facts=facts)
-            artifacts["plots"] = [str(plots.path / n) for n in plot_names]
+            fig_dir = out.prepare_dir(fig_sub[:-1]) if fig_sub else plots.path  # listed as ours
+            plot_names = write_figures(fig_dir, series, staging=plots, facts=facts)
+            artifacts["plots"] = [str(fig_dir / n) for n in plot_names]
             if plots is out:
-                written += plot_names
+                written += [fig_sub + n for n in plot_names]
         signals.raise_if_requested()
         if rrd is not None:
             from quad_ctrl.outputs.recording import write_rrd

@@ -38,6 +38,7 @@ __all__ = [
     "ControllerParams",
     "Observation",
     "check_extra_signals",
+    "extra_values",
     "is_signal_name",
 ]
 
@@ -51,6 +52,8 @@ EXTRA_PREFIX = "extra_"
 _EXTRA_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,31}")
 #: longest unit text [characters]
 _MAX_UNIT = 32
+#: integers up to this magnitude are exact in float64 (53-bit significand)
+_EXACT_INT = 2**53
 
 
 class ControllerParams(BaseModel):
@@ -179,6 +182,64 @@ def check_extra_signals(cls: type) -> tuple[tuple[str, ...], tuple[str | None, .
                 f"commas, at most {_MAX_UNIT} characters"
             )
     return tuple(names), tuple(units) if units else (None,) * len(names)
+
+
+def extra_values(name: str, value: Any, n: int) -> F64:
+    """A returned extra signal as the float64 (n,) array the log holds, or ValueError.
+
+    The log stores float64 and writes it exactly (17 digits), so a value is taken only if it
+    converts to float64 without change, and refused otherwise (the message names the signal;
+    the loop adds the controller):
+
+    * real numbers only: bool (logged 0 / 1), integers, floats; not complex (the imaginary part
+      would be dropped), text or objects;
+    * every float16 / float32 value is exact in float64 (it is logged as that exact value:
+      ``float16(0.1)`` is 0.0999755859375); a longer float (longdouble) must round-trip;
+    * an integer beyond 2**53 must be exactly representable (``int64(2**63 - 1)`` is not: it
+      would be logged as 9.223372036854776e18), so a counter or a hash is never rounded;
+    * a numpy masked array with masked entries is refused: the log has no missing values, and
+      logging the data under the mask would present it as measured (fill it first,
+      ``np.ma.filled(v, fill)``, with the value that means "missing" to you).
+
+    Args:
+        name: the signal's declared name (for messages).
+        value: what ``Command.extra[name]`` holds (an array-like).
+        n: the batch size B.
+
+    Returns:
+        (n,) float64 array, equal to ``value`` element for element.
+    """
+    if isinstance(value, np.ma.MaskedArray):
+        masked = int(np.count_nonzero(np.ma.getmaskarray(value)))
+        if masked:
+            raise ValueError(
+                f"returned extra signal {name!r} as a masked array with {masked} masked "
+                "value(s); the log holds no missing values (fill them, np.ma.filled(v, fill))"
+            )
+        value = np.ma.getdata(value)
+    raw = np.asarray(value)
+    if raw.dtype.kind not in "biuf":  # complex (its imaginary part), text, objects
+        raise ValueError(
+            f"returned extra signal {name!r} of dtype {raw.dtype}, expected real numbers"
+        )
+    v = raw.astype(np.float64)
+    if v.shape != (n,):
+        raise ValueError(f"returned extra signal {name!r} of shape {v.shape}, expected ({n},)")
+    inexact: Any = None
+    if raw.dtype.kind in "iu" and raw.dtype.itemsize > 4:  # int32 and narrower are all exact
+        big = np.flatnonzero((raw > _EXACT_INT) | (raw < -_EXACT_INT))
+        bad = [i for i in big if int(v[i]) != int(raw[i])]  # exact integer comparison
+        inexact = raw[bad[0]] if bad else None
+    elif raw.dtype.kind == "f" and raw.dtype.itemsize > 8:  # longdouble: must round-trip
+        bad_f = np.flatnonzero((v.astype(raw.dtype) != raw) & ~np.isnan(raw))
+        inexact = raw[bad_f[0]] if bad_f.size else None
+    if inexact is not None:
+        raise ValueError(
+            f"returned extra signal {name!r} holding {inexact!s} ({raw.dtype}), which float64 "
+            f"cannot hold exactly (it would be logged as {float(inexact)!r}); the log is "
+            "float64: return floats, or integers of magnitude at most 2**53"
+        )
+    return v
 
 
 class Controller(ABC):

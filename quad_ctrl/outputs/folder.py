@@ -84,6 +84,7 @@ class OutputDir(_ManifestMixin, _StagingMixin):
         self._written: set[str] = set()
         self._declared: set[str] = set()
         self._created: list[Path] = []
+        self._made_dirs: list[str] = []  # sub-folders this command created (prepare_dir)
         self._lock: FolderLock | None = None
         self.committed = False
         self.generation = next(_COUNTER)
@@ -245,6 +246,7 @@ class OutputDir(_ManifestMixin, _StagingMixin):
             if not d.exists():
                 d.mkdir()
                 self.dirs.add(sub)
+                self._made_dirs.append(sub)
                 changed = True
         if changed:
             self.save_manifest()
@@ -361,6 +363,8 @@ class OutputDir(_ManifestMixin, _StagingMixin):
         self._remove_created()
 
     def _remove_created(self) -> None:
+        if not self.committed:
+            self._undo_made_dirs()
         for d in reversed(self._created):
             try:
                 d.rmdir()  # only if empty: never removes anything but the folder itself

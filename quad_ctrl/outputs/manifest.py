@@ -18,9 +18,9 @@ from quad_ctrl import signals
 from quad_ctrl.errors import OutputError, escape_text
 from quad_ctrl.locking import LOCK_NAME, MARKER, temp_pattern
 from quad_ctrl.outputs import strictjson
-from quad_ctrl.outputs.fileio import _fsync_write
+from quad_ctrl.outputs.fileio import _fsync_write, _hash_file
 
-__all__ = ["MANIFEST"]
+__all__ = ["MANIFEST", "only_manifest"]
 
 MANIFEST = ".quad_ctrl-outputs.json"
 _MAX_MANIFEST_BYTES = 64 << 20
@@ -112,15 +112,71 @@ class _ManifestMixin:
                     )
 
     def _scan(self) -> None:
-        ours = {n.split("/", 1)[0] for n in self.files} | {d.split("/", 1)[0] for d in self.dirs}
-        ours |= {MANIFEST, LOCK_NAME}
-        self.foreign = {e.name for e in self.path.iterdir()} - ours
+        present = {e.name for e in self.path.iterdir()}
+        holding = {n.split("/", 1)[0] for n in self.files}  # folders holding a listed file
+        adopted = {n for n in sorted(present - holding) if self._adopt_plots(n)}
+        ours = holding | {d.split("/", 1)[0] for d in self.dirs} | {MANIFEST, LOCK_NAME}
+        self.foreign = present - ours - adopted
         if self.foreign and not self.force:
             listed = ", ".join(escape_text(n) for n in sorted(self.foreign)[:5])
             raise self._err(
                 f"folder holds files quad-ctrl did not write ({listed}); choose an empty folder "
                 "or pass --force (other files are never touched)"
             )
+
+    def _adopt_plots(self, name: str) -> bool:
+        """Own sub-folder ``name`` if it is the figures of an earlier ``run --plots OUT/name``.
+
+        quad-ctrl 0.8.0 wrote them as an output folder of their own (its own manifest), which
+        the next run into OUT took for a foreign folder. Adopted only exactly that: a folder
+        holding its manifest and the PNG files it lists as ``run``'s, each unchanged (sha256),
+        nothing else; they become this folder's (the manifest too, removed as a stale output).
+        """
+        d = self.path / name
+        m = d / MANIFEST
+        try:
+            if d.is_symlink() or not d.is_dir() or m.is_symlink() or not m.is_file():
+                return False
+            if m.stat().st_size > 1 << 20:
+                return False
+            files = json.loads(m.read_text("utf-8")).get("files", {})
+            listing = {e.name for e in d.iterdir()}
+        except (OSError, ValueError, AttributeError):
+            return False
+        if not isinstance(files, dict) or listing != {*files, MANIFEST}:
+            return False
+        entries: dict[str, dict[str, Any]] = {}
+        for k, v in files.items():
+            f = d / str(k)
+            if not (str(k).endswith(".png") and "/" not in str(k) and isinstance(v, dict)):
+                return False
+            if v.get("command") != "run" or f.is_symlink() or not f.is_file():
+                return False
+            size, digest = _hash_file(f)
+            if (size, digest) != (v.get("size"), v.get("sha256")):
+                return False  # edited since: the user's now
+            entries[f"{name}/{k}"] = {"size": size, "sha256": digest, "command": "run"}
+        size, digest = _hash_file(m)
+        entries[f"{name}/{MANIFEST}"] = {"size": size, "sha256": digest, "command": "run"}
+        self.files.update(entries)
+        self.dirs.add(name)
+        return True
+
+    def _undo_made_dirs(self) -> None:
+        """Undo a failed command's folders: nothing half-written is left.
+
+        The sub-folders it made go if empty, and so does the manifest of a folder it made
+        that now holds nothing else.
+        """
+        for sub in reversed(self._made_dirs):
+            try:
+                (self.path / sub).rmdir()
+            except OSError:
+                continue
+            self.dirs.discard(sub)
+        self._made_dirs.clear()
+        if self._created and only_manifest(self.path):
+            (self.path / MANIFEST).unlink(missing_ok=True)
 
     @signals.critical()
     def save_manifest(self) -> None:
@@ -142,3 +198,11 @@ def _listdir(folder: Path) -> list[Path]:
         return [e for e in Path(folder).iterdir() if e.is_file() and not e.is_symlink()]
     except OSError:
         return []
+
+
+def only_manifest(path: Path) -> bool:
+    """Whether folder ``path`` holds nothing but quad-ctrl's manifest (of no file)."""
+    try:
+        return {e.name for e in path.iterdir()} == {MANIFEST}
+    except OSError:
+        return False

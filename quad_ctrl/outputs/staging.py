@@ -116,6 +116,25 @@ class _StagingMixin:
             return self.stage_external(final, self.option)
         return self.stage(rel)
 
+    def sub_key(self, path: str | Path) -> str | None:
+        """The key of ``path`` if it names a folder strictly inside this one, else None.
+
+        A run's ``--plots OUT/figures`` is written through ``OUT`` (as ``plot`` writes there):
+        its figures are the run's own outputs, listed in its manifest, not a foreign folder.
+        """
+        target = Path(path)
+        for here, there in ((self.path.absolute(), target.absolute()), (None, None)):
+            if here is None:  # the same folder reached another way (a symlink, "..")
+                here = Path(os.path.realpath(self.path))
+                there = Path(os.path.realpath(target))
+            try:
+                rel = there.relative_to(here)
+            except ValueError:
+                continue
+            if rel.parts and ".." not in rel.parts:
+                return self._key(rel)
+        return None
+
     @signals.critical()
     def stage_dir(self) -> Path:
         """A temporary folder for a writer that writes whole folders; see :meth:`adopt_dir`."""

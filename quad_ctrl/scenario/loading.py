@@ -15,9 +15,15 @@ from pydantic import ValidationError
 from quad_ctrl.controllers import CONTROLLERS
 from quad_ctrl.disturbances import DISTURBANCES
 from quad_ctrl.errors import ConfigError, PluginError, UnknownPluginError, escape_text
-from quad_ctrl.paths import resolve_scenario, shipped_scenarios
+from quad_ctrl.paths import broken_link, resolve_scenario, shipped_scenarios
 from quad_ctrl.plugin_guard import error_text, quiet_stdout
-from quad_ctrl.scenario.messages import _short, _tuplify, _where, validation_messages
+from quad_ctrl.scenario.messages import (
+    SET_KEYS,
+    _short,
+    _tuplify,
+    _where,
+    validation_messages,
+)
 from quad_ctrl.scenario.model import ControllerSpec, DisturbanceSpec, Scenario
 from quad_ctrl.scenario.resolve import (
     _check_limits,
@@ -63,10 +69,14 @@ def parse_scenario(
     if overrides:
         from dataclasses import replace
 
-        from quad_ctrl.scenario.keypath import apply_overrides
+        from quad_ctrl.scenario.keypath import apply_overrides, key_parts, parse_override
 
-        raw = apply_overrides(raw, overrides)
-        sc = scenario_from_data(raw, f"{source} (with --set)", text, vehicle=vehicle)
+        raw = apply_overrides(raw, overrides, source)
+        token = SET_KEYS.set(tuple(key_parts(parse_override(o)[0]) for o in overrides))
+        try:  # a message about a key --set gave says so, not a line of the file
+            sc = scenario_from_data(raw, f"{source} (with --set)", text, vehicle=vehicle)
+        finally:
+            SET_KEYS.reset(token)
         return replace(sc, source=source, overrides=tuple(overrides))
     return scenario_from_data(raw, source, text, vehicle=vehicle)
 
@@ -109,7 +119,7 @@ def scenario_from_data(
     try:
         top = ScenarioFile.model_validate(data)
     except ValidationError as exc:
-        errors += validation_messages(exc, source, text, data=data)
+        errors += validation_messages(exc, source, text, data=data, model=ScenarioFile)
     if top is not None:
         try:
             top, vinfo = _resolve_vehicle(top, source, text, vehicle)
@@ -163,7 +173,9 @@ def scenario_from_data(
             with quiet_stdout():  # a plugin's validators are plugin code
                 params = cls.Params.model_validate(body)
         except ValidationError as exc:
-            errors += validation_messages(exc, source, text, ("controllers", label), data=body)
+            errors += validation_messages(
+                exc, source, text, ("controllers", label), data=body, model=cls.Params
+            )
             continue
         except Exception as exc:
             if CONTROLLERS.origin(name) == "quad_ctrl" and isinstance(exc, _VALUE_ERRORS):
@@ -208,7 +220,9 @@ def scenario_from_data(
             with quiet_stdout():
                 params = cls.Params.model_validate(dict(table))
         except ValidationError as exc:
-            errors += validation_messages(exc, source, text, ("disturbances", i), data=dict(table))
+            errors += validation_messages(
+                exc, source, text, ("disturbances", i), data=dict(table), model=cls.Params
+            )
             continue
         except Exception as exc:
             if DISTURBANCES.origin(kind) == "quad_ctrl" and isinstance(exc, _VALUE_ERRORS):
@@ -287,6 +301,9 @@ def load_scenario(
     p = resolve_scenario(path)
     src = str(p)
     if not p.exists():
+        link = broken_link(p)
+        if link is not None:
+            raise ConfigError(f"{src}: {link}")
         hint = ""
         if p.suffix != ".toml" and "/" not in src:
             hint = f" (nor a shipped scenario: {', '.join(shipped_scenarios())})"

@@ -2,12 +2,70 @@
 
 from __future__ import annotations
 
+import difflib
 import re
+import types
+import typing
+from contextvars import ContextVar
 from typing import Any
 
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from quad_ctrl.errors import ConfigError
+
+#: key paths ``--set`` gave in the scenario being validated (set by ``parse_scenario``): a
+#: message at or under one says ``(from --set)``, not a line of the file that does not hold it
+SET_KEYS: ContextVar[tuple[tuple[str | int, ...], ...]] = ContextVar("SET_KEYS", default=())
+_WITH_SET = " (with --set)"
+
+
+def _from_set(loc: tuple[str | int, ...], text: str) -> bool:
+    """Whether key path ``loc`` is from ``--set`` (:data:`SET_KEYS`).
+
+    It is if ``--set`` gave it or a key holding it, or if it holds a key ``--set`` gave and the
+    file ``text`` does not have it (a table ``--set`` made).
+    """
+    for key in SET_KEYS.get():
+        if not any(isinstance(k, int) for k in loc):  # a location given without its index
+            key = tuple(k for k in key if isinstance(k, str))
+        if key and loc[: len(key)] == key:
+            return True
+        if loc and key[: len(loc)] == loc and find_line(text, loc, exact=True) is None:
+            return True
+    return False
+
+
+def _suggest(model: type[BaseModel] | None, loc: tuple[str | int, ...]) -> str:
+    """``; did you mean 'x'?`` for an unknown key ``loc[-1]``: close valid keys of its table.
+
+    The valid keys are the fields (or aliases) of the table's model, found by walking ``loc``
+    from ``model``; difflib's close matches (ratio >= 0.6), or nothing.
+    """
+    node: Any = model
+    for part in loc[:-1]:
+        if isinstance(part, int):
+            continue
+        fields = getattr(node, "model_fields", None) if isinstance(node, type) else None
+        info = next((f for n, f in (fields or {}).items() if (f.alias or n) == part), None)
+        if info is None:
+            return ""
+        node = _table_type(info.annotation)
+    fields = getattr(node, "model_fields", None) if isinstance(node, type) else None
+    if not fields or not isinstance(loc[-1], str):
+        return ""
+    close = difflib.get_close_matches(loc[-1], [f.alias or n for n, f in fields.items()], n=3)
+    return f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+
+
+def _table_type(tp: Any) -> Any:
+    """The model a field's annotation holds (through Annotated, Optional and tuples), or None."""
+    origin = typing.get_origin(tp)
+    if origin is typing.Annotated:
+        return _table_type(typing.get_args(tp)[0])
+    if origin in (typing.Union, types.UnionType, tuple):
+        found = [_table_type(a) for a in typing.get_args(tp) if a is not type(None)]
+        return next((f for f in found if f is not None), None)
+    return tp if isinstance(tp, type) and issubclass(tp, BaseModel) else None
 
 
 def _tuplify(obj: Any, depth: int = 0) -> Any:
@@ -28,8 +86,11 @@ def _short(value: Any) -> str:
 _HEADER = re.compile(r"^\s*\[\[?\s*([^\]]+?)\s*\]\]?\s*(#.*)?$")
 
 
-def find_line(text: str, loc: tuple[str | int, ...]) -> int | None:
-    """1-based line where key path ``loc`` is defined in TOML ``text`` (best effort)."""
+def find_line(text: str, loc: tuple[str | int, ...], *, exact: bool = False) -> int | None:
+    """1-based line where key path ``loc`` is defined in TOML ``text`` (best effort).
+
+    Without ``exact``, a key the text does not hold gets the line of its table or a parent's.
+    """
     if not text or not loc:
         return None
     keys = [k for k in loc if isinstance(k, str)]
@@ -49,9 +110,9 @@ def find_line(text: str, loc: tuple[str | int, ...]) -> int | None:
             full = [*table, km.group(1).strip('"')]
             if full == keys:
                 return n
-            if best is None and full[: len(keys)] == keys:
+            if best is None and full[: len(keys)] == keys and not exact:
                 best = n
-    if best is None and len(keys) > 1:
+    if best is None and len(keys) > 1 and not exact:
         return find_line(text, tuple(keys[:-1]))
     return best
 
@@ -93,11 +154,14 @@ def validation_messages(
     text: str,
     prefix: tuple[str | int, ...] = (),
     data: Any = None,
+    model: type[BaseModel] | None = None,
 ) -> list[str]:
     """One ``source:line: key.path: problem (got value)`` message per error in ``err``.
 
     Errors a union reports once per alternative at the same place are reported once, at the
-    most specific location (the bad item of a vector rather than the union as a whole).
+    most specific location (the bad item of a vector rather than the union as a whole). An
+    unknown key gets the close valid keys of its table when ``model`` (the schema validated,
+    at ``prefix``) is given; a key from ``--set`` says so instead of a line (:func:`_where`).
     """
     raw = [
         (e, _clean_loc(tuple(x for x in e["loc"] if x != "__root__"), data)) for e in err.errors()
@@ -117,12 +181,12 @@ def validation_messages(
         elif any(k[: len(loc)] == loc for k in kept):
             continue  # another alternative of a union already reported here
         kept.append(loc)
-        line = find_line(text, loc)
-        where = f"{source}:{line}" if line else source
+        where = _where(source, text, loc)
         if cross:
             msg = f"{_fmt_loc(loc)}: {cross.group(2)}"
         elif kind == "extra_forbidden":
-            msg = f"{_fmt_loc(loc)}: unknown key (value {_short(e.get('input'))})"
+            hint = _suggest(model, inner)
+            msg = f"{_fmt_loc(loc)}: unknown key (value {_short(e.get('input'))}){hint}"
         elif kind == "missing" and loc and isinstance(loc[-1], int):
             msg = f"{_fmt_loc(loc[:-1])}: too few items (item {loc[-1]} is missing)"
         elif kind == "missing":
@@ -141,11 +205,17 @@ def _raise_validation(
     text: str,
     prefix: tuple[str | int, ...] = (),
     data: Any = None,
+    model: type[BaseModel] | None = None,
 ) -> None:
     """Raise one ConfigError carrying every message of ``err`` (see validation_messages)."""
-    raise ConfigError.from_messages(validation_messages(err, source, text, prefix, data)) from None
+    msgs = validation_messages(err, source, text, prefix, data, model)
+    raise ConfigError.from_messages(msgs) from None
 
 
 def _where(source: str, text: str, loc: tuple[str | int, ...]) -> str:
+    """``source:line`` of key path ``loc``; ``source (from --set)`` for a key --set gave."""
+    if _from_set(loc, text):
+        base = source[: -len(_WITH_SET)] if source.endswith(_WITH_SET) else source
+        return f"{base} (from --set)"
     line = find_line(text, loc)
     return f"{source}:{line}" if line else source

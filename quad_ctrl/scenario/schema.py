@@ -11,6 +11,7 @@ from typing import Any
 
 from pydantic import Field, SerializerFunctionWrapHandler, model_serializer, model_validator
 
+from quad_ctrl.resources import MAX_PHYSICS_STEPS
 from quad_ctrl.scenario.schema_battery import Battery
 from quad_ctrl.scenario.schema_common import (
     FOLDER_NAME,
@@ -186,6 +187,13 @@ class ScenarioFile(_Strict):
     @model_validator(mode="after")
     def _timing(self) -> ScenarioFile:
         ratio = self.control.period / self.physics.timestep
+        if not math.isfinite(ratio):  # h so small that the step count overflows: h's fault
+            raise ValueError(
+                f"@physics.timestep: {self.physics.timestep!r} s is too small: duration / "
+                f"physics.timestep = {self.duration / self.physics.timestep:.3g} physics steps "
+                f"(control.period / physics.timestep overflows float64), over the maximum of "
+                f"{MAX_PHYSICS_STEPS:.0e} per run; lengthen physics.timestep"
+            )
         if not math.isfinite(ratio) or abs(ratio - round(ratio)) > 1e-9 * ratio or ratio < 0.5:
             raise ValueError(
                 f"@control.period: {self.control.period} s is not a whole multiple of "

@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, SerializerFunctionWrapHandler, model_serializer, model_validator
@@ -190,6 +191,11 @@ class Plant(_Strict):
 
 
 _Km = Annotated[float, Field(ge=-1e4, le=1e4)]
+#: bound of each initial ZYX angle [rad]: every attitude has angles within [-pi, pi] (pitch
+#: [-pi/2, pi/2]), so one turn either way leaves room for any way of writing one (a yaw of
+#: 3 pi / 2) and refuses what no attitude means (1e308 rad, or degrees typed as radians > 360)
+MAX_INITIAL_ANGLE = 2.0 * math.pi
+_Angle = Annotated[float, Field(ge=-MAX_INITIAL_ANGLE, le=MAX_INITIAL_ANGLE)]
 _Speed = Annotated[float, Field(ge=-100, le=100)]
 
 
@@ -200,8 +206,10 @@ class Initial(_Strict):
     and the references describe), world frame; see :mod:`quad_ctrl.sim.initial`.
     """
 
-    euler_zyx: Vec3 = Field(
-        default=(0.0, 0.0, 0.0), description="[yaw, pitch, roll] ZYX angles (paper's eta) [rad]"
+    euler_zyx: tuple[_Angle, _Angle, _Angle] = Field(
+        default=(0.0, 0.0, 0.0),
+        description="[yaw, pitch, roll] ZYX angles (paper's eta) [rad], each within one turn "
+        "(-2 pi to 2 pi)",
     )
     euler_rates_zyx: Vec3 | None = Field(
         default=None,

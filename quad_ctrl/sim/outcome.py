@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 
 from quad_ctrl.controllers import Command
 from quad_ctrl.controllers import kernel_api as KA
+from quad_ctrl.controllers.base import extra_values
 from quad_ctrl.metrics import Metrics
 from quad_ctrl.sim import layout as L
 
@@ -172,14 +173,7 @@ def _extra_into(got: Any, out: F64, n: int, names: tuple[str, ...]) -> None:
     for j, name in enumerate(names):
         if name not in got:
             raise ValueError(f"did not return its extra signal {name!r} in Command.extra")
-        raw = np.asarray(got[name])
-        if raw.dtype.kind not in "biuf":  # complex (its imaginary part), text, objects
-            raise ValueError(
-                f"returned extra signal {name!r} of dtype {raw.dtype}, expected real numbers"
-            )
-        v = raw.astype(float)
-        if v.shape != (n,):
-            raise ValueError(f"returned extra signal {name!r} of shape {v.shape}, expected ({n},)")
+        v = extra_values(name, got[name], n)  # exactly, or refused naming the signal
         out[:, KA.OUT_EXTRA + j] = v
 
 

@@ -39,7 +39,7 @@ def read_study_file(path: str | Path, what: str, max_bytes: int, model: type[M])
     try:
         return model.model_validate(data), src
     except ValidationError as exc:
-        _raise_validation(exc, src, text, data=data)
+        _raise_validation(exc, src, text, data=data, model=model)
         raise
 
 
@@ -49,7 +49,7 @@ def base_scenario_path(study: Path, base: str, src: str, key: str = "base") -> P
     A path beside the study file or as given wins over a shipped name (as for ``run``); a
     folder, a pipe or an unknown name is refused.
     """
-    from quad_ctrl.paths import shipped_scenarios
+    from quad_ctrl.paths import broken_link, shipped_scenarios
 
     near = (study.parent / base, Path(base))
     found = next((c for c in near if c.is_file()), None)
@@ -64,6 +64,9 @@ def base_scenario_path(study: Path, base: str, src: str, key: str = "base") -> P
         raise ConfigError(
             f"{src}: {key}: {escape_text(there)!r} is {kind}, not a scenario file; not read"
         )
+    link = next((r for r in map(broken_link, near) if r is not None), None)
+    if link is not None:
+        raise ConfigError(f"{src}: {key}: {escape_text(base)!r} {link}")
     raise ConfigError(
         f"{src}: {key}: scenario {escape_text(base)!r} not found (shipped: {', '.join(shipped)})"
     )

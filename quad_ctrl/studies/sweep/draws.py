@@ -117,17 +117,17 @@ def scenario_for(sweep: Sweep, params: dict[str, float]) -> Scenario | str:
         raw["duration"] = sweep.file.duration
     if any(k.startswith("initial.omega_body") for k in params):
         raw.setdefault("initial", {}).pop("euler_rates_zyx", None)  # the sweep sets the body rate
-    for key, value in params.items():
-        if key.startswith("initial.") and key[8:] in ("yaw", "pitch", "roll"):
-            continue
-        set_key(raw, key, value, src=f"{sweep.source}: parameters")
-    if "initial.yaw" in params:
-        raw.setdefault("initial", {})["euler_zyx"] = [
-            params["initial.yaw"],
-            params["initial.pitch"],
-            params["initial.roll"],
-        ]
-    try:
+    try:  # a value set_key refuses (a scale that overflows the amplitude) is this run's
+        for key, value in params.items():
+            if key.startswith("initial.") and key[8:] in ("yaw", "pitch", "roll"):
+                continue
+            set_key(raw, key, value, src=f"{sweep.source}: parameters")
+        if "initial.yaw" in params:
+            raw.setdefault("initial", {})["euler_zyx"] = [
+                params["initial.yaw"],
+                params["initial.pitch"],
+                params["initial.roll"],
+            ]
         return scenario_from_data(raw, f"{sweep.source}[run]")
     except PluginError as exc:
         return PluginFault(str(exc).split(": ", 1)[-1])
