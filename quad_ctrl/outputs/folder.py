@@ -332,12 +332,6 @@ class OutputDir(_ManifestMixin, _StagingMixin):
                 self.files[key] = {"command": self.command, "pending": True}
         self.commit(keep=[k for k in names if k in self.files])
 
-    def write_text(self, name: str, text: str) -> Path:
-        """Atomically write (stage and commit now) text file ``name``."""
-        self.stage_text(name, text)
-        self.commit_one(name)
-        return self.path / self._key(name)
-
     # ---------------------------------------------------------------------------- rollback
     @signals.critical()
     def rollback(self) -> None:

@@ -44,6 +44,12 @@ class _StagingMixin:
         _fsync_write(tmp, text.encode("utf-8"))
         return tmp
 
+    def write_text(self, name: str, text: str) -> Path:
+        """Atomically write (stage and commit now) text file ``name``."""
+        self.stage_text(name, text)
+        self.commit_one(name)
+        return self.path / self._key(name)
+
     @signals.critical()
     def stage_external(self, path: str | Path, option: str) -> Path:
         """A temporary for a file named by ``option`` (``--rrd``, ``--video``) anywhere.
