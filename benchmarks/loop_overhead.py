@@ -98,7 +98,7 @@ def _work(runs: list, repeats: int) -> tuple[float, float]:
                 for i0 in range(0, n + 1, g.window):
                     i_end = min(i0 + g.window, n + 1)
                     g._fill_window(i0, i_end)
-                    a = g._args(i0)
+                    a = g.loop_arrays(i0)
                     c0 = time.thread_time()
                     code, _ = drivers.drive_single(
                         law, fake_s, hbuf.ctypes.data, 0, i0, i_end, False, tbuf, g.errbuf, a

@@ -179,7 +179,8 @@ def test_the_drivers_cache_is_keyed_on_the_package_source_with_the_spec_in_it() 
     for mod in (L, slots, KA):
         assert Path(mod.__file__).resolve().is_relative_to(root)  # hashed by package_stamp
     jit.package_stamp.cache_clear()
-    for disp in (drivers.advance, drivers.drive_single, drivers.drive_batch):
+    v = drivers.variant(0)  # a flag set's drivers (quad_ctrl.sim.flags), closures of the module
+    for disp in (drivers.advance, drivers._drive_single, drivers._drive_batch, *v):
         assert disp._cache._impl.locator.get_source_stamp() == jit.package_stamp()
 
 
@@ -190,7 +191,7 @@ def test_the_drivers_arrays_are_a_module_level_named_tuple() -> None:
     assert LoopArrays.__qualname__ == "LoopArrays" and issubclass(LoopArrays, tuple)
     hints = typing.get_type_hints(LoopArrays)
     assert list(hints) == list(LoopArrays._fields)
-    assert len(LoopArrays._fields) == 30
+    assert len(LoopArrays._fields) == 31 and LoopArrays._fields[-1] == "flags"
 
 
 @pytest.mark.parametrize("n", [1, 2])
@@ -214,6 +215,7 @@ def test_a_group_sets_every_declared_field_and_takes_no_other(n) -> None:
         a = g.loop_arrays(0)
         assert isinstance(a, LoopArrays) and np.shares_memory(a.status, g.status)
         assert a.i0 == 0 and a.row0 == 0 and a.observer == g.has_observer
+        assert a.flags == g.flags.bits
     else:  # a batch: the staged state was committed to the shards and dropped
         assert g.data is None and g.qpos is None and g.shards is not None
     assert g.vs.shape == (n, L.VS_LEN) and g.log.shape == (n, 0, L.LG_LEN)

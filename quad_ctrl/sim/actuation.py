@@ -1,7 +1,7 @@
 """The loop's actuation: the law's command to actuators, and the rotors' physics step.
 
 Part of the one closed loop (:mod:`quad_ctrl.sim.kernel` calls these); layouts in
-:mod:`quad_ctrl.sim.layout`.
+:mod:`quad_ctrl.sim.layout`; ``fl`` the group's flags (:mod:`quad_ctrl.sim.flags`).
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.controllers.jit import kernel, stack_empty, stack_zeros
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.battery import battery_step
+from quad_ctrl.sim.flags import ground_on, rotors_on
 from quad_ctrl.sim.ground import ground_effect_factor
 
 __all__ = ["command", "div_n", "mod_n", "rotors"]
@@ -42,6 +43,7 @@ def _fail(status: np.ndarray, k: int, code: int, i: int, detail: int) -> int:
 
 @kernel
 def command(
+    fl: int,
     k: int,
     i: int,
     ctrl: np.ndarray,
@@ -85,7 +87,7 @@ def command(
     thrust = o[KA.OUT_THRUST] if has_thrust else vs[k, L.VS_OUTER_THRUST]
     tau_ctrl = stack_empty(3)
     sat = False
-    if vi[k, L.VI_ROTORS] == 0:
+    if not rotors_on(fl, k, vi):
         lim = vf[k, L.VF_TORQUE_LIM]
         for j in range(3):
             u = min(max(tau[j], -lim), lim)
@@ -125,6 +127,7 @@ def command(
 
 @kernel
 def rotors(
+    fl: int,
     k: int,
     i: int,
     ctrl: np.ndarray,
@@ -158,7 +161,7 @@ def rotors(
         vs[k, L.VS_EFF + int(faults[k, fi, 1])] *= faults[k, fi, 2]
         vs[k, L.VS_FAULT_NEXT] += 1.0
     e = vf[k, L.VF_LAG_E]
-    ground = vi[k, L.VI_GROUND] != 0
+    ground = ground_on(fl, k, vi)
     batt = vi[k, L.VI_BATTERY] != 0
     scale = 1.0
     if batt:  # the ceiling of the voltage after the previous step (quad_ctrl.sim.battery)

@@ -28,13 +28,11 @@ from numpy.typing import NDArray
 
 from quad_ctrl import rotations
 from quad_ctrl.controllers import kernel_api as KA
-from quad_ctrl.controllers.jit import kernel
 from quad_ctrl.scenario import Scenario
 from quad_ctrl.sim import drivers
 from quad_ctrl.sim import layout as L
-from quad_ctrl.sim.arrays import LoopArrays
 from quad_ctrl.sim.configure import _ROWS, clear_vehicle, configure_vehicle, site_position
-from quad_ctrl.sim.drivers import advance
+from quad_ctrl.sim.flags import check_flags
 from quad_ctrl.sim.loop import _Group
 from quad_ctrl.sim.outcome import TERMINATIONS
 from quad_ctrl.sim.seeded import configure_seeded
@@ -64,17 +62,6 @@ class Episode:
     inertia_scale: float
     quat0_wxyz: F64
     omega0_body: F64
-
-
-@kernel(nogil=True)
-def _begin_at(law: int, rows: np.ndarray, i: int, tbuf: np.ndarray, a: LoopArrays) -> None:
-    """The first step's work (up to the command) of a shard's vehicles ``rows`` at loop step i.
-
-    ``law``: the law's address (:func:`quad_ctrl.sim.drivers.drive_batch_at`'s).
-    """
-    f = drivers.law_at(law)
-    for j in range(rows.shape[0]):
-        advance(f, rows[j], i, False, tbuf[rows[j], 0], a)
 
 
 class AgentBatch:
@@ -286,6 +273,7 @@ class AgentBatch:
             else:
                 clear_vehicle(g, k)
                 configure_vehicle(g, k, mem)
+                check_flags(g.flags, g.vi, g.adr, [k])  # the batch's compiled variant's set
             q0 = np.asarray(ep.quat0_wxyz, dtype=float)
             g.qpos[k, q.qpos_quat_adr : q.qpos_quat_adr + 4] = q0 / np.linalg.norm(q0)
             g.qvel[k, q.qvel_rot_adr : q.qvel_rot_adr + 3] = np.asarray(ep.omega0_body, float)
@@ -308,7 +296,7 @@ class AgentBatch:
             sh = self.shards[s]
             rows = np.array([k - sh.k0 for k in kk], dtype=np.int64)
             tbuf = self._view(s, mujoco.mjtState.mjSTATE_TIME)
-            _begin_at(self._law, rows, self.i, tbuf, self._args[s])
+            drivers.begin_at(self._law, rows, self.i, tbuf, self._args[s])
 
     def _reseeds(self, scenario: Scenario) -> bool:
         """Whether ``scenario`` is the batch's but (at most) for its seed (~5 us to check)."""

@@ -48,6 +48,8 @@ class LoopArrays(NamedTuple):
         log: one row per control step (B, rows, LG_LEN + n) ((B, 0, ...) when not recorded).
         status: termination code, step and detail (B, ST_LEN), int64.
         observer: the law estimates a disturbance (its estimate is streamed and logged).
+        flags: the group's flag set (:attr:`quad_ctrl.sim.flags.LoopFlags.bits`): the drivers
+            run the variant compiled for it (:func:`quad_ctrl.sim.drivers.variant`).
     """
 
     qpos: np.ndarray
@@ -80,3 +82,4 @@ class LoopArrays(NamedTuple):
     log: np.ndarray
     status: np.ndarray
     observer: bool
+    flags: int

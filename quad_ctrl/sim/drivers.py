@@ -23,13 +23,17 @@ arguments: the drivers' types are then the same for every law and process, so th
 on disk like every other kernel, and a process only looks them up (a fresh ``quad-ctrl run``
 compiled them for seconds per law before). :func:`law_pointer` gives a compiled law's pointer;
 the indirect call costs about as much as the direct one (measured in the note of 0.4.0).
+
+The group's flags (:mod:`quad_ctrl.sim.flags`) are compiled in: the entries run the
+:func:`variant` of ``a.flags``, whose kernels see the set as an integer literal (each variant
+cached on disk, compiled only when a process first uses it).
 """
 
 from __future__ import annotations
 
 import ctypes
 import functools
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from llvmlite import ir
@@ -38,9 +42,10 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from quad_ctrl.controllers.jit import kernel
-from quad_ctrl.sim.actuation import _fail, div_n, mod_n
+from quad_ctrl.sim.actuation import _fail
 from quad_ctrl.sim.arrays import LoopArrays
 from quad_ctrl.sim.cbatch import mjb_step as _mjb_step_ctypes
+from quad_ctrl.sim.flags import div_sub, mod_sub
 from quad_ctrl.sim.kernel import post_step, pre_step
 from quad_ctrl.sim.layout import (
     COMPLETED,
@@ -54,21 +59,9 @@ from quad_ctrl.sim.layout import (
 )
 from quad_ctrl.sim.mjtrap import trapped_step
 
-__all__ = [
-    "LAW_SIG",
-    "CFunction",
-    "advance",
-    "bare_batch",
-    "drive_batch",
-    "drive_batch_at",
-    "drive_single",
-    "drive_single_at",
-    "law_at",
-    "law_pointer",
-    "mjb_step_fn",
-    "no_law",
-    "step_fn",
-]
+__all__ = ["LAW_SIG", "CFunction", "Drivers", "advance", "bare_batch", "begin_at", "drive_batch",
+           "drive_batch_at", "drive_single", "drive_single_at", "law_at", "law_pointer",
+           "mjb_step_fn", "no_law", "step_fn", "variant"]  # fmt: skip
 
 _ROW = types.Array(types.float64, 1, "C")
 #: a compiled law's type: law(obs, params, state, out), each a C-contiguous float64 row
@@ -147,11 +140,12 @@ def no_law(obs: np.ndarray, params: np.ndarray, state: np.ndarray, out: np.ndarr
 
 
 @kernel
-def advance(law: Any, k: int, i: int, resume: bool, t_now: float, a: LoopArrays) -> int:
+def advance(law: Any, fl: int, k: int, i: int, resume: bool, t_now: float, a: LoopArrays) -> int:
     """Vehicle k's control work for physics step i (before ``mj_step``): the one loop body.
 
-    ``a`` is the loop's arrays by name (:class:`quad_ctrl.sim.arrays.LoopArrays`). Returns OK,
-    NEED_COMMAND (a Python law must fill ``out[k]``) or a termination code.
+    ``a`` is the loop's arrays by name (:class:`quad_ctrl.sim.arrays.LoopArrays`), ``fl`` the
+    group's flags (a literal in a :func:`variant`). Returns OK, NEED_COMMAND (a Python law
+    must fill ``out[k]``) or a termination code.
 
     The vehicle's own step is ``i - vi[k, VI_I0]`` (its episode began at loop step
     ``VI_I0``, a control step: 0 for a run, later for an agent's autoreset); the windows' origins
@@ -160,29 +154,30 @@ def advance(law: Any, k: int, i: int, resume: bool, t_now: float, a: LoopArrays)
     vi = a.vi
     off = vi[k, VI_I0]
     nsub = vi[k, VI_NSUB]
-    ik, i0k, row0k = i - off, a.i0 - off, a.row0 - div_n(off, nsub)
+    ik, i0k, row0k = i - off, a.i0 - off, a.row0 - div_sub(fl, off, nsub)
     if not resume:
         code = pre_step(
-            k, ik, t_now, a.qpos, a.qvel, a.warn, a.adr, vi, a.vf, a.vs, a.meas, a.sring, a.rng,
+            fl, k, ik, t_now, a.qpos, a.qvel, a.warn, a.adr, vi, a.vf, a.vs, a.meas, a.sring, a.rng,
             a.falloc, a.xfrc, a.ref, row0k, a.obs, a.out, a.status,
         )  # fmt: skip
         if code != OK:
             return code
-        if mod_n(ik, nsub) == 0:
+        if mod_sub(fl, ik, nsub) == 0:
             if vi[k, VI_EXTERNAL] != 0:
                 return NEED_COMMAND
             law(a.obs[k], a.cparams[k], a.cstate[k], a.out[k])
     return post_step(
-        k, ik, a.qpos, a.qvel, a.ctrl, a.qfrc, a.xfrc, a.adr, vi, a.vf, a.vs, a.meas, a.track,
+        fl, k, ik, a.qpos, a.qvel, a.ctrl, a.qfrc, a.xfrc, a.adr, vi, a.vf, a.vs, a.meas, a.track,
         i0k, a.ref, row0k, a.out, a.obs, a.alloc, a.alloc_inv, a.rring, a.faults, a.acc, a.log,
         a.status, a.observer,
     )  # fmt: skip
 
 
 @kernel
-def drive_single(
+def _drive_single(
     law: Any,
     step: Any,
+    fl: int,
     m_ptr: int,
     d_ptr: int,
     i_start: int,
@@ -194,7 +189,8 @@ def drive_single(
 ) -> tuple[int, int]:
     """Steps i_start .. i_stop - 1 of vehicle 0 with ``mj_step``; returns (code, next step).
 
-    ``law`` is :func:`law_pointer` of the compiled law, ``step`` :func:`step_fn`.
+    ``law`` is :func:`law_pointer` of the compiled law, ``step`` :func:`step_fn`, ``fl`` the
+    group's flags (:func:`drive_single` passes the literal of ``a.flags``).
 
     Stops early with NEED_COMMAND (a Python law's turn, step not taken) or a termination code;
     MUJOCO_ERROR when MuJoCo raised an error in step i (its message in ``errbuf``, uint8
@@ -203,7 +199,7 @@ def drive_single(
     """
     i = i_start
     while i < i_stop:
-        code = advance(law, 0, i, resume, tbuf[0], a)
+        code = advance(law, fl, 0, i, resume, tbuf[0], a)
         resume = False
         if code != OK:
             return code, i
@@ -218,9 +214,10 @@ def drive_single(
 
 
 @kernel(nogil=True)
-def drive_batch(
+def _drive_batch(
     law: Any,
     mjb_step: Any,
+    fl: int,
     b_ptr: int,
     i_start: int,
     i_stop: int,
@@ -231,15 +228,14 @@ def drive_batch(
 ) -> tuple[int, int, int]:
     """Steps i_start .. i_stop - 1 of a shard's vehicles; returns (code, step, failed).
 
-    Each step runs :func:`advance` for every live vehicle (``law`` is :func:`law_pointer` of
-    the compiled law), then ``mjb_step`` (:func:`mjb_step_fn`) of the shard's mjBatch
-    (``b_ptr``). Returns early with NEED_COMMAND (a Python law's turn; call again with
-    ``resume`` to finish that step), COMPLETED when no vehicle is left, or, after step i
-    (taken by every simulation but the failed ones), with ``failed`` > 0 live vehicles in
-    which MuJoCo raised an error (``bstat`` (nsim,), the batch's ``mjb_status``, nonzero);
-    the caller marks them and goes on from step i + 1. A failure of a vehicle already ended
-    does not stop the window. ``tbuf`` (nsim, 1) is the time component of the batch's state
-    rows. Releases the GIL: shards run side by side.
+    Each step runs :func:`advance` for every live vehicle (``law``: :func:`law_pointer`),
+    then ``mjb_step`` (:func:`mjb_step_fn`) of the shard's mjBatch (``b_ptr``). Returns early
+    with NEED_COMMAND (a Python law's turn; call again with ``resume`` to finish that step),
+    COMPLETED when no vehicle is left, or, after step i (taken by every simulation but the
+    failed ones), with ``failed`` > 0 live vehicles in which MuJoCo raised an error (``bstat``
+    (nsim,), the batch's ``mjb_status``, nonzero); the caller marks them and goes on from step
+    i + 1. A failure of a vehicle already ended does not stop the window. ``tbuf`` (nsim, 1)
+    is the time component of the batch's state rows. Releases the GIL: shards run side by side.
     """
     status = a.status
     i = i_start
@@ -249,7 +245,7 @@ def drive_batch(
         for k in range(status.shape[0]):
             if status[k, ST_CODE] != OK:
                 continue
-            code = advance(law, k, i, resume, tbuf[k, 0], a)
+            code = advance(law, fl, k, i, resume, tbuf[k, 0], a)
             if code == NEED_COMMAND:
                 need = True
                 alive += 1
@@ -317,39 +313,83 @@ _step_at = _function_at(_STEP_SIG)
 _mjb_step_at = _function_at(_MJB_STEP_SIG)
 
 
-@kernel
-def drive_single_at(
-    law: int,
-    step: int,
-    m_ptr: int,
-    d_ptr: int,
-    i_start: int,
-    i_stop: int,
-    resume: bool,
-    tbuf: np.ndarray,
-    errbuf: np.ndarray,
-    a: LoopArrays,
-) -> tuple[int, int]:
-    """:func:`drive_single` with the law and step given as addresses (``CFunction.address``).
+# --------------------------------------------------------------------------------------------
+# The variants: the drivers of one flag set, a literal in every kernel they call
 
-    For a package law only (a plugin's law is a dispatcher: :func:`law_pointer`).
+
+class Drivers(NamedTuple):
+    """The drivers of one flag set (:func:`variant`), each a cached numba dispatcher."""
+
+    single: Any
+    batch: Any
+    single_at: Any
+    batch_at: Any
+    begin_at: Any
+
+
+@functools.cache
+def variant(bits: int) -> Drivers:
+    """The drivers of the flag set ``bits`` (:attr:`quad_ctrl.sim.flags.LoopFlags.bits`).
+
+    ``FL`` is a closure constant: numba types it as an integer literal, and every kernel the
+    drivers call is compiled for it (cached on disk under its value): no test of the set left.
     """
-    return drive_single(law_at(law), _step_at(step), m_ptr, d_ptr, i_start, i_stop, resume,
-                        tbuf, errbuf, a)  # fmt: skip
+    FL = int(bits)  # a compile-time constant of the kernels below
+
+    @kernel
+    def single(law, step, m_ptr, d_ptr, i_start, i_stop, resume, tbuf, errbuf, a):
+        return _drive_single(law, step, FL, m_ptr, d_ptr, i_start, i_stop, resume, tbuf,
+                             errbuf, a)  # fmt: skip
+
+    @kernel(nogil=True)
+    def batch(law, mjb_step, b_ptr, i_start, i_stop, resume, tbuf, bstat, a):
+        return _drive_batch(law, mjb_step, FL, b_ptr, i_start, i_stop, resume, tbuf, bstat, a)
+
+    @kernel
+    def single_at(law, step, m_ptr, d_ptr, i_start, i_stop, resume, tbuf, errbuf, a):
+        return _drive_single(law_at(law), _step_at(step), FL, m_ptr, d_ptr, i_start, i_stop,
+                             resume, tbuf, errbuf, a)  # fmt: skip
+
+    @kernel(nogil=True)
+    def batch_at(law, mjb_step, b_ptr, i_start, i_stop, resume, tbuf, bstat, a):
+        return _drive_batch(law_at(law), _mjb_step_at(mjb_step), FL, b_ptr, i_start, i_stop,
+                            resume, tbuf, bstat, a)  # fmt: skip
+
+    @kernel(nogil=True)
+    def begin(law, rows, i, tbuf, a):
+        f = law_at(law)
+        for j in range(rows.shape[0]):
+            advance(f, FL, rows[j], i, False, tbuf[rows[j], 0], a)
+
+    return Drivers(single, batch, single_at, batch_at, begin)
 
 
-@kernel(nogil=True)
-def drive_batch_at(
-    law: int,
-    mjb_step: int,
-    b_ptr: int,
-    i_start: int,
-    i_stop: int,
-    resume: bool,
-    tbuf: np.ndarray,
-    bstat: np.ndarray,
-    a: LoopArrays,
-) -> tuple[int, int, int]:
+def drive_single(*args: Any) -> tuple[int, int]:
+    """:func:`_drive_single` by the :func:`variant` of ``a.flags``, ``fl`` left out.
+
+    Arguments: law, step, m_ptr, d_ptr, i_start, i_stop, resume, tbuf, errbuf, a.
+    """
+    return variant(args[-1].flags).single(*args)
+
+
+def drive_batch(*args: Any) -> tuple[int, int, int]:
+    """:func:`_drive_batch` by the :func:`variant` of ``a.flags``, ``fl`` left out.
+
+    Arguments: law, mjb_step, b_ptr, i_start, i_stop, resume, tbuf, bstat, a.
+    """
+    return variant(args[-1].flags).batch(*args)
+
+
+def drive_single_at(*args: Any) -> tuple[int, int]:
+    """:func:`drive_single` with the law and step as addresses (a package law's)."""
+    return variant(args[-1].flags).single_at(*args)
+
+
+def drive_batch_at(*args: Any) -> tuple[int, int, int]:
     """:func:`drive_batch` with the law and ``mjb_step`` given as addresses (a package law)."""
-    return drive_batch(law_at(law), _mjb_step_at(mjb_step), b_ptr, i_start, i_stop, resume,
-                       tbuf, bstat, a)  # fmt: skip
+    return variant(args[-1].flags).batch_at(*args)
+
+
+def begin_at(law: int, rows: np.ndarray, i: int, tbuf: np.ndarray, a: LoopArrays) -> None:
+    """Step i's work, up to the command, of vehicles ``rows`` (``law``: an address)."""
+    variant(a.flags).begin_at(law, rows, i, tbuf, a)

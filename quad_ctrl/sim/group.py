@@ -38,6 +38,7 @@ from quad_ctrl.sim.configure import (
     configure_vehicle,
     sensor_age,
 )
+from quad_ctrl.sim.flags import LoopFlags, check_flags, group_flags
 from quad_ctrl.sim.prestart import new_controller
 from quad_ctrl.sim.setup import Member, plant_models
 from quad_ctrl.sim.shards import Shard, commit_state, make_shards, stage_state
@@ -96,6 +97,8 @@ class Group:
         track_written: (track slot, column) holding nonzero values.
         ref_constant: reference slots that no longer change.
         facts_by_model: model id -> (model, :class:`~quad_ctrl.sim.configure.ModelFacts`).
+        flags: the group's flag set (:func:`quad_ctrl.sim.flags.group_flags`), checked against
+            every vehicle's configuration: the drivers' variant.
     """
 
     members: list[Member]
@@ -161,6 +164,7 @@ class Group:
     track_written: set[tuple[int, int]]
     ref_constant: set[int]
     facts_by_model: dict[int, tuple[mujoco.MjModel, ModelFacts]]
+    flags: LoopFlags
 
     def __init__(
         self,
@@ -259,6 +263,8 @@ class Group:
         self._allocate(record, agents)
         for k, mem in enumerate(members):
             configure_vehicle(self, k, mem)
+        self.flags = group_flags(self)  # the drivers' variant: refused if a vehicle disagrees
+        check_flags(self.flags, self.vi, self.adr, range(n))
         if agents:  # every vehicle its own slots (each runs on its own clock)
             self.track_owner, self.ref_owner = list(range(n)), list(range(n))
             self.track = np.zeros((n, self.window, L.TR_LEN))
@@ -367,5 +373,5 @@ class Group:
             self.rring[r], self.rng[r], self.falloc[r], self.alloc[r], self.alloc_inv[r],
             self.faults[r], self.track, i0, self.ref, i0 // self.nsub, self.obs[r], self.out[r],
             self.cparams[r], self.cstate[r], self.acc[r], self.log[r], self.status[r],
-            self.has_observer,
+            self.has_observer, self.flags.bits,
         )  # fmt: skip

@@ -8,6 +8,9 @@ log: :mod:`quad_ctrl.sim.record`, settling counted from the event of
 between them, for one vehicle and one physics step. Array layouts are in
 :mod:`quad_ctrl.sim.layout`.
 
+``fl`` is the group's flags (:mod:`quad_ctrl.sim.flags`), a compile-time constant in the
+drivers' specialised variants: the group's switches are not tested per vehicle per step.
+
 Timing (zero-order hold). Before physics step i (t_i = i h): health of the state step i - 1
 produced; on a control step (i % nsub = 0) the measurement, the law and the command; then the
 rotor dynamics and the disturbance of step i, held over [t_i, t_i+1].
@@ -25,7 +28,8 @@ from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2, stack_z
 from quad_ctrl.disturbances.library import gust_drag_force_r
 from quad_ctrl.position.control import altitude_control, position_control
 from quad_ctrl.sim import layout as L
-from quad_ctrl.sim.actuation import _fail, command, div_n, mod_n, rotors
+from quad_ctrl.sim.actuation import _fail, command, mod_n, rotors
+from quad_ctrl.sim.flags import div_sub, free_on, mod_sub, rotors_on
 from quad_ctrl.sim.record import record
 from quad_ctrl.sim.sensors import measure, sample_sensors
 
@@ -119,6 +123,7 @@ def _outer(
 
 @kernel
 def pre_step(
+    fl: int,
     k: int,
     i: int,
     t_now: float,
@@ -153,24 +158,25 @@ def pre_step(
     sdelay = vi[k, L.VI_SDELAY]
     ns = sring.shape[1]
     va = adr[L.AD_QVEL_ROT]
-    ctrl_step = mod_n(i, nsub) == 0
+    free = free_on(fl, adr)
+    ctrl_step = mod_sub(fl, i, nsub) == 0
     if i == 0:  # the history starts from the initial state (at rest before it: no transient)
         for j in range(3):
-            vs[k, L.VS_VEL_PREV + j] = qvel[k, j] if adr[L.AD_FREE] != 0 else 0.0
+            vs[k, L.VS_VEL_PREV + j] = qvel[k, j] if free else 0.0
             vs[k, L.VS_OMEGA_PREV + j] = qvel[k, va + j]
-        sample_sensors(k, qpos, qvel, adr, vf, vs, sring[k, 0])
+        sample_sensors(fl, k, qpos, qvel, adr, vf, vs, sring[k, 0])
         for s in range(1, ns):
             for j in range(sring.shape[2]):
                 sring[k, s, j] = sring[k, 0, j]
-    elif mod_n(i + sdelay, nsub) == 0:  # this state is read at a later (or this) control step
-        sample_sensors(k, qpos, qvel, adr, vf, vs, sring[k, mod_n(i, ns)])
+    elif mod_sub(fl, i + sdelay, nsub) == 0:  # this state is read at a later (or this) control step
+        sample_sensors(fl, k, qpos, qvel, adr, vf, vs, sring[k, mod_n(i, ns)])
     for j in range(3):  # the velocities of this step, for the next step's accelerometer
-        vs[k, L.VS_VEL_PREV + j] = qvel[k, j] if adr[L.AD_FREE] != 0 else 0.0
+        vs[k, L.VS_VEL_PREV + j] = qvel[k, j] if free else 0.0
         vs[k, L.VS_OMEGA_PREV + j] = qvel[k, va + j]
     if not ctrl_step:
         return L.OK
     measure(k, i, vi, vf, vs, meas, sring, rng)
-    row = (div_n(i, nsub) - row0) * vi[k, L.VI_REF_STEP]
+    row = (div_sub(fl, i, nsub) - row0) * vi[k, L.VI_REF_STEP]
     o = obs[k]
     rf = ref[vi[k, L.VI_REF], row]  # row 0 of a constant window
     for j in range(3):
@@ -198,6 +204,7 @@ def pre_step(
 
 @kernel
 def post_step(
+    fl: int,
     k: int,
     i: int,
     qpos: np.ndarray,
@@ -226,14 +233,13 @@ def post_step(
     observer: bool,
 ) -> int:
     """The command (control steps), the rotors, the disturbance, metrics and the log row."""
-    nsub = vi[k, L.VI_NSUB]
-    ctrl_step = mod_n(i, nsub) == 0
+    ctrl_step = mod_sub(fl, i, vi[k, L.VI_NSUB]) == 0
     if ctrl_step:
         for j in range(KA.OUT_EXTRA, out.shape[1]):  # the law's extra signals (none: no pass)
             if not math.isfinite(out[k, j]):
                 return _fail(status, k, L.CONTROLLER_NONFINITE, i, L.ND_EXTRA + j - KA.OUT_EXTRA)
         code = command(
-            k, i, ctrl, adr, vi, vf, vs, meas, out, alloc, alloc_inv, acc, status, observer
+            fl, k, i, ctrl, adr, vi, vf, vs, meas, out, alloc, alloc_inv, acc, status, observer
         )
         if code != L.OK:
             return code
@@ -242,15 +248,15 @@ def post_step(
     b = adr[L.AD_BODY]
     r = stack_empty2(3, 3)
     R.quat_to_mat(qpos[k, qa : qa + 4], r)
-    if vi[k, L.VI_ROTORS] != 0:
-        rotors(k, i, ctrl, adr, vi, vf, vs, rring, faults, qpos, r)
+    if rotors_on(fl, k, vi):
+        rotors(fl, k, i, ctrl, adr, vi, vf, vs, rring, faults, qpos, r)
     tr = track[vi[k, L.VI_TRACK], i - i0]
     for j in range(L.TR_FORCE_WORLD + 3):
         if not math.isfinite(tr[j]):
             return _fail(status, k, L.DISTURBANCE_NONFINITE, i, j % 3)
     drag = stack_zeros(3)
     flap = stack_zeros(3)
-    if adr[L.AD_FREE] != 0:
+    if free_on(fl, adr):
         v = qvel[k, 0:3]
         if vi[k, L.VI_DRAG] != 0:
             # the vehicle's linear drag on the air-relative velocity (the gusts' wind - v)
@@ -272,5 +278,7 @@ def post_step(
             + drag[j]
         )
     if ctrl_step:
-        record(k, i, qpos, qvel, adr, vi, vf, vs, meas, tr, r, ref, row0, out, obs, alloc, acc, log)
+        record(
+            fl, k, i, qpos, qvel, adr, vi, vf, vs, meas, tr, r, ref, row0, out, obs, alloc, acc, log
+        )
     return L.OK

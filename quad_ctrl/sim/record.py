@@ -14,7 +14,7 @@ from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.controllers import rotation_kernels as R
 from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2
 from quad_ctrl.sim import layout as L
-from quad_ctrl.sim.actuation import div_n
+from quad_ctrl.sim.flags import div_sub, free_on, ground_on, rotors_on
 from quad_ctrl.sim.ground import TAKEOFF_CLEARANCE_M, gear_lowest_z
 
 __all__ = ["record"]
@@ -74,6 +74,7 @@ def _step_progress(
 
 @kernel
 def record(
+    fl: int,
     k: int,
     i: int,
     qpos: np.ndarray,
@@ -93,8 +94,12 @@ def record(
     acc: np.ndarray,
     log: np.ndarray,
 ) -> None:
-    """Streamed metrics of the control step from the true state, and its log row."""
-    row = div_n(i, vi[k, L.VI_NSUB])
+    """Streamed metrics of the control step from the true state, and its log row.
+
+    ``fl``: the group's flags (:mod:`quad_ctrl.sim.flags`).
+    """
+    row = div_sub(fl, i, vi[k, L.VI_NSUB])
+    free = free_on(fl, adr)
     dt = vf[k, L.VF_DT]
     t = i * vf[k, L.VF_H]
     qa = adr[L.AD_QPOS_QUAT]
@@ -106,7 +111,7 @@ def record(
     R.error_quat(q, qref, qe)
     e = 2.0 * math.atan2(math.sqrt(qe[1] ** 2 + qe[2] ** 2 + qe[3] ** 2), abs(qe[0]))
     tau_app = stack_empty(3)
-    if vi[k, L.VI_ROTORS] != 0:
+    if rotors_on(fl, k, vi):
         for j in range(3):
             s = 0.0
             for m in range(4):
@@ -133,7 +138,7 @@ def record(
     # the imu site (the point the outer loop and the references describe) and the centre of mass
     origin = stack_empty(3)  # of the body frame; on the stand, pivot - R c
     for j in range(3):
-        if adr[L.AD_FREE] != 0:
+        if free:
             origin[j] = qpos[k, j]
         else:
             origin[j] = vf[k, L.VF_STAND_POS + j]
@@ -188,10 +193,10 @@ def record(
             acc[k, L.AC_POS_LAST_OUT] = row
     if vi[k, L.VI_STEP] != 0 and t >= vf[k, L.VF_STEP_T] - 1e-12:
         _step_progress(k, t, q, p_site, vi, vf, acc)
-    if adr[L.AD_FREE] != 0:
+    if free:
         acc[k, L.AC_ALT_PEAK] = max(acc[k, L.AC_ALT_PEAK], abs(p_site[2] - vf[k, L.VF_Z_REF]))
         acc[k, L.AC_ALT_MIN] = min(acc[k, L.AC_ALT_MIN], p_site[2])
-    if vi[k, L.VI_GROUND] != 0:  # take-off, then the first floor contact (quad_ctrl.sim.ground)
+    if ground_on(fl, k, vi):  # take-off, then the first floor contact (quad_ctrl.sim.ground)
         low = gear_lowest_z(k, qpos, r, vf)
         if acc[k, L.AC_AIRBORNE] == 0.0:
             if low > TAKEOFF_CLEARANCE_M:
@@ -220,7 +225,7 @@ def record(
     for j in range(3):
         lr[L.LG_OMEGA + j] = qvel[k, va + j]
         lr[L.LG_POS + j] = p_com[j]
-        lr[L.LG_VEL + j] = qvel[k, j] if adr[L.AD_FREE] != 0 else 0.0
+        lr[L.LG_VEL + j] = qvel[k, j] if free else 0.0
         lr[L.LG_TAU_CMD + j] = o[KA.OUT_TORQUE + j]
         lr[L.LG_TAU + j] = tau_app[j]
         lr[L.LG_D + j] = d[j]

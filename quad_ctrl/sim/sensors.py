@@ -14,6 +14,7 @@ from quad_ctrl.controllers import rotation_kernels as R
 from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2, stack_zeros
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.actuation import mod_n
+from quad_ctrl.sim.flags import free_on
 from quad_ctrl.sim.mekf import mekf_init, mekf_update
 from quad_ctrl.sim.noise import normal
 
@@ -22,6 +23,7 @@ __all__ = ["measure", "sample_sensors"]
 
 @kernel
 def sample_sensors(
+    fl: int,
     k: int,
     qpos: np.ndarray,
     qvel: np.ndarray,
@@ -31,6 +33,8 @@ def sample_sensors(
     out: np.ndarray,
 ) -> None:
     """Raw readings of the imu site for the current state into ``out`` (SR layout).
+
+    ``fl``: the group's flags (:mod:`quad_ctrl.sim.flags`: free flight or the stand).
 
     gyro = R_sb^T omega_body, attitude q_body q_sb, position p + R r_s, velocity
     v + R (omega x r_s) (free joint; fixed on the stand).
@@ -63,7 +67,7 @@ def sample_sensors(
     h = vf[k, L.VF_H]
     lever = stack_empty(3)  # from the point whose acceleration is a_o to the site, body [m]
     a_o = stack_zeros(3)  # that point's acceleration, world [m/s^2]
-    if adr[L.AD_FREE] != 0:
+    if free_on(fl, adr):
         c0 = w[1] * sp[2] - w[2] * sp[1]
         c1 = w[2] * sp[0] - w[0] * sp[2]
         c2 = w[0] * sp[1] - w[1] * sp[0]
