@@ -36,12 +36,9 @@ import functools
 from typing import Any, NamedTuple
 
 import numpy as np
-from llvmlite import ir
 from numba import types
-from numba.core import cgutils
-from numba.extending import intrinsic
 
-from quad_ctrl.controllers.jit import kernel
+from quad_ctrl.controllers.jit import function_at, kernel
 from quad_ctrl.sim.actuation import _fail
 from quad_ctrl.sim.arrays import LoopArrays
 from quad_ctrl.sim.cbatch import mjb_step as _mjb_step_ctypes
@@ -279,38 +276,10 @@ def bare_batch(mjb_step: Any, b_ptr: int, n: int) -> None:
 # The environments' entries: the same drivers, the pointers passed as plain addresses
 
 
-def _function_at(sig: Any) -> Any:
-    """An intrinsic: the first-class function of type ``sig`` at a C address (an int).
-
-    What numba's unboxing of a :class:`CFunction` argument makes (the C pointer, no Python
-    object, no jit entry), built in compiled code: unboxing one costs ~10 us of Python per
-    call (it unpickles the signature and calls ``__wrapper_address__``), a large part of an
-    environment's control step of one vehicle.
-    """
-    fnty = types.FunctionType(sig)
-
-    @intrinsic
-    def at(typingctx: Any, address: Any) -> Any:
-        if not isinstance(address, types.Integer):
-            return None
-
-        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-            voidptr = context.get_value_type(types.voidptr)
-            f = cgutils.create_struct_proxy(fnty)(context, builder)
-            f.c_addr = builder.inttoptr(args[0], voidptr)
-            f.py_addr = ir.Constant(voidptr, None)
-            f.jit_addr = ir.Constant(voidptr, None)
-            return f._getvalue()
-
-        return fnty(address), codegen
-
-    return at
-
-
 #: a package law's first-class function from its address (``CFunction.address``)
-law_at = _function_at(LAW_SIG)
-_step_at = _function_at(_STEP_SIG)
-_mjb_step_at = _function_at(_MJB_STEP_SIG)
+law_at = function_at(LAW_SIG)
+_step_at = function_at(_STEP_SIG)
+_mjb_step_at = function_at(_MJB_STEP_SIG)
 
 
 # --------------------------------------------------------------------------------------------
