@@ -109,3 +109,15 @@ def test_the_power_table_is_exact_to_about_2_to_the_minus_106() -> None:
         i = k - F.K_MIN
         err = abs(Fraction(hi[i]) + Fraction(lo[i]) - Fraction(10) ** k) / Fraction(10) ** k
         assert err < Fraction(1, 2**105), k
+
+
+def test_a_wide_table_is_written_in_chunks_of_at_most_16_mib() -> None:
+    """2,000 columns: 335 rows a chunk (16 MiB of buffer at 25 bytes a cell), the same text."""
+    n, m = 1000, 2000
+    mat = RNG.normal(size=(n, m))
+    kind = np.full(m, F.FORMAT, dtype=np.int64)
+    chunks = list(F.format_rows(mat, kind, kind * 0 - 1, kind * 0 + 12, {}))
+    per = (16 << 20) // (F.CELL_MAX * m + 1)
+    assert per == 335 and len(chunks) == -(-n // per)
+    want = "".join(",".join(f"{x:.12g}" for x in row) + "\n" for row in mat.tolist())
+    assert b"".join(chunks) == want.encode()

@@ -45,6 +45,8 @@ _X_MIN, _X_MAX = 1e-260, 1e260
 _TIE = 1e-9
 #: the longest text of one number: "-1.2345678901234567e-308", and a separator
 CELL_MAX = 25
+#: at most this many bytes of text buffer per chunk (a table of many extra signals: fewer rows)
+_CHUNK_BYTES = 16 << 20
 
 #: char *PyOS_double_to_string(double, char, int, int, int *), pointers as 64-bit integers
 _DTOA_SIG = types.int64(types.float64, types.int32, types.int32, types.int32, types.int64)
@@ -297,7 +299,8 @@ def format_rows(
     """The CSV lines of ``mat`` (C-contiguous float64, rows x columns), in chunks of bytes.
 
     ``constants`` maps a CONSTANT column to its text. Memory: one chunk's buffer, about
-    ``rows_per_chunk * 25 * columns`` bytes, whatever the number of rows.
+    ``rows_per_chunk * 25 * columns`` bytes and at most 16 MiB (fewer rows per chunk for a wide
+    table), whatever the number of rows.
     """
     n, m = mat.shape
     texts = [constants.get(j, "").encode() for j in range(m)]
@@ -306,7 +309,7 @@ def format_rows(
     pool_at = np.stack([ends - [len(t) for t in texts], ends], axis=1).astype(np.int64)
     phi, plo = power_table()
     dtoa, free = _cpython()
-    rows = max(1, min(rows_per_chunk, n))
+    rows = max(1, min(rows_per_chunk, n, _CHUNK_BYTES // (CELL_MAX * m + 1)))
     out = np.empty(rows * (CELL_MAX * m + 1), dtype=np.uint8)
     cell = np.zeros((m, 2), dtype=np.int64)
     for r0 in range(0, n, rows):
