@@ -20,14 +20,17 @@
   estimator), mixer, rotor delay/lag/faults, disturbances and forces act as in a run;
 * the episode ends at the time limit (discount 1: truncated) or when the body rate leaves the
   scenario's envelope ``limits.omega_max`` (discount 0: terminated, like a run's
-  ``out_of_envelope``).
+  ``out_of_envelope``); a step that does both has discount 0 (the state is terminal).
+  The observation of a terminal step repeats the last reading the sensors took: the loop
+  ends the episode before it samples them (the rate that left the envelope is not read).
 
 What it refuses (ValueError, nothing changed, the environment stays usable): an action of any
 shape but the action spec's (no broadcasting of a scalar, no ``(1, 3)``), a non-numeric or
 non-finite action, and construction arguments outside their range, named with the value
 (``time_limit`` a number of seconds >= one control period, or ``inf`` for none; ``seed`` an
-int or None; the task's keywords). After ``close()`` every ``reset``/``step`` raises
-RuntimeError.
+int or None; the task's keywords, with ``max_initial_rate`` at most ``limits.omega_max /
+sqrt(3)`` and ``inertia_scale_range`` keeping the plant inertia within [1e-15, 1e10] kg m^2).
+After ``close()`` every ``reset``/``step`` raises RuntimeError.
 """
 
 from __future__ import annotations
@@ -48,6 +51,7 @@ from quad_ctrl.env_task import (
     TaskOptions,
     attitude_reward,
     check_actuation,
+    check_plant_options,
     check_scenario_argument,
     check_seed,
     check_time_limit,
@@ -289,7 +293,17 @@ class QuadEnvironment(control.Environment):
         if self._reset_next_step:  # the step only resets: the task's before_step checks otherwise
             spec = self.action_spec()
             check_action(action, spec.shape, spec.name)
-        return super().step(action)
+        ts = super().step(action)
+        # dm_control gives discount 1 on the time limit's step without asking the task; a state
+        # that is also terminal (the envelope left on that step) keeps its discount 0
+        if ts.last() and ts.discount != 0.0 and self.truncated():
+            if self._task.get_termination(self._physics) == 0.0:
+                ts = ts._replace(discount=0.0)
+        return ts
+
+    def truncated(self) -> bool:
+        """Whether the last step reached the time limit (independent of termination)."""
+        return bool(self._step_count >= self._step_limit)
 
     def close(self) -> None:
         """Free the session; later reset/step raise RuntimeError (safe to call twice)."""
@@ -311,7 +325,9 @@ def load(
         scenario: a shipped scenario name or a scenario file.
         seed: seed of the task's random state (an int), or None.
         time_limit: episode length [s], at least one control period (``inf``: no limit;
-            default: the scenario's duration).
+            default: the scenario's duration); an episode ends at the first control step whose
+            count reaches ``time_limit / period`` (dm_control's rule: a limit between two
+            control steps is rounded up to the next one).
         **task_kwargs: :class:`AttitudeTask`'s keywords (this module's): ``max_initial_angle``
             [rad], ``max_initial_rate`` [rad/s], ``inertia_scale_range`` (lo, hi) [-].
 
@@ -336,6 +352,9 @@ def load(
     buf = np.zeros(mujoco.mj_sizeModel(model), dtype=np.uint8)
     mujoco.mj_saveModel(model, None, buf)  # the compiled (MjSpec-edited) model, as MJB
     physics = QuadPhysics.from_byte_string(buf.tobytes())
+    body = QuadModel.from_model(model).body_id
+    options = TaskOptions.checked(**task_kwargs)
+    check_plant_options(options, sf.limits.omega_max, model.body_inertia[body])
     task = AttitudeTask(sc, random=seed, **task_kwargs)
     return QuadEnvironment(
         physics,

@@ -20,7 +20,7 @@ import numpy as np
 from dm_control.utils import rewards
 from numpy.typing import NDArray
 
-from quad_ctrl.resources import MAX_PHYSICS_STEPS
+from quad_ctrl.resources import MAX_PHYSICS_STEPS, MJ_MAXVAL, MJ_MINVAL
 from quad_ctrl.rotations import geodesic_angle
 
 __all__ = [
@@ -29,6 +29,7 @@ __all__ = [
     "TaskOptions",
     "attitude_reward",
     "check_number",
+    "check_plant_options",
     "check_scenario_argument",
     "check_seed",
     "check_time_limit",
@@ -90,6 +91,37 @@ class TaskOptions:
             )
         rate = check_number("max_initial_rate", kwargs.get("max_initial_rate", 1.0), unit=" rad/s")
         return cls(angle, rate, (lo, hi))
+
+
+def check_plant_options(options: TaskOptions, omega_max: float, inertia_body: Any) -> None:
+    """Refuse (ValueError) task options whose draws leave the scenario's envelope or caps.
+
+    * ``max_initial_rate``: each component is uniform in +-rate, so ``|omega0|`` reaches
+      ``sqrt(3)`` x rate; above ``omega_max / sqrt(3)`` [rad/s] a draw could start outside the
+      envelope ``limits.omega_max`` (an episode over before its first step).
+    * ``inertia_scale_range``: the plant's principal inertia ``inertia_body`` (3,) [kg m^2]
+      times either end must keep every component within the caps a scenario's plant keys
+      have: at least MuJoCo's mjMINVAL and at most its mjMAXVAL [kg m^2].
+    """
+    bound = omega_max / np.sqrt(3.0)
+    if options.max_initial_rate > bound:
+        raise ValueError(
+            f"max_initial_rate: {options.max_initial_rate!r} rad/s is over omega_max / sqrt(3) "
+            f"= {bound:.6g} rad/s (limits.omega_max = {omega_max:g} rad/s): a draw (each "
+            "component uniform in +-rate, |omega0| up to sqrt(3) x rate) could start outside "
+            "the envelope"
+        )
+    j = np.asarray(inertia_body, dtype=np.float64)
+    lo, hi = options.inertia_scale_range
+    with np.errstate(over="ignore"):
+        j_lo, j_hi = float(np.min(j)) * lo, float(np.max(j)) * hi
+    if j_lo < MJ_MINVAL or j_hi > MJ_MAXVAL:
+        raise ValueError(
+            f"inertia_scale_range: {options.inertia_scale_range!r} scales the plant inertia "
+            f"{np.array2string(j, precision=4)} kg m^2 to components from {j_lo:.4g} to "
+            f"{j_hi:.4g} kg m^2, outside the plant's caps [{MJ_MINVAL:g}, {MJ_MAXVAL:g}] kg m^2 "
+            "(MuJoCo's mjMINVAL and mjMAXVAL)"
+        )
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ the same physics, task, reward, randomisation and time limit.
 * observation: a ``Dict`` of the same sensor readings as the dm_control environment, float64:
   ``gyro`` (3) [rad/s] in +-2 ``limits.omega_max``; ``quat`` (4, w x y z) in [-1, 1];
   ``accel`` (3) [m/s^2] in +-16 g (a MEMS accelerometer's range). Readings are clipped into
-  these bounds (the gyro can only pass its bound on the step that ends the episode). Flatten
+  these bounds. Flatten
   with ``gymnasium.wrappers.FlattenObservation`` for a policy that takes one vector.
 * action: the same body torque (3) or rotor thrusts (4), normalised as Gymnasium's checker
   asks: torque in [-1, 1] per axis, a fraction of ``vehicle.torque_limit`` [N m]; rotor thrust in
@@ -17,7 +17,11 @@ the same physics, task, reward, randomisation and time limit.
   space are clipped into it; an action of another shape (a scalar, ``(1, 3)``) or a
   non-finite one raises ValueError, and the environment stays usable.
 * ``terminated``: the body rate left the envelope ``limits.omega_max`` (the dm_control
-  environment's discount 0); ``truncated``: the time limit (discount 1).
+  environment's discount 0); ``truncated``: the time limit was reached. Each is computed on its
+  own, so both are True when the envelope is left on the time limit's step (Gymnasium's
+  ``TimeLimit`` rule). The observation of a terminated step repeats the last reading the
+  sensors took (the loop ends the episode before it samples them); a learner does not
+  bootstrap from it (``terminated``: value 0).
 * seeding: ``reset(seed=s)`` seeds the task's random state with ``s``, so its episode equals
   the first episode of ``quad_ctrl.env.load(scenario, seed=s)``; ``reset()`` draws the next one.
 * ``render_mode="rgb_array"``: the track camera with the video's overlays (test stand,
@@ -110,7 +114,8 @@ class AttitudeEnv(gymnasium.Env):
 
     Args:
         scenario: a shipped scenario name or a scenario file path.
-        time_limit: episode length [s] (default: the scenario's duration).
+        time_limit: episode length [s] (default: the scenario's duration), rounded up to a
+            whole number of control periods (:func:`quad_ctrl.env.load`).
         render_mode: None or ``"rgb_array"``.
         width, height: rendered image size [px].
         **task_kwargs: passed to :class:`quad_ctrl.env.AttitudeTask` (``max_initial_angle``
@@ -216,8 +221,8 @@ class AttitudeEnv(gymnasium.Env):
             raise RuntimeError("the episode is over (or never started): call reset() first")
         u = self.physical_action(action)
         ts = self._env.step(u)
-        terminated = bool(ts.last() and ts.discount == 0.0)
-        truncated = bool(ts.last() and not terminated)
+        terminated = bool(ts.last() and ts.discount == 0.0)  # each on its own: both may hold
+        truncated = bool(ts.last() and self._env.truncated())
         self._done = terminated or truncated
         return self._obs(ts), float(ts.reward), terminated, truncated, self._info(u)
 

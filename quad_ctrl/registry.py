@@ -48,8 +48,11 @@ class Registry(Generic[T]):
 
     def add(self, name: str, obj: T, *, origin: str = "quad_ctrl") -> None:
         """Register ``obj`` under ``name`` (ValueError if the name is taken)."""
-        if not name or not name.replace("_", "").replace("-", "").isalnum():
-            raise ValueError(f"invalid {self.kind} name {name!r}")
+        plain = isinstance(name, str) and name.isascii()  # isalnum() alone admits 'x²', 'ж'
+        if not plain or not name.replace("_", "").replace("-", "").isalnum():
+            raise ValueError(
+                f"invalid {self.kind} name {name!r} (ASCII letters, digits, '_' and '-' only)"
+            )
         if name in self._items:
             raise ValueError(
                 f"{self.kind} {name!r} is already registered (by {self._origin[name]})"
@@ -70,9 +73,18 @@ class Registry(Generic[T]):
         from quad_ctrl.plugin_guard import quiet_stdout
 
         for ep in eps:
-            if ep.name in self._items:
-                continue  # a plugin may not shadow a built-in; built-ins win
             dist = ep.dist.name if ep.dist else "?"
+            if ep.name in self._items:  # a plugin may not shadow a built-in or another plugin
+                prev = self._origin[ep.name]
+                if prev == f"entry point {ep.value} ({dist})":
+                    continue  # the same entry point seen twice (a distribution on two paths)
+                taken = (
+                    f"a built-in {self.kind} (built-ins win)"
+                    if prev == "quad_ctrl"
+                    else f"already provided by {prev} (the first found wins)"
+                )
+                self._report(ep.name, ep.value, dist, f"name {ep.name!r} is {taken}")
+                continue
             try:
                 with quiet_stdout():  # a plugin printing on import cannot corrupt stdout JSON
                     obj = ep.load()
@@ -82,18 +94,22 @@ class Registry(Generic[T]):
             except (Exception, SystemExit) as exc:  # its import raised: skipped, reported once
                 self._report(ep.name, ep.value, dist, exc)
 
-    def _report(self, name: str, value: str, dist: str, exc: BaseException) -> None:
-        """Record and print (once, on stderr, escaped) a plugin that could not be loaded."""
+    def _report(self, name: str, value: str, dist: str, exc: BaseException | str) -> None:
+        """Record and print (once, on stderr, escaped) a plugin that was skipped.
+
+        ``exc``: what its import or check raised, or (a str) why its name was refused.
+        """
         import sys
 
-        error = escape_text(f"{type(exc).__name__}: {exc}")
+        clash = isinstance(exc, str)
+        error = escape_text(exc if clash else f"{type(exc).__name__}: {exc}")
         self.errors.append(
             {"name": name, "entry_point": value, "distribution": dist, "error": error}
         )
+        what = "is not registered" if clash else "failed to load and is skipped"
         print(
             f"quad-ctrl: warning: {self.kind} plugin {escape_text(name)!r} (entry point "
-            f"{escape_text(value)}, distribution {escape_text(dist)}) failed to load and is "
-            f"skipped: {error}",
+            f"{escape_text(value)}, distribution {escape_text(dist)}) {what}: {error}",
             file=sys.stderr,
         )
 

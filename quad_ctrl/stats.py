@@ -10,7 +10,13 @@ import math
 
 from scipy.stats import beta
 
-__all__ = ["clopper_pearson"]
+__all__ = ["CI95_KIND", "clopper_pearson", "success_text"]
+
+#: what ``success_ci95`` is, for the JSON outputs that carry one
+CI95_KIND = (
+    "exact two-sided 95 % Clopper-Pearson interval of the success probability "
+    "(quad_ctrl.stats.clopper_pearson)"
+)
 
 
 def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
@@ -44,3 +50,14 @@ def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
     lo = 0.0 if k == 0 else float(beta.ppf(alpha / 2.0, k, n - k + 1))
     hi = 1.0 if k == n else float(beta.ppf(1.0 - alpha / 2.0, k + 1, n - k))
     return lo, hi
+
+
+def success_text(k: int, n: int) -> str:
+    """``k/n (rate, 95 % Clopper-Pearson interval [lo, hi])``: a success count as printed.
+
+    ``n = 0`` reads ``0/0 (no runs)``. Numbers to 4 significant digits.
+    """
+    if n == 0:
+        return "0/0 (no runs)"
+    lo, hi = clopper_pearson(k, n)
+    return f"{k}/{n} ({k / n:.4g}, 95 % Clopper-Pearson interval [{lo:.4g}, {hi:.4g}])"

@@ -12,7 +12,9 @@ and step).
   [-1, 1] of ``vehicle.torque_limit`` or (B, 4) thrusts in [0, 1] of the rotors' range, clipped
   into the space; another shape or a non-finite action raises ValueError (nothing stepped).
 * task: the same draws, reward, termination and truncation as the single environment
-  (:mod:`quad_ctrl.env_task`). Vehicle k's task random state is seeded with ``seed + k`` by
+  (:mod:`quad_ctrl.env_task`): ``terminated`` and ``truncated`` each on its own (both True when
+  the envelope is left on the time limit's step), and a terminated vehicle's observation is
+  the last reading its sensors took. Vehicle k's task random state is seeded with ``seed + k`` by
   ``reset(seed=seed)`` (or with ``seed[k]`` for a list), so its episodes are those of
   ``AttitudeEnv`` reset with that seed: the observations and rewards are bitwise equal
   (tested), except the reward of a terminal step on which the loop ended the vehicle between
@@ -46,6 +48,7 @@ from quad_ctrl.env_task import (
     TaskOptions,
     attitude_reward,
     check_actuation,
+    check_plant_options,
     check_scenario_argument,
     check_time_limit,
     draw_episode,
@@ -134,6 +137,11 @@ class AttitudeVecEnv(VectorEnv):
         self.scenario = sc
         self.num_envs = n = int(num_envs)
         self._batch = AgentBatch(sc, n, nthread=int(nthread))
+        try:  # the plant's principal inertia (each vehicle's: one scenario)
+            check_plant_options(self.options, sf.limits.omega_max, self._batch.g.principal[0])
+        except ValueError:
+            self._batch.close()
+            raise
         if not self._batch.expanded and self.options.inertia_scale_range != (1.0, 1.0):
             self._batch.close()
             raise ValueError(
@@ -241,8 +249,10 @@ class AttitudeVecEnv(VectorEnv):
             self._batch.command(torque_body=u)
         self._batch.step()
         self._count[live] += 1
-        truncated = live & (self._count >= self._step_limit)  # the time limit wins (dm_control)
-        terminated = live & (self._batch.codes != L.OK) & ~truncated
+        # each on its own (Gymnasium's TimeLimit rule): both True when the envelope is left on
+        # the time limit's step
+        truncated = live & (self._count >= self._step_limit)
+        terminated = live & (self._batch.codes != L.OK)
         qpos, qvel = self._batch.component(_QPOS), self._batch.component(_QVEL)
         quat = qpos[:, self._qa : self._qa + 4]
         err = geodesic_angle(quat)

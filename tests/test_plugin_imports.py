@@ -63,6 +63,46 @@ def test_a_plugin_whose_import_raises_is_reported_and_skipped(tmp_path):
     assert (tmp_path / "o" / "summary.json").is_file()
 
 
+def _dist(site, name, entry_points):
+    dist = site / f"{name.replace('-', '_')}-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {name}\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text(entry_points)
+
+
+def test_a_plugin_named_like_a_builtin_or_another_plugin_is_reported_not_dropped(tmp_path):
+    site = tmp_path / "site"
+    site.mkdir()
+    cls = "quad_ctrl_example_plugin:QuaternionPD"
+    _dist(site, "qc-clash-a", f"[quad_ctrl.controllers]\nhinf = {cls}\nclash_dup = {cls}\n")
+    _dist(site, "qc-clash-b", f"[quad_ctrl.controllers]\nclash_dup = {cls}\n")
+    example = ROOT / "examples" / "quad_ctrl_example_plugin"
+    path = os.pathsep.join([str(site), str(example), str(ROOT)])
+    env = {**os.environ, "PYTHONPATH": path, "MUJOCO_GL": "egl"}
+    script = "from quad_ctrl.cli import main\nmain(['list', '--json'])\nmain(['list'])\n"
+    r = run_cli([sys.executable, "-c", script], env=env)
+    assert r.returncode == 0, r.stderr
+    listed = json.loads(r.stdout.splitlines()[0])
+    errors = [e for e in listed["plugin_errors"] if e["name"] in ("hinf", "clash_dup")]
+    assert len(errors) == 2, listed["plugin_errors"]
+    hinf, dup = sorted(errors, key=lambda e: e["name"] != "hinf")
+    assert hinf["distribution"] == "qc-clash-a" and hinf["entry_point"] == cls
+    assert hinf["error"] == "name 'hinf' is a built-in controller (built-ins win)"
+    # the second distribution found is refused, naming the first (which one is found first
+    # is importlib.metadata's order)
+    other = {"qc-clash-a": "qc-clash-b", "qc-clash-b": "qc-clash-a"}[dup["distribution"]]
+    assert dup["error"] == (
+        f"name 'clash_dup' is already provided by entry point {cls} ({other}) (the first found "
+        "wins)"
+    )
+    assert "clash_dup" in listed["controllers"]
+    # a warning each on stderr (once: two commands ran), and the plain list shows them
+    assert r.stderr.count("is not registered: name 'hinf' is a built-in controller") == 1
+    assert r.stderr.count("is not registered: name 'clash_dup' is already provided") == 1
+    assert "plugin_errors (skipped):" in r.stdout
+    assert f"  hinf  (entry point {cls}, qc-clash-a): name 'hinf' is a built-in" in r.stdout
+
+
 TINY = f"""
 name = "t"
 base = "{PAPER}"

@@ -84,6 +84,10 @@ def test_plugin_cannot_shadow_a_builtin(monkeypatch):
     reg = Registry("controller", entry_point_group="g")
     reg.add("hinf", object)
     assert reg.get("hinf") is object
+    # not dropped silently: reported, with the reason
+    assert [(e["name"], e["entry_point"], e["error"]) for e in reg.errors] == [
+        ("hinf", "os:getcwd", "name 'hinf' is a built-in controller (built-ins win)")
+    ]
 
 
 @pytest.mark.slow
@@ -485,7 +489,24 @@ class BuggyDisturbance(Disturbance):
         return np.zeros((tau.shape[0], 3))
 
 
+class DhatWithoutFlag(RateDamper):
+    """Returns a disturbance estimate (0.5 N m) but does not set has_observer."""
+
+    def reset(self) -> None:
+        pass
+
+    def compute(self, obs):
+        tau = -0.01 * self.params.k * obs.gyro_body
+        return Command(torque_body=tau, dhat_body=np.full(tau.shape, 0.5))
+
+
+class DhatWithFlag(DhatWithoutFlag):
+    has_observer = True
+
+
 HOSTILE_CONTROLLERS = {
+    "test_dhat_without_flag": DhatWithoutFlag,
+    "test_dhat_with_flag": DhatWithFlag,
     "test_damper": RateDamper,
     "test_compiled_damper": CompiledDamper,
     "test_two_argument_law": TwoArgumentLaw,
@@ -524,3 +545,31 @@ def test_a_disturbance_plugin_whose_code_raises_is_refused_naming_it(capfd, wher
         run_loop([(sc, "c")])
     out, err = capfd.readouterr()
     assert out == "" and "BUGGY-built" in err
+
+
+def test_a_numpy_dhat_without_has_observer_is_dropped_with_one_warning(capfd):
+    from quad_ctrl.sim import outcome
+
+    outcome._WARNED_DHAT.discard(DhatWithoutFlag)
+    capfd.readouterr()
+    for _ in range(2):  # two runs, one warning
+        r = run(_scenario("test_dhat_without_flag"), "c")
+        assert r.completed and r.dhat_body is None and r.metrics.observer_rms is None
+    err = capfd.readouterr().err
+    assert err.count("returned Command.dhat_body but does not set has_observer = True") == 1
+    assert "test_plugins.DhatWithoutFlag" in err
+    # with the flag it is logged and scored: no disturbance in this scenario, so
+    # observer_rms = sqrt(mean |0 - 0.5 (1, 1, 1)|^2) = 0.5 sqrt(3)
+    r = run(_scenario("test_dhat_with_flag"), "c")
+    assert np.all(r.dhat_body == 0.5)
+    assert r.metrics.observer_rms == pytest.approx(0.5 * np.sqrt(3.0), rel=1e-12)
+    assert "has_observer" not in capfd.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["x\u00b2", "\u0436", "a b", ""])
+def test_a_registry_name_outside_ascii_letters_digits_and_dashes_is_refused(name):
+    reg = Registry("controller")
+    with pytest.raises(ValueError, match=r"invalid controller name .* \(ASCII letters"):
+        reg.add(name, object)
+    reg.add("ok_name-2", object)  # the allowed characters
+    assert reg.get("ok_name-2") is object

@@ -12,6 +12,7 @@ from quad_ctrl import ConfigError, load_scenario
 from quad_ctrl.batch import run_many
 from quad_ctrl.cli import main
 from quad_ctrl.rotations import geodesic_angle
+from quad_ctrl.stats import clopper_pearson, success_text
 from quad_ctrl.studies.sweep.run import run_sweep
 from quad_ctrl.studies.sweep.schema import load_sweep
 
@@ -112,6 +113,7 @@ def test_sweep_is_deterministic_and_resume_equals_uninterrupted(sweep_file, tmp_
 def test_sweep_cli_outputs(sweep_file, tmp_path, capsys):
     out = tmp_path / "o"
     assert main(["sweep", str(sweep_file), "--out", str(out), "--csv"]) == 0
+    printed = capsys.readouterr().out
     t = pq.read_table(out / "runs.parquet").to_pydict()
     assert len(t["run"]) == 24 and set(t["controller"]) == {"hinf", "composite"}
     assert {
@@ -130,6 +132,12 @@ def test_sweep_cli_outputs(sweep_file, tmp_path, capsys):
         assert q["0.05"] <= q["0.5"] <= q["0.95"]
         ok = [su for su, c in zip(t["success"], t["controller"], strict=True) if c == lab]
         assert st["success_rate"] == pytest.approx(np.mean(ok))
+        # the count and its exact interval beside the rate (the rate keeps its meaning)
+        assert st["successes"] == sum(ok) and st["success_ci95"] == list(
+            clopper_pearson(sum(ok), 12)
+        )
+        assert f"{lab:<14} runs     12  success {sum(ok)}/12 (" in printed
+    assert "success: the run completed (no early termination)" in printed
     figs = {p.name for p in (out / "figures").glob("*.png")}
     assert "metrics.png" in figs and "success_vs_plant_inertia_scale.png" in figs
     # the same sweep file and seed give the same table
@@ -261,3 +269,17 @@ def test_so3_draws_are_uniform(tmp_path):
     # uniform on SO(3): the rotation angle has density (1 - cos a) / pi, mean pi/2 + 2/pi
     assert np.mean(ang) == pytest.approx(np.pi / 2 + 2 / np.pi, abs=0.03)
     assert np.mean(ang < np.pi / 2) == pytest.approx((np.pi / 2 - 1) / np.pi, abs=0.02)
+
+
+def test_success_text_gives_the_count_and_the_clopper_pearson_interval():
+    # 0 of 6: the exact upper bound is 1 - 0.025^(1/6) = 0.4593 (closed form for k = 0; the
+    # tables' value, e.g. Clopper and Pearson's chart, 0.459)
+    assert 1 - 0.025 ** (1 / 6) == pytest.approx(0.45926, abs=1e-5)
+    assert success_text(0, 6) == "0/6 (0, 95 % Clopper-Pearson interval [0, 0.4593])"
+    # 865 of 1000 (the README's paper_mc hinf line): Beta quantiles, [0.8422, 0.8856]
+    assert success_text(865, 1000) == (
+        "865/1000 (0.865, 95 % Clopper-Pearson interval [0.8422, 0.8856])"
+    )
+    # 1000 of 1000: the lower bound 0.025^(1/1000) = 0.99631 (closed form for k = n)
+    assert clopper_pearson(1000, 1000)[0] == pytest.approx(0.025 ** (1 / 1000), rel=1e-12)
+    assert success_text(0, 0) == "0/0 (no runs)"

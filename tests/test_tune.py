@@ -567,3 +567,19 @@ def test_resume_with_more_generations_extends_a_finished_tune(tmp_path):
     )
     tf.write_text(tf.read_text().replace("population = 4", "population = 5"))
     assert main(["tune", str(tf), "--out", str(tmp_path / "a"), "--resume"]) == 2  # another tune
+
+
+def test_tune_prints_each_success_share_as_a_count_with_its_interval(tmp_path, capsys):
+    from quad_ctrl.stats import success_text
+
+    tf = _small_tune(tmp_path, search="generations = 1")
+    tf.write_text(tf.read_text().replace("generations = 3\n", ""))
+    assert main(["tune", str(tf), "--out", str(tmp_path / "o")]) == 0
+    printed = capsys.readouterr().out
+    doc = json.loads((tmp_path / "o" / "tune.json").read_text())
+    for name, key in (("initial", "initial"), ("tuned", "best")):
+        for part, n in (("train", 3), ("test", 2)):
+            share = doc[key][part]["success_share"]
+            k = round(share * n)
+            assert k == pytest.approx(share * n)  # a share of n draws: a whole count
+            assert f"success {name} {part}: {success_text(k, n)}" in printed

@@ -44,6 +44,11 @@ def _cmd_list(args: argparse.Namespace) -> int:
             if key == "controllers" and CONTROLLERS.origin(n) != "quad_ctrl":
                 origin = f"  ({CONTROLLERS.origin(n)})"
             print(f"  {n}{origin}")
+    if plugin_errors:  # skipped entry points: a failed import or a name already taken
+        print("plugin_errors (skipped):")
+        for e in plugin_errors:
+            print(f"  {escape_text(e['name'])}  (entry point {escape_text(e['entry_point'])}, "
+                  f"{escape_text(e['distribution'])}): {e['error']}")  # fmt: skip
     return EXIT_OK
 
 

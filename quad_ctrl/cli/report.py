@@ -28,11 +28,11 @@ def _cmd_report(args: argparse.Namespace) -> int:
             v = verdict(c)
             failed += v != "pass" and c["acceptance_pass"] is not None
             print(f"{g['key']:<32} {lab:<12} {v}")
+    from quad_ctrl.stats import success_text
+
     for s in res.doc["sweeps"]:
         for lab, c in s["controllers"].items():
-            lo, hi = c["success_ci95"]
-            print(f"{s['key']:<32} {lab:<12} success {c['success_rate']:.3f} "
-                  f"(95 % Clopper-Pearson [{lo:.3f}, {hi:.3f}], {c['runs']} runs)")  # fmt: skip
+            print(f"{s['key']:<32} {lab:<12} success {success_text(c['successes'], c['runs'])}")
     print(f"wrote {res.out}/report.md, report.html, report.json, results.parquet "
           f"({res.groups_run} groups run, {res.groups_reused} reused, {res.sweeps_run} sweeps; "
           f"{res.doc['wall_time_s']:.1f} s)")  # fmt: skip

@@ -5,9 +5,22 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 from quad_ctrl.cli.exits import EXIT_OK
 from quad_ctrl.errors import escape_text
+
+
+def success_rule_text(rule: dict[str, Any], scenario_band: float) -> str:
+    """What a sweep's run counts as a success, in words (its ``success_rule``)."""
+    if rule["rule"] == "completed":
+        return "the run completed (no early termination)"
+    band = rule["band"]
+    which = "the sweep's band" if band is not None else "the base scenario's settling_band"
+    return (
+        f"the run completed with its final attitude error within {band or scenario_band:g} rad "
+        f"({which})"
+    )
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
@@ -38,10 +51,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             sweep, out_path, resume=args.resume, force=args.force, csv=args.csv,
             scheduler=client, max_memory=args.max_memory, worker_wait=args.worker_wait,
         )  # fmt: skip
+    from quad_ctrl.stats import success_text
+
     stats, timing = summary["controllers"], summary["timing"]
     for lab, st in stats.items():
-        rate = st["success_rate"]
-        print(f"{lab:<14} runs {st['runs']:>6}  success {rate if rate is None else f'{rate:.3f}'}")
+        success = success_text(st["successes"], st["runs"])
+        print(f"{lab:<14} runs {st['runs']:>6}  success {success}")
+    band = sweep.base.file.metrics.settling_band
+    print(f"success: {success_rule_text(summary['success_rule'], band)}")
     print(
         f"wrote {summary['folder']}/runs.parquet, summary.json and figures/ "
         f"({timing['wall_s']:.1f} s)"

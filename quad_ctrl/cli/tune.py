@@ -35,6 +35,12 @@ def _cmd_tune(args: argparse.Namespace) -> int:
                          ("tuned", res.best_train, res.best_test)):  # fmt: skip
         print(f"{name:<8} {tr.objective:>16.6g} {te.objective:>15.6g} "
               f"{tr.success_share:>14.3f} {te.success_share:>13.3f}  {tr.feasible}")  # fmt: skip
+    from quad_ctrl.stats import success_text
+
+    for name, tr, te in (("initial", res.initial_train, res.initial_test),
+                         ("tuned", res.best_train, res.best_test)):  # fmt: skip
+        for part, sc, n in (("train", tr, tf.draws.n_train), ("test", te, tf.draws.n_test)):
+            print(f"success {name} {part}: {success_text(round(sc.success_share * n), n)}")
     best = ", ".join(f"{n} = {v:.6g}" for n, v in zip(res.parameters, res.best, strict=True))
     start = " (the initial gains: no candidate scored lower)" if res.best_is_initial else ""
     print(f"objective: {what} (measured over the draws); success: share of the draws that "

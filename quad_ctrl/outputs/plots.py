@@ -135,13 +135,16 @@ def _panel_curves(
     return curves
 
 
-def _settling_band(series: dict[str, Series]) -> float | None:
-    """The runs' settling band [rad] (the first one given; all runs of a scenario share it)."""
+def _settling_bands(series: dict[str, Series]) -> list[float]:
+    """The runs' distinct settling bands [rad], in order (one for the runs of one scenario)."""
+    bands: list[float] = []
     for s in series.values():
         band = s.get("settling_band")
         if band is not None and np.size(band) and np.isfinite(np.ravel(band)[0]):
-            return float(np.ravel(band)[0])
-    return None
+            b = float(np.ravel(band)[0])
+            if b not in bands:
+                bands.append(b)
+    return bands
 
 
 def _figure(
@@ -174,7 +177,7 @@ def _figure(
     if name == "path.png":
         return figrun.path_figure(series, facts)
     title, panels = FIGURES[name]
-    band = settling_band if settling_band is not None else _settling_band(series)
+    bands = [settling_band] if settling_band is not None else _settling_bands(series)
     fig, axes = plt.subplots(
         len(panels),
         1,
@@ -192,10 +195,13 @@ def _figure(
             for lim in limits:
                 ax.axhline(lim, color="grey", lw=0.8, ls=":")
             include += list(limits)
-        if key == "att_err" and band is not None:
-            ax.axhline(band, color="tab:green", lw=1.0, ls="--", zorder=1.8,
-                       label=f"settling band {band:g} rad")  # fmt: skip
-            include.append(band)
+        if key == "att_err":
+            differ = " (the runs' bands differ)" if len(bands) > 1 else ""
+            for j, band in enumerate(bands):
+                colour = ("tab:green", "tab:olive", "tab:cyan")[j % 3]
+                ax.axhline(band, color=colour, lw=1.0, ls="--", zorder=1.8,
+                           label=f"settling band {band:g} rad{differ}")  # fmt: skip
+                include.append(band)
         bulk_ylim_with_inset(ax, [(t, y, kw) for _, t, y, kw in curves], include=include)
         ax.set_ylabel(ylabel)
         ax.grid(True, alpha=0.3)

@@ -2,14 +2,22 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from quad_ctrl.metrics import Metrics
 from quad_ctrl.sim.runner import RunResult
 
 __all__ = ["format_table", "settling_note"]
 
 
-def settling_note(m: Metrics) -> str:
-    """One line stating what the ``settle`` column measures: the event and the band used."""
+def settling_note(m: Metrics | Any) -> str:
+    """One line stating what the ``settle`` column measures: the event and the band used.
+
+    ``m``: a run's :class:`~quad_ctrl.metrics.Metrics`, or any object with its ``settling_*``
+    and ``position_settling_band`` attributes (a summary's metrics read back).
+    """
+    if m.settling_band is None:
+        return "settle: band not recorded"
     t0 = 0.0 if m.settling_event_time is None else m.settling_event_time
     event = m.settling_event or "start"
     if m.settling_band_kind == "fraction_of_step" and m.settling_band_fraction is not None:
@@ -25,16 +33,19 @@ def settling_note(m: Metrics) -> str:
 def format_table(results: dict[str, RunResult]) -> str:
     """A short comparison table of the runs (text), headed by the settling choice."""
     head = (
-        f"{'controller':<14}{'termination':<22}{'IAE':>9}{'peak':>9}{'settle':>9}"
+        f"{'controller':<14}{'termination':<22}{'IAE':>10}{'peak':>10}{'settle':>9}"
         f"{'final':>10}{'peak_u':>9}"
     )
-    rows = [head, f"{'':<14}{'':<22}{'[rad s]':>9}{'[rad]':>9}{'[s]':>9}{'[rad]':>10}{'[N m]':>9}"]
+    rows = [
+        head,
+        f"{'':<14}{'':<22}{'[rad s]':>10}{'[rad]':>10}{'[s]':>9}{'[rad]':>10}{'[N m]':>9}",
+    ]
     notes: list[str] = []
     for label, r in results.items():
         m = r.metrics
         st = "-" if m.settling_time is None else f"{m.settling_time:.3f}"
         rows.append(
-            f"{label:<14}{r.termination:<22}{m.iae:>9.4f}{m.peak_error:>9.4f}{st:>9}"
+            f"{label:<14}{r.termination:<22}{m.iae:>10.4g}{m.peak_error:>10.4g}{st:>9}"
             f"{m.final_error:>10.2e}{m.peak_torque:>9.3f}"
         )
         note = settling_note(m)

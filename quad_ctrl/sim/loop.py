@@ -36,6 +36,7 @@ from quad_ctrl.sim.outcome import (
     command_into,
     ended_before_start,
     group_outcome,
+    warn_unlogged_dhat,
 )
 from quad_ctrl.sim.prestart import failed_before_start
 from quad_ctrl.sim.setup import Member, initial_state, law_bytes, member, structure
@@ -169,6 +170,8 @@ class _Group(Group):
             if not isinstance(cmd, Command):
                 raise TypeError(f"compute returned {type(cmd).__name__}, not a Command")
             command_into(cmd, self.out[k0:k1], n, self.extra)
+            if cmd.dhat_body is not None and not self.has_observer:
+                warn_unlogged_dhat(type(ctrl))  # dropped: no observer columns (once a class)
         except (Exception, SystemExit) as exc:  # a plugin's bug ends its run, named
             raise PluginCallError(f"in compute(): {error_text(exc)}") from exc
 

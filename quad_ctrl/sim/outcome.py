@@ -26,6 +26,7 @@ __all__ = [
     "ended_before_start",
     "group_outcome",
     "metrics_from_acc",
+    "warn_unlogged_dhat",
 ]
 
 F64 = NDArray[np.float64]
@@ -117,6 +118,32 @@ def ended_before_start(m: Any, termination: str, message: str) -> Outcome:
         controller_inertia=None,
         has_observer=bool(spec.cls.has_observer),
         rotors=sf.vehicle.actuation == "rotors",
+    )
+
+
+#: controller classes already warned about an unlogged ``dhat_body`` (once per process)
+_WARNED_DHAT: set[type] = set()
+
+
+def warn_unlogged_dhat(cls: type) -> None:
+    """Warn once per class (stderr): its compute returned ``dhat_body`` without ``has_observer``.
+
+    A class that does not set ``has_observer = True`` has no observer columns: its estimate is
+    neither logged nor scored (``observer_rms``), so it is dropped, and the user is told.
+    """
+    if cls in _WARNED_DHAT:
+        return
+    _WARNED_DHAT.add(cls)
+    import sys
+
+    from quad_ctrl.errors import escape_text
+
+    print(
+        f"quad-ctrl: warning: controller {escape_text(cls.__module__)}."
+        f"{escape_text(cls.__qualname__)} returned Command.dhat_body but does not set "
+        "has_observer = True: the estimate is not logged or scored (observer_rms); set the "
+        "class attribute to log it",
+        file=sys.stderr,
     )
 
 

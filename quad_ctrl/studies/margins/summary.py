@@ -26,8 +26,8 @@ def margin_lines(m: dict[str, Any]) -> list[str]:
         lines.append(
             f"  {ax}: gain margin {_f(a['gain_margin_db'], '.3g')} dB, phase margin "
             f"{_f(a['phase_margin_deg'], '.3g')} deg at {_f(a['crossover_hz'], '.3g')} Hz, delay "
-            f"margin {_f(a['delay_margin_s'], '.3g')} s, Ms {_f(a['sensitivity_peak'], '.3g')}, "
-            f"Mt {_f(a['complementary_sensitivity_peak'], '.3g')}, bandwidth (-3 dB of T) "
+            f"margin {_f(a['delay_margin_s'], '.3g')} s, Ms {_f(a['sensitivity_peak'], '.4g')}, "
+            f"Mt {_f(a['complementary_sensitivity_peak'], '.4g')}, bandwidth (-3 dB of T) "
             f"{_f(a['bandwidth_hz'], '.3g')} Hz"
         )
     d = m.get("disk_margin") or {}

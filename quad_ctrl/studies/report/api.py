@@ -120,7 +120,9 @@ def report(
         suite_or_path: a :class:`~quad_ctrl.studies.report.schema.Suite` or a suite file.
         out: the folder (default ``runs/reports/<name>/``).
         resume: reuse every finished group whose identity (scenario, vehicle, labels, version)
-            matches, and every finished sweep chunk; redo the rest.
+            matches and whose files are as the folder's manifest records them (a missing one:
+            the group is run again; a changed one: OutputError), and every finished sweep
+            chunk; redo the rest.
         force: write into a folder holding other files (they stay untouched).
         scheduler: a Dask client for the sweeps (runs and margins run here).
         max_memory: ``--max-memory`` [bytes].
@@ -166,7 +168,7 @@ def report(
                 ran += 1
             else:
                 reused += 1
-            cells = cell_rows(suite, g, rec, rel)
+            cells = cell_rows(suite, g, rec, rel, root=str(od.path))
             rows += cells
             figs = [f for f in rec["summary"]["files"] if f.endswith(".png")]
             cdoc = {}

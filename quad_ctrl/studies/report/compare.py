@@ -14,10 +14,17 @@ from pathlib import Path
 from typing import Any
 
 from quad_ctrl.errors import ConfigError, escape_text
-from quad_ctrl.studies.report.render import SHOWN_METRICS, _md_table, fmt, verdict
+from quad_ctrl.studies.report.render import (
+    BLANKS_NOTE,
+    SHOWN_METRICS,
+    _md_table,
+    metric_cells,
+    settling_column,
+    verdict,
+)
 from quad_ctrl.studies.report.tables import run_row
 
-__all__ = ["COMPARE_FILES", "compare_runs"]
+__all__ = ["COMPARE_FILES", "compare_runs", "table", "table_notes"]
 
 #: the files of a comparison folder (besides the overlaid run figures)
 COMPARE_FILES = ("compare.md", "compare.json")
@@ -38,6 +45,18 @@ def _margins(run_dir: Path) -> dict[str, Any]:
         return ctrl if isinstance(ctrl, dict) else {}
     except (OSError, ValueError):
         return {}
+
+
+def _check_schema(run_dir: Path, summary: dict[str, Any]) -> None:
+    """Refuse (ConfigError) a summary.json of a schema version this quad-ctrl does not know."""
+    from quad_ctrl.outputs.summary import SCHEMA_VERSION
+
+    v = summary.get("schema_version")
+    if isinstance(v, bool) or not isinstance(v, int) or not 1 <= v <= SCHEMA_VERSION:
+        raise ConfigError(
+            f"{escape_text(run_dir)}/summary.json: schema_version = {escape_text(repr(v))[:40]} "
+            f"is not one this quad-ctrl reads (1-{SCHEMA_VERSION}); not compared"
+        )
 
 
 def _merged_facts(facts: list[Any]) -> Any:
@@ -76,6 +95,7 @@ def compare_runs(
     folder_facts: list[Any] = []
     for name, d in zip(names, dirs, strict=True):
         series, summary = load_run_dir(d)  # regular files inside the folder only, checked
+        _check_schema(d, summary)
         folder_facts.append(facts_from_summary(summary))
         margins = _margins(d)
         scen = summary.get("scenario", {}).get("parsed", {}).get("name")
@@ -86,7 +106,7 @@ def compare_runs(
             key = f"{name}/{lab}"
             series_all[key] = series[lab]
             try:
-                row = run_row(summary, lab, margins.get(lab), None)
+                row = run_row(summary, lab, margins.get(lab), None, source=f"{d}/summary.json")
             except (KeyError, TypeError, AttributeError) as exc:
                 raise ConfigError(
                     f"{escape_text(d)}/summary.json: runs.{escape_text(lab)} is not a run "
@@ -99,6 +119,13 @@ def compare_runs(
         notes.append(
             "the folders hold different scenarios ("
             + ", ".join(sorted({_scenario_cell(*s) for s in scenarios}))
+            + "): the rows compare different tasks"
+        )
+    bands = sorted({r["settling_definition"] for r in runs})
+    if len(bands) > 1:
+        notes.append(
+            "the runs' settling times use different bands or events ("
+            + "; ".join(bands)
             + "): the rows compare different tasks"
         )
     doc = {"schema_version": 1, "runs": runs, "notes": notes, "folders": [str(d) for d in dirs]}
@@ -117,14 +144,23 @@ def compare_runs(
 
 
 def table(doc: dict[str, Any]) -> tuple[list[str], list[list[str]]]:
-    """The comparison table: a row per run, the report's measured columns."""
+    """The comparison table: a row per run, the report's measured columns.
+
+    Each settling time is tagged with its definition's number (:func:`table_notes`).
+    """
     head = ["run", "scenario", "law", "result", *(t for _, t in SHOWN_METRICS), "termination"]
+    settle, _ = settling_column(doc["runs"])
     rows = [
         [r["run"], _scenario_cell(r["scenario"], r.get("overrides", ())), r["law"], verdict(r),
-         *(fmt(r[m]) for m, _ in SHOWN_METRICS), r["termination"]]
-        for r in doc["runs"]
+         *metric_cells(r, st), r["termination"]]
+        for r, st in zip(doc["runs"], settle, strict=True)
     ]  # fmt: skip
     return head, rows
+
+
+def table_notes(doc: dict[str, Any]) -> list[str]:
+    """The lines under the table: each settling definition, then what ``-`` and ``nan`` mean."""
+    return [*settling_column(doc["runs"], differ_line=False)[1], BLANKS_NOTE]
 
 
 def _scenario_cell(name: Any, overrides: Any) -> str:
@@ -138,5 +174,6 @@ def _markdown(doc: dict[str, Any]) -> str:
     out += [f"Note: {n}." for n in doc["notes"]] + ([""] if doc["notes"] else [])
     out += ["Measured on each run (its folder's summary.json):", ""]
     out += [*_md_table(*table(doc)), ""]
+    out += [*(f"- {n}" for n in table_notes(doc)), ""]
     out += [f"![{f}]({f})" for f in doc["figures"]]
     return "\n".join(out).rstrip() + "\n"

@@ -6,7 +6,9 @@ figures and ``summary.json`` go through the run command's writers, and the margi
 controller through :func:`quad_ctrl.studies.margins.engine_margins` into ``margins.json``,
 ``bode.png`` and ``nyquist.png``. A finished group folder is the resume checkpoint: its
 ``summary.json`` carries the group's identity (``report_group``), and ``--resume`` reads a
-folder whose identity matches instead of running it again.
+folder whose identity matches instead of running it again, if every file it lists is as the
+folder's manifest records it (size and sha256): a missing file reruns the group, a changed one
+is refused (exit 2, naming it).
 """
 
 from __future__ import annotations
@@ -36,6 +38,10 @@ def finished_group(
         summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
+    files = summary.get("files") if isinstance(summary, dict) else None
+    names = [f for f in files if isinstance(f, str)] if isinstance(files, list) else []
+    if not _intact(folder, list(dict.fromkeys(["summary.json", *names]))):
+        return None
     tag = summary.get("report_group") if isinstance(summary, dict) else None
     if not isinstance(tag, dict) or tag.get("identity") != group.identity():
         return None
@@ -50,6 +56,48 @@ def finished_group(
     if set(summary.get("runs", {})) != set(group.labels):
         return None
     return {"summary": summary, "margins": margins.get("controllers", {})}
+
+
+def _intact(folder: Path, names: list[str]) -> bool:
+    """Whether every file of a finished group is as quad-ctrl wrote it (the folder's manifest).
+
+    A file listed without its size and sha256, or missing, makes the group unfinished (it is
+    run again: quad-ctrl rewrites its own files). The manifest unreadable or missing: the same.
+
+    Raises:
+        OutputError: a file changed since quad-ctrl wrote it (its size or sha256 differs from
+            the manifest): the user's data now, never reused or overwritten (as ``sweep
+            --resume`` treats an edited chunk).
+    """
+    from quad_ctrl.errors import OutputError, escape_text
+    from quad_ctrl.outputs.fileio import _hash_file
+    from quad_ctrl.outputs.manifest import MANIFEST
+
+    try:
+        entries = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))["files"]
+        if not isinstance(entries, dict):
+            return False
+    except (OSError, ValueError, KeyError, TypeError):
+        return False
+    changed = []
+    for name in names:
+        entry = entries.get(name)
+        target = folder / name
+        if not isinstance(entry, dict) or "sha256" not in entry:
+            return False
+        if not target.is_file() or target.is_symlink():
+            return False  # gone: run the group again
+        if _hash_file(target) != (entry.get("size"), entry["sha256"]):
+            changed.append(name)
+    if changed:
+        shown = ", ".join(escape_text(n) for n in changed[:3])
+        it = "it" if len(changed) == 1 else "them"
+        raise OutputError(
+            f"{escape_text(folder)}: --resume: {shown} changed since quad-ctrl wrote {it} "
+            f"(sha256 differs from the manifest); quad-ctrl never reuses or overwrites {it}: "
+            "move it away or choose another --out"
+        )
+    return True
 
 
 def _margins(group: Group) -> dict[str, dict[str, Any]]:

@@ -14,7 +14,17 @@ from typing import Any
 
 from quad_ctrl.studies.margins import AXES
 
-__all__ = ["cell_text", "fmt", "html_text", "markdown_text", "matrix_rows", "verdict"]
+__all__ = [
+    "BLANKS_NOTE",
+    "cell_text",
+    "fmt",
+    "html_text",
+    "markdown_text",
+    "matrix_rows",
+    "metric_cells",
+    "settling_column",
+    "verdict",
+]
 
 #: the metrics the per-group table shows (all are in results.parquet)
 SHOWN_METRICS = (
@@ -37,6 +47,39 @@ def fmt(v: Any, spec: str = ".3g") -> str:
             return "<1e-4"
         return format(v, spec)
     return str(v)
+
+
+#: what a table's ``-`` and ``nan`` mean, under every table of runs
+BLANKS_NOTE = (
+    "-: no value (settling time: not settled within the run; overshoot and rise time: no "
+    "step; otherwise not recorded); nan: the summary.json holds a non-finite number; "
+    "overshoot [-]: progress along the step axis beyond 1 (README, metrics)"
+)
+
+
+def settling_column(
+    cells: list[dict[str, Any]], *, differ_line: bool = True
+) -> tuple[list[str], list[str]]:
+    """Each cell's settling time tagged with its definition, and the definitions' lines.
+
+    A settling time reads ``4.62 (1)``; line ``(1)`` says the event and band it is measured
+    from (:func:`quad_ctrl.studies.report.tables.settling_definition`), one line per distinct
+    definition; with more than one (and ``differ_line``), a line says the rows measure
+    different tasks.
+    """
+    defs: list[str] = []
+    shown = []
+    for c in cells:
+        d = c.get("settling_definition") or "not recorded"
+        if d not in defs:
+            defs.append(d)
+        shown.append(f"{fmt(c['settling_time'])} ({defs.index(d) + 1})")
+    lines = [f"settling time ({i + 1}): {d}" for i, d in enumerate(defs)]
+    if len(defs) > 1 and differ_line:
+        lines.append(
+            "the settling times use different bands or events: the rows compare different tasks"
+        )
+    return shown, lines
 
 
 def verdict(cell: dict[str, Any]) -> str:
@@ -76,15 +119,22 @@ def _md_table(head: list[str], rows: list[list[str]]) -> list[str]:
     return out
 
 
-def _group_tables(g: dict[str, Any]) -> list[tuple[str, list[str], list[list[str]]]]:
-    """(title, head, rows) of a group: results, then margins if any cell was linearised."""
+def metric_cells(c: dict[str, Any], settling: str) -> list[str]:
+    """A run's :data:`SHOWN_METRICS` as table cells (``settling``: its tagged settling time)."""
+    return [settling if m == "settling_time" else fmt(c[m]) for m, _ in SHOWN_METRICS]
+
+
+def _group_tables(
+    g: dict[str, Any],
+) -> list[tuple[str, list[str], list[list[str]], list[str]]]:
+    """(title, head, rows, notes) of a group: results, then margins if any was linearised."""
     head = ["controller", "result", "headline", *(t for _, t in SHOWN_METRICS), "termination"]
     rows = []
-    for lab, c in g["cells"].items():
+    settle, notes = settling_column(list(g["cells"].values()))
+    for (lab, c), st in zip(g["cells"].items(), settle, strict=True):
         hl = f"{c['headline']} {fmt(c['headline_value'])}"
-        rows.append([lab, verdict(c), hl, *(fmt(c[m]) for m, _ in SHOWN_METRICS),
-                     c["termination"]])  # fmt: skip
-    out = [("Runs (measured)", head, rows)]
+        rows.append([lab, verdict(c), hl, *metric_cells(c, st), c["termination"]])
+    out = [("Runs (measured)", head, rows, [*notes, BLANKS_NOTE])]
     if any(c["linearised"] for c in g["cells"].values()):
         mh = ["controller", "axis", "gain margins down / up [dB]", "phase margin [deg]",
               "crossover [Hz]",
@@ -100,14 +150,14 @@ def _group_tables(g: dict[str, Any]) -> list[tuple[str, list[str], list[list[str
                 mrows.append([lab, ax, gm,
                               fmt(c[f"phase_margin_deg_{ax}"]), fmt(c[f"crossover_hz_{ax}"]),
                               fmt(None if dm is None else 1e3 * dm),
-                              fmt(c[f"sensitivity_peak_{ax}"]),
-                              fmt(c[f"complementary_sensitivity_peak_{ax}"]),
+                              fmt(c[f"sensitivity_peak_{ax}"], ".4g"),
+                              fmt(c[f"complementary_sensitivity_peak_{ax}"], ".4g"),
                               fmt(c[f"bandwidth_hz_{ax}"])])  # fmt: skip
             if c["disk_margin_alpha"] is not None:
                 dg = c["disk_gain_margin_db"]
                 mrows.append([lab, "all (MIMO disk)", "-" if dg is None else f"+/- {fmt(dg)}",
                               fmt(c["disk_phase_margin_deg"]), "", "", "", "", ""])  # fmt: skip
-        out.append((g["margins_title"], mh, mrows))
+        out.append((g["margins_title"], mh, mrows, []))
     return out
 
 
@@ -145,8 +195,9 @@ def markdown_text(doc: dict[str, Any]) -> str:
         out += [*_md_table(*matrix_rows(doc)), ""]
     for g in doc["groups"]:
         out += [f"## `{g['scenario']}` on {g['vehicle']}", "", f"Files: `{g['run_dir']}/`", ""]
-        for title, head, rows in _group_tables(g):
+        for title, head, rows, notes in _group_tables(g):
             out += [f"{title}:", "", *_md_table(head, rows), ""]
+            out += [*(f"- {n}" for n in notes), *([""] if notes else [])]
         out += [f"![{f}]({g['run_dir']}/{f})" for f in g["figures"]] + [""]
     for s in doc["sweeps"]:
         out += [f"## Sweep `{s['sweep']}` on {s['vehicle']}", "", f"Files: `{s['folder']}/`", ""]
@@ -193,8 +244,9 @@ def html_text(doc: dict[str, Any], folder: Path) -> str:
     for g in doc["groups"]:
         out.append(f"<h2>{e(g['scenario'])} on {e(g['vehicle'])}</h2>")
         out.append(f"<p>Files: <code>{e(g['run_dir'])}/</code></p>")
-        for title, head, rows in _group_tables(g):
+        for title, head, rows, notes in _group_tables(g):
             out += [f"<h3>{e(title)}</h3>", _html_table(head, rows)]
+            out += [f"<p>{e(n)}</p>" for n in notes]
         out += [_img(folder, f"{g['run_dir']}/{f}") for f in g["figures"]]
     for s in doc["sweeps"]:
         out.append(f"<h2>Sweep {e(s['sweep'])} on {e(s['vehicle'])}</h2>")

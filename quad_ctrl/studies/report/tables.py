@@ -22,6 +22,7 @@ __all__ = [
     "gain_margin_sides",
     "headline",
     "run_row",
+    "settling_definition",
     "sweep_block",
 ]
 
@@ -37,6 +38,46 @@ MARGIN_COLUMNS = (
     "engine_hinf_norm",
     "engine_hinf_freq_hz",
 )
+
+
+#: metrics whose value is a word (the settling definition), not a number
+WORD_METRICS = ("settling_band_kind", "settling_event")
+
+
+def _metric(v: Any, source: str, lab: str, name: str) -> float | str | None:
+    """A metric read back from ``source`` (a summary.json): a number (NaN kept), a word, None.
+
+    Raises:
+        ConfigError: any other value (an edited file), naming the file, key and value.
+    """
+    if v is None:
+        return None
+    if name in WORD_METRICS and isinstance(v, str):
+        return v
+    if isinstance(v, int | float) and not isinstance(v, bool):
+        return float(v)
+    from quad_ctrl.errors import ConfigError, escape_text
+
+    what = "a word or null" if name in WORD_METRICS else "a number or null"
+    raise ConfigError(
+        f"{escape_text(source)}: runs.{escape_text(lab)}.metrics.{name} = "
+        f"{escape_text(repr(v))[:80]} is not {what} (the file was edited?); not read"
+    )
+
+
+def settling_definition(metrics: dict[str, Any]) -> str:
+    """What a run's settling time measures (event and band), as ``run`` prints it.
+
+    ``metrics``: the run's metrics (its summary's ``metrics`` or a row of them).
+    """
+    import types
+
+    from quad_ctrl.outputs.table import settling_note
+
+    keys = ("settling_band", "settling_band_kind", "settling_band_fraction",
+            "settling_event", "settling_event_time", "position_settling_band")  # fmt: skip
+    ns = types.SimpleNamespace(**{k: metrics.get(k) for k in keys})
+    return settling_note(ns).removeprefix("settle: ")
 
 
 def _num(v: Any) -> float | None:
@@ -75,10 +116,29 @@ def headline(
 
 
 def run_row(
-    summary: dict[str, Any], lab: str, margins: dict[str, Any] | None, chosen: str | None
+    summary: dict[str, Any],
+    lab: str,
+    margins: dict[str, Any] | None,
+    chosen: str | None,
+    *,
+    source: str = "summary.json",
 ) -> dict[str, Any]:
-    """The row of run ``lab`` of a run folder's ``summary.json`` (and its margins block)."""
+    """The row of run ``lab`` of a run folder's ``summary.json`` (and its margins block).
+
+    ``source``: that file's path, for messages. A metric that is not a number (NaN kept: it
+    prints ``nan``) or null, or a termination quad-ctrl does not have, is refused (ConfigError
+    naming the file, key and value).
+    """
+    from quad_ctrl.errors import ConfigError, escape_text
+    from quad_ctrl.sim.outcome import TERMINATIONS
+
     run = summary["runs"][lab]
+    if run["termination"] not in TERMINATIONS.values():
+        raise ConfigError(
+            f"{escape_text(source)}: runs.{escape_text(lab)}.termination = "
+            f"{escape_text(repr(run['termination']))[:80]} is not a termination quad-ctrl "
+            f"has ({', '.join(sorted(TERMINATIONS.values()))}); not read"
+        )
     acc = summary.get("acceptance", {}).get(lab, {})
     failed = [k for k, c in acc.items() if not c["pass"]]
     name, value = headline(chosen, acc, run["metrics"])
@@ -95,8 +155,8 @@ def run_row(
         "headline_value": value,
     }
     for m in METRIC_COLUMNS:
-        v = run["metrics"].get(m)
-        row[m] = v if isinstance(v, str) or v is None else _num(v)
+        row[m] = _metric(run["metrics"].get(m), source, lab, m)
+    row["settling_definition"] = settling_definition(row)
     mb = margins
     row["linearised"] = bool(mb and mb.get("linearised"))
     for col in MARGIN_COLUMNS:
@@ -116,8 +176,13 @@ def run_row(
     return row
 
 
-def cell_rows(suite: Suite, group: Group, rec: dict[str, Any], run_dir: str) -> list[dict]:
-    """One row per controller of a finished group (the columns: README "report")."""
+def cell_rows(
+    suite: Suite, group: Group, rec: dict[str, Any], run_dir: str, *, root: str = ""
+) -> list[dict]:
+    """One row per controller of a finished group (the columns: README "report").
+
+    ``root``: the report folder, for messages (``run_dir`` is relative to it).
+    """
     summary, margins = rec["summary"], rec["margins"]
     rows = []
     for lab in group.labels:
@@ -128,7 +193,9 @@ def cell_rows(suite: Suite, group: Group, rec: dict[str, Any], run_dir: str) -> 
             "scenario_source": summary["scenario"]["source"],
             "vehicle": group.vehicle,
         }
-        row.update(run_row(summary, lab, mb, suite.file.headline.get(group.scenario.name)))
+        chosen = suite.file.headline.get(group.scenario.name)
+        source = f"{root}/{run_dir}/summary.json" if root else f"{run_dir}/summary.json"
+        row.update(run_row(summary, lab, mb, chosen, source=source))
         row["run_dir"] = run_dir
         row["summary_json"] = f"{run_dir}/summary.json"
         row["csv"] = f"{run_dir}/{summary['runs'][lab]['csv']}"
@@ -139,20 +206,19 @@ def cell_rows(suite: Suite, group: Group, rec: dict[str, Any], run_dir: str) -> 
 
 def sweep_block(summary: dict[str, Any], folder: str) -> dict[str, Any]:
     """Per controller: runs, successes and the success rate's 95 % Clopper-Pearson interval."""
-    from quad_ctrl.stats import clopper_pearson
+    from quad_ctrl.stats import CI95_KIND, clopper_pearson
 
     out = {}
     for lab, st in summary["controllers"].items():
         n, rate = st["runs"], st["success_rate"]
-        k = round(rate * n) if rate is not None else 0
+        k = st.get("successes", round(rate * n) if rate is not None else 0)  # older summaries
         lo, hi = clopper_pearson(k, n) if n else (None, None)
         out[lab] = {
             "runs": n,
             "successes": k,
             "success_rate": rate,
             "success_ci95": [lo, hi],
-            "success_ci95_kind": "exact two-sided 95 % Clopper-Pearson interval of the success "
-            "probability (quad_ctrl.stats.clopper_pearson)",
+            "success_ci95_kind": CI95_KIND,
         }
     return {
         "folder": folder,

@@ -156,6 +156,7 @@ def figures(out_dir: Path, sweep: Sweep) -> list[str]:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     from quad_ctrl.outputs import figstyle
     from quad_ctrl.outputs.figkeys import slug
@@ -204,6 +205,7 @@ def figures(out_dir: Path, sweep: Sweep) -> list[str]:
                       linewidth=style["linewidth"], zorder=style["zorder"])  # fmt: skip
         ax.set_xlabel(f"{m} [{unit}]")
         ax.set_ylabel("runs [-]")
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # counts: whole-number ticks
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2))  # below the axes
     fig.suptitle(f"{sweep.file.name}: metric distributions (bins shared by the controllers)")

@@ -33,6 +33,7 @@ def collect(sweep: Sweep, out: Any, *, csv: bool) -> tuple[list[str], dict[str, 
         OutputError: a chunk is missing or damaged (``--resume`` redoes it).
     """
     from quad_ctrl.outputs import OutputDir
+    from quad_ctrl.stats import CI95_KIND, clopper_pearson
 
     if not isinstance(out, OutputDir):
         with OutputDir(out, resume=True, command="sweep") as od:
@@ -104,6 +105,10 @@ def collect(sweep: Sweep, out: Any, *, csv: bool) -> tuple[list[str], dict[str, 
             "valid_runs": valid.get(lab, 0),
             "first_invalid": first_invalid.get(lab),
             "success_rate": float(np.mean(s)) if s else None,
+            "successes": int(sum(s)),
+            "success_ci95": list(clopper_pearson(int(sum(s)), len(s))) if s else None,
+            "success_ci95_kind": CI95_KIND,
+            "quantile_method": "linear interpolation between order statistics (numpy's default)",
             "quantiles": {
                 m: {str(q): float(np.quantile(v, q)) for q in (0.05, 0.25, 0.5, 0.75, 0.95)}
                 for m, v in stats.get(lab, {}).items()
