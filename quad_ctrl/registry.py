@@ -46,16 +46,21 @@ class Registry(Generic[T]):
 
         return deco
 
-    def add(self, name: str, obj: T, *, origin: str = "quad_ctrl") -> None:
-        """Register ``obj`` under ``name`` (ValueError if the name is taken)."""
+    def add(self, name: str, obj: T, *, origin: str = "quad_ctrl", replace: bool = False) -> None:
+        """Register ``obj`` under ``name`` (ValueError if the name is taken).
+
+        ``replace``: a name this ``origin`` registered before is registered again (a notebook
+        cell run twice); a name another origin holds, a built-in's above all, is still refused.
+        """
         plain = isinstance(name, str) and name.isascii()  # isalnum() alone admits 'x²', 'ж'
         if not plain or not name.replace("_", "").replace("-", "").isalnum():
             raise ValueError(
                 f"invalid {self.kind} name {name!r} (ASCII letters, digits, '_' and '-' only)"
             )
-        if name in self._items:
+        if name in self._items and not (replace and self._origin[name] == origin):
+            hint = "" if replace else "; add(..., replace=True) registers it again from its origin"
             raise ValueError(
-                f"{self.kind} {name!r} is already registered (by {self._origin[name]})"
+                f"{self.kind} {name!r} is already registered (by {self._origin[name]}){hint}"
             )
         self._items[name] = obj
         self._origin[name] = origin

@@ -154,3 +154,21 @@ def test_unknown_controller_lists_valid_names():
 def test_duplicate_registration_is_refused():
     with pytest.raises(ValueError, match="already registered"):
         CONTROLLERS.add("hinf", HinfController)
+
+
+def test_a_name_is_registered_again_only_from_its_own_origin_with_replace():
+    """A notebook cell run twice re-registers its class; a built-in cannot be replaced."""
+    from quad_ctrl.registry import Registry
+
+    reg = Registry("controller")
+    reg.add("hinf", HinfController)  # a built-in (origin quad_ctrl)
+    reg.add("mine", HinfController, origin="my_script")
+    with pytest.raises(ValueError, match="replace=True"):
+        reg.add("mine", CompositeController, origin="my_script")
+    reg.add("mine", CompositeController, origin="my_script", replace=True)
+    assert reg.get("mine") is CompositeController
+    with pytest.raises(ValueError, match="already registered"):
+        reg.add("mine", HinfController, origin="another_script", replace=True)
+    with pytest.raises(ValueError, match="already registered"):
+        reg.add("hinf", CompositeController, origin="my_script", replace=True)
+    assert reg.get("hinf") is HinfController

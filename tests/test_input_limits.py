@@ -347,3 +347,36 @@ def test_env_load_refuses_bad_ranges_at_construction():
             env.load("paper", inertia_scale_range=bad)
     with pytest.raises(ValueError, match="max_initial_rate"):
         env.load("paper", max_initial_rate=float("nan"))
+
+
+@pytest.mark.parametrize("command", ["plot", "compare"])
+def test_plot_and_compare_of_a_sweep_folder_say_it_is_a_sweep_folder(tmp_path, capsys, command):
+    """A sweep's summary.json has no ``runs``: named as a sweep folder, not a bare KeyError."""
+    d = tmp_path / "sw"
+    d.mkdir()
+    (d / "summary.json").write_text(json.dumps({"sweep": {"source": "s.toml"}, "runs_total": 4}))
+    if command == "compare":  # beside a second sweep folder
+        (tmp_path / "sw2").mkdir()
+        (tmp_path / "sw2" / "summary.json").write_text((d / "summary.json").read_text())
+    args = [command, str(d)] + ([str(tmp_path / "sw2")] if command == "compare" else [])
+    assert main([*args, "--out", str(tmp_path / "figs")]) == 2
+    err = capsys.readouterr().err
+    assert "a sweep folder" in err and "not a run folder" in err and "Traceback" not in err
+    assert not (tmp_path / "figs").exists()
+
+
+def test_a_duration_of_part_periods_is_noted_with_the_time_the_run_covers(capsys):
+    """1.0 s at a 3 ms control period runs 333 periods, 0.999 s: said, not silent."""
+    from quad_ctrl.scenario import load_scenario
+
+    assert load_scenario(PAPER, overrides=["duration=1.0"]).duration_note() is None  # 1 ms
+
+    odd = load_scenario(PAPER, overrides=["control.period=0.003", "duration=1.0"])
+    assert odd.n_steps == 999
+    assert odd.duration_note() == (
+        "duration = 1 s is not a whole number of control periods (control.period = 0.003 s): "
+        "the run covers 0.999 s (333 periods)"
+    )
+    assert main(["validate", str(PAPER), "--set", "control.period=0.003", "--set",
+                 "duration=1.0"]) == 0  # fmt: skip
+    assert "the run covers 0.999 s" in capsys.readouterr().err

@@ -31,11 +31,17 @@ def _target_file(option: str, value: str, suffixes: tuple[str, ...]) -> Path:
 def print_vehicle_notes(sc: object) -> None:
     """The vehicle's warnings, rotor layout as read (a file not shipped) and drag notice.
 
-    Also warns when a position reference starts away from ``initial.position``
+    Also notes a duration that is not a whole number of control periods
+    (:meth:`~quad_ctrl.scenario.Scenario.duration_note`), and warns when a position reference
+    starts away from ``initial.position``
     (:func:`quad_ctrl.sim.initial.start_warning`).
     """
     if getattr(sc, "file", None) is not None:
         from quad_ctrl.sim.initial import start_warning
+
+        note = sc.duration_note()  # type: ignore[attr-defined]
+        if note is not None:
+            print(f"quad-ctrl: note: {note}", file=sys.stderr)
 
         start = start_warning(sc)  # a position reference starting away from the vehicle
         if start is not None:

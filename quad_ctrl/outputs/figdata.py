@@ -147,9 +147,17 @@ def load_run_dir(run_dir: Path) -> tuple[dict[str, Series], dict[str, Any]]:
         )
     try:
         summary = json.loads(read_regular(summary_path, "summary.json", _MAX_SUMMARY_BYTES))
+        if isinstance(summary, dict) and "runs" not in summary and "sweep" in summary:
+            raise OutputError(
+                f"{escape_text(run_dir)}: a sweep folder (quad-ctrl sweep's summary.json), not "
+                "a run folder; this command reads the folder of one `quad-ctrl run` (a sweep "
+                "writes its table and figures itself)"
+            )
         runs = summary["runs"]
         if not isinstance(runs, dict) or not runs:
             raise ValueError("no runs")
+    except OutputError:
+        raise
     except ConfigError as exc:
         raise OutputError(str(exc)) from None
     except RecursionError:

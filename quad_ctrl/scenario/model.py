@@ -108,6 +108,21 @@ class Scenario:
         n_ctrl = math.floor(self.file.duration / self.file.control.period + 1e-9)
         return n_ctrl * self.n_sub
 
+    def duration_note(self) -> str | None:
+        """One line when ``duration`` is not a whole number of control periods, else None.
+
+        The run then covers the whole periods only (:attr:`n_steps`), shorter than the file says.
+        """
+        period, duration = self.file.control.period, self.file.duration
+        covered = math.floor(duration / period + 1e-9) * period
+        if abs(duration - covered) <= 1e-9 * max(duration, period):
+            return None
+        return (
+            f"duration = {duration:.12g} s is not a whole number of control periods "
+            f"(control.period = {period:.12g} s): the run covers {covered:.12g} s "
+            f"({round(covered / period)} periods)"
+        )
+
     def controller(self, label: str) -> ControllerSpec:
         """The entry labelled ``label`` (ConfigError listing the labels otherwise)."""
         for c in self.controllers:
