@@ -368,6 +368,7 @@ def test_a_folder_of_the_previous_manifest_format_is_still_ours(short, tmp_path)
     assert (d / "figures" / "attitude.png").read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow
 def test_a_runs_plots_inside_its_out_folder_are_its_own(short, tmp_path, monkeypatch):
     """--plots OUT/figures: listed in OUT's manifest as the run's (they were a foreign folder
     to the next run), replaced by the next run, removed by one without --plots; a run that
@@ -398,6 +399,7 @@ def test_a_runs_plots_inside_its_out_folder_are_its_own(short, tmp_path, monkeyp
     assert not new.exists()  # nothing half-written: no figures folder, no manifest
 
 
+@pytest.mark.slow
 def test_figures_an_earlier_release_wrote_as_a_folder_of_their_own_are_adopted(short, tmp_path):
     """0.8.0's run --plots OUT/figures gave the figures a manifest of their own; the next run
     took the folder for a foreign one. Exactly such a folder (its manifest and the unchanged

@@ -120,6 +120,7 @@ def test_a_metric_that_is_not_a_number_is_refused_naming_file_key_and_value():
         run_row(summary, "hinf", None, None, source="x/summary.json")
 
 
+@pytest.mark.slow
 def test_compare_checks_what_it_reads_and_prints_nan_and_bands(built, tmp_path, capsys):
     _, _, _, group = built
     other = tmp_path / "wide"
