@@ -6,10 +6,10 @@ import sys
 import matplotlib
 import numpy as np
 import pytest
-from conftest import PAPER, SCENARIOS, run_cli
+from conftest import PAPER, SCENARIOS, run_cli, scenario_text
 
 from quad_ctrl.errors import ConfigError, OutputError
-from quad_ctrl.scenario import parse_scenario
+from quad_ctrl.scenario import load_scenario, parse_scenario
 from quad_ctrl.sim.dryrun import preflight
 from quad_ctrl.timesteps import whole_steps_error
 
@@ -201,3 +201,32 @@ def test_a_sweep_or_tune_name_of_only_dots_is_refused(kind):
         assert not re.fullmatch(pattern, bad)
     for good in ("gust_mc", "gust_mc.v2", ".hidden", "a"):
         assert re.fullmatch(pattern, good)
+
+
+def test_an_error_in_a_later_table_of_an_array_names_that_tables_line(tmp_path):
+    """A typo in the second ``[[disturbances]]`` is reported at its own line, not the first's."""
+    from quad_ctrl.scenario.messages import find_line
+
+    text = (
+        "[[disturbances]]\ntype = 'a'\nscale = 1\n"  # lines 1-3
+        "[[disturbances]]\ntype = 'b'\nscale = 2\n"  # lines 4-6
+        "[disturbances.extra]\nk = 3\n"  # lines 7-8: a sub-table of the second
+        "[controllers.hinf]\na = [1, 2]\n"  # lines 9-10
+    )
+    assert find_line(text, ("disturbances", 0, "scale")) == 3
+    assert find_line(text, ("disturbances", 1, "scale")) == 6
+    assert find_line(text, ("disturbances", 1, "extra", "k")) == 8
+    assert find_line(text, ("disturbances", 1, "nope")) == 4  # its table's header
+    assert find_line(text, ("disturbances", 1)) == 4
+    assert find_line(text, ("controllers", "hinf", "a", 1)) == 10  # an item: the key's line
+    one = "[[disturbances]]\ntype = 'constant'\nframe = 'body'\nvalue = [0.1, 0.0, 0.0]\n"
+    two = one.replace("frame = 'body'", "frame = 'bodyy'")  # a key both tables hold
+    src = tmp_path / "two.toml"
+    ctrl = '[controllers.c]\ncontroller = "hinf"\n'
+    src.write_text(scenario_text(controllers=ctrl, disturbances=one + two))
+    lines = src.read_text().splitlines()
+    bad = lines.index("frame = 'bodyy'") + 1
+    assert lines.index("frame = 'body'") + 1 < bad  # the first table's line comes first
+    with pytest.raises(ConfigError) as err:
+        load_scenario(src)
+    assert f"two.toml:{bad}: disturbances[1].frame" in str(err.value)

@@ -89,32 +89,62 @@ _HEADER = re.compile(r"^\s*\[\[?\s*([^\]]+?)\s*\]\]?\s*(#.*)?$")
 def find_line(text: str, loc: tuple[str | int, ...], *, exact: bool = False) -> int | None:
     """1-based line where key path ``loc`` is defined in TOML ``text`` (best effort).
 
+    An integer in ``loc`` after an array of tables (``[[disturbances]]``) is the table's place
+    in it: ``("disturbances", 1, "scale")`` is found under the second ``[[disturbances]]``
+    header. Integers after the last key (an item of an array value) are the key's line.
     Without ``exact``, a key the text does not hold gets the line of its table or a parent's.
     """
     if not text or not loc:
         return None
-    keys = [k for k in loc if isinstance(k, str)]
-    if not keys:
-        return None
-    table: list[str] = []
+    if not isinstance(loc[-1], str):  # a table of an array of tables, as such
+        found = _find(text, list(loc), True)
+        if found is not None:
+            return found
+    want = list(loc)
+    while want and not isinstance(want[-1], str):
+        want.pop()  # an item of an array value: the key's own line
+    return _find(text, want, exact) if want else None
+
+
+def _find(text: str, want: list[str | int], exact: bool) -> int | None:
+    table: list[str | int] = []
+    arrays: dict[tuple[str | int, ...], int] = {}  # an array of tables' path -> its last index
     best: int | None = None
     for n, line in enumerate(text.splitlines(), start=1):
         m = _HEADER.match(line)
         if m:
-            table = [p.strip().strip('"') for p in m.group(1).split(".")]
-            if table == keys:
+            names = [p.strip().strip('"') for p in m.group(1).split(".")]
+            table = _table_path(names, arrays, line.lstrip().startswith("[["))
+            if table == want:
                 best = best or n
             continue
         km = re.match(r"^\s*([A-Za-z0-9_\-\"]+)\s*=", line)
         if km:
             full = [*table, km.group(1).strip('"')]
-            if full == keys:
+            if full == want:
                 return n
-            if best is None and full[: len(keys)] == keys and not exact:
+            if best is None and full[: len(want)] == want and not exact:
                 best = n
-    if best is None and len(keys) > 1 and not exact:
-        return find_line(text, tuple(keys[:-1]))
+    if best is None and len(want) > 1 and not exact:
+        return _find(text, want[:-1], False)  # the table (an array's: its own header)
     return best
+
+
+def _table_path(
+    names: list[str], arrays: dict[tuple[str | int, ...], int], is_array: bool
+) -> list[str | int]:
+    """A header's key path, with the index of every array of tables it lies in."""
+    path: list[str | int] = []
+    for j, name in enumerate(names):
+        path.append(name)
+        last = j == len(names) - 1
+        key = tuple(path)
+        if last and is_array:  # a new table of this array
+            arrays[key] = arrays.get(key, -1) + 1
+            path.append(arrays[key])
+        elif key in arrays:  # inside the array's latest table
+            path.append(arrays[key])
+    return path
 
 
 def _fmt_loc(loc: tuple[str | int, ...]) -> str:
