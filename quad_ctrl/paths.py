@@ -36,22 +36,36 @@ def scenarios_dir() -> Path:
     return _data_dir("scenarios")
 
 
+def shipped_files(folder: str) -> dict[str, Path]:
+    """Shipped ``*.toml`` files of a data folder by file stem (none if the folder is absent).
+
+    ``folder``: ``scenarios``, ``sweeps``, ``tunes`` or ``reports``.
+    """
+    try:
+        where = _data_dir(folder)
+    except FileNotFoundError:
+        return {}
+    return {p.stem: p for p in sorted(where.glob("*.toml"))}
+
+
 def shipped_scenarios() -> dict[str, Path]:
     """Shipped scenarios by file stem (``paper`` -> ``.../scenarios/paper.toml``)."""
-    return {p.stem: p for p in sorted(scenarios_dir().glob("*.toml"))}
+    return shipped_files("scenarios")
 
 
-def resolve_scenario(name: str | os.PathLike[str]) -> Path:
-    """The scenario file meant by ``name``: a path, or the name of a shipped scenario.
+def resolve_shipped(name: str | os.PathLike[str], folder: str = "scenarios") -> Path:
+    """The file meant by ``name``: a path, or the name of a shipped file of ``folder``.
 
     The one rule used by the CLI and the Python API alike: an existing file, or anything that
     looks like a path (ends in ``.toml`` or holds a folder separator), is taken as a path;
-    otherwise a shipped name (``paper``) is its shipped file, even beside a folder of that name
-    (``quad-ctrl run paper --out paper`` makes one). Anything else is returned as a path, which
-    then is reported as not found (or as a folder).
+    otherwise a shipped name (``paper``, ``paper_mc``) is its shipped file, even beside a folder
+    of that name (``quad-ctrl run paper --out paper`` makes one). Anything else is returned as a
+    path, which then is reported as not found (or as a folder).
 
     Args:
-        name: scenario file path or shipped scenario name.
+        name: file path or shipped name.
+        folder: the data folder of the shipped names (``scenarios``, ``sweeps``, ``tunes``,
+            ``reports``).
 
     Returns:
         The path to read (not checked for existence).
@@ -60,7 +74,12 @@ def resolve_scenario(name: str | os.PathLike[str]) -> Path:
     text = os.fspath(name)
     if (p.exists() and not p.is_dir()) or p.suffix == ".toml" or "/" in text or os.sep in text:
         return p
-    return shipped_scenarios().get(text, p)
+    return shipped_files(folder).get(text, p)
+
+
+def resolve_scenario(name: str | os.PathLike[str]) -> Path:
+    """:func:`resolve_shipped` for a scenario (a path, or a shipped scenario's name)."""
+    return resolve_shipped(name, "scenarios")
 
 
 def broken_link(path: Path) -> str | None:

@@ -302,3 +302,23 @@ def test_success_text_gives_the_count_and_the_clopper_pearson_interval():
     # 1000 of 1000: the lower bound 0.025^(1/1000) = 0.99631 (closed form for k = n)
     assert clopper_pearson(1000, 1000)[0] == pytest.approx(0.025 ** (1 / 1000), rel=1e-12)
     assert success_text(0, 0) == "0/0 (no runs)"
+
+
+def test_shipped_sweeps_tunes_and_suites_are_found_by_name_and_a_typo_lists_them(
+    tmp_path, monkeypatch
+):
+    """``quad-ctrl sweep paper_mc`` as ``run paper``: a shipped name is its shipped file."""
+    from quad_ctrl.errors import ConfigError
+    from quad_ctrl.paths import shipped_files
+    from quad_ctrl.studies.report.schema import load_suite
+    from quad_ctrl.studies.tune.schema import load_tune
+
+    monkeypatch.chdir(tmp_path)  # no file of those names here
+    assert str(load_sweep("paper_mc").source).endswith("sweeps/paper_mc.toml")
+    assert set(shipped_files("tunes")) >= {"pid_step"} and load_tune("pid_step") is not None
+    assert load_suite("baseline") is not None
+    with pytest.raises(ConfigError, match=r"paper_mcc: sweep file not found \(nor a shipped one: "
+                       r"gust_mc, paper_attitudes, paper_mc\)"):  # fmt: skip
+        load_sweep("paper_mcc")
+    (tmp_path / "paper_mc").mkdir()  # a folder of that name (an --out) does not hide it
+    assert str(load_sweep("paper_mc").source).endswith("sweeps/paper_mc.toml")

@@ -16,15 +16,23 @@ __all__ = ["base_scenario_path", "read_study_file"]
 M = TypeVar("M", bound=BaseModel)
 
 
-def read_study_file(path: str | Path, what: str, max_bytes: int, model: type[M]) -> tuple[M, str]:
+def read_study_file(
+    path: str | Path, what: str, max_bytes: int, model: type[M], shipped: str = ""
+) -> tuple[M, str]:
     """The validated ``model`` of a study file and the file's name for messages (ConfigError).
 
     Regular files only, at most ``max_bytes``, UTF-8 TOML; every schema error names the file,
-    the line, the key and the value.
+    the line, the key and the value. ``shipped``: the data folder of the kind's shipped files
+    (``sweeps``, ...), listed when ``path`` is not found.
     """
+    from quad_ctrl.paths import broken_link, shipped_files
     from quad_ctrl.resources import read_regular
 
     src = escape_text(path)
+    if shipped and not Path(path).exists() and broken_link(Path(path)) is None:
+        names = shipped_files(shipped)
+        hint = f" (nor a shipped one: {', '.join(names)})" if names else ""
+        raise ConfigError(f"{src}: {what} not found{hint}")
     blob = read_regular(Path(path), what, max_bytes)  # regular files only (no FIFO)
     try:
         text = blob.decode("utf-8")

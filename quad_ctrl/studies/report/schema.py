@@ -260,10 +260,11 @@ def _sweeps(sf: SuiteFile, path: Path, src: str) -> list[SweepCell]:
 
 def load_suite(path: str | Path) -> Suite:
     """Read and validate a suite file (ConfigError on any problem, naming file and key)."""
+    from quad_ctrl.paths import resolve_shipped
     from quad_ctrl.studies.studyfile import read_study_file
 
-    p = Path(path)
-    sf, src = read_study_file(p, "suite file", _MAX_SUITE_BYTES, SuiteFile)
+    p = resolve_shipped(path, "reports")  # a path, or a shipped suite's name
+    sf, src = read_study_file(p, "suite file", _MAX_SUITE_BYTES, SuiteFile, "reports")
     if not sf.groups and not sf.sweeps:
         raise ConfigError(f"{src}: lists no [[groups]] and no [[sweeps]]: nothing to report")
     groups = _groups(sf, p, src)

@@ -132,10 +132,11 @@ def load_sweep(path: str | Path, *, overrides: tuple[str, ...] | list[str] = ())
     ``overrides``: ``--set KEY=VALUE`` texts applied to the base scenario before it is
     validated (the sweep's identity then holds the changed base).
     """
+    from quad_ctrl.paths import resolve_shipped
     from quad_ctrl.studies.studyfile import base_scenario_path, read_study_file
 
-    p = Path(path)
-    sf, src = read_study_file(p, "sweep file", _MAX_SWEEP_BYTES, SweepFile)
+    p = resolve_shipped(path, "sweeps")  # a path, or a shipped name (``paper_mc``)
+    sf, src = read_study_file(p, "sweep file", _MAX_SWEEP_BYTES, SweepFile, "sweeps")
     base_path = base_scenario_path(p, sf.base, src)
     base = load_scenario(base_path, overrides=overrides)
     seen: set[str] = set()

@@ -275,10 +275,11 @@ class Tune:
 
 def load_tune(path: str | Path, *, overrides: tuple[str, ...] | list[str] = ()) -> Tune:
     """Read and validate a tune file (ConfigError naming the file, key and value)."""
+    from quad_ctrl.paths import resolve_shipped
     from quad_ctrl.studies.studyfile import base_scenario_path, read_study_file
 
-    p = Path(path)
-    tf, src = read_study_file(p, "tune file", _MAX_TUNE_BYTES, TuneFile)
+    p = resolve_shipped(path, "tunes")  # a path, or a shipped tune's name
+    tf, src = read_study_file(p, "tune file", _MAX_TUNE_BYTES, TuneFile, "tunes")
     base_path = base_scenario_path(p, tf.base, src)
     vehicle = tf.vehicle
     if vehicle is not None and vehicle.endswith(".xml") and not Path(vehicle).is_absolute():
