@@ -15,22 +15,10 @@ from quad_ctrl.controllers import kernel_api as KA
 from quad_ctrl.controllers.jit import kernel, stack_empty
 from quad_ctrl.sim import layout as L
 from quad_ctrl.sim.battery import battery_step
-from quad_ctrl.sim.flags import ground_on, rotors_on
+from quad_ctrl.sim.flags import ground_on, mod_n, rotors_on
 from quad_ctrl.sim.ground import ground_effect_factor
 
-__all__ = ["command", "div_n", "mod_n", "rotors"]
-
-
-@kernel
-def mod_n(i: int, n: int) -> int:
-    """``i % n`` (Python's, n > 0) without the integer division when n = 1 (most groups)."""
-    return 0 if n == 1 else i % n
-
-
-@kernel
-def div_n(i: int, n: int) -> int:
-    """``i // n`` (Python's, n > 0) without the integer division when n = 1 (most groups)."""
-    return i if n == 1 else i // n
+__all__ = ["command", "rotors"]
 
 
 @kernel

@@ -60,10 +60,12 @@ __all__ = [
     "GENERAL",
     "LoopFlags",
     "check_flags",
+    "div_n",
     "div_sub",
     "free_on",
     "ground_on",
     "group_flags",
+    "mod_n",
     "mod_sub",
     "rotors_on",
 ]
@@ -177,20 +179,28 @@ def ground_on(fl: int, k: int, vi: np.ndarray) -> bool:
 
 
 @kernel
+def mod_n(i: int, n: int) -> int:
+    """``i % n`` (Python's, n > 0) without the integer division when n = 1 (most groups)."""
+    return 0 if n == 1 else i % n
+
+
+@kernel
+def div_n(i: int, n: int) -> int:
+    """``i // n`` (Python's, n > 0) without the integer division when n = 1 (most groups)."""
+    return i if n == 1 else i // n
+
+
+@kernel
 def mod_sub(fl: int, i: int, nsub: int) -> int:
     """``i % nsub`` (Python's) for the group's ``nsub``: 0 when ``one_sub``, compiled in."""
-    if fl & FL_GENERAL:
-        return 0 if nsub == 1 else i % nsub
-    if fl & FL_ONE_SUB:
+    if fl & FL_ONE_SUB and not fl & FL_GENERAL:
         return 0
-    return i % nsub
+    return mod_n(i, nsub)
 
 
 @kernel
 def div_sub(fl: int, i: int, nsub: int) -> int:
     """``i // nsub`` (Python's) for the group's ``nsub``: i when ``one_sub``, compiled in."""
-    if fl & FL_GENERAL:
-        return i if nsub == 1 else i // nsub
-    if fl & FL_ONE_SUB:
+    if fl & FL_ONE_SUB and not fl & FL_GENERAL:
         return i
-    return i // nsub
+    return div_n(i, nsub)

@@ -28,8 +28,8 @@ from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2, stack_z
 from quad_ctrl.disturbances.library import gust_drag_force_r
 from quad_ctrl.position.control import altitude_control, position_control
 from quad_ctrl.sim import layout as L
-from quad_ctrl.sim.actuation import _fail, command, mod_n, rotors
-from quad_ctrl.sim.flags import div_sub, free_on, mod_sub, rotors_on
+from quad_ctrl.sim.actuation import _fail, command, rotors
+from quad_ctrl.sim.flags import div_sub, free_on, mod_n, mod_sub, rotors_on
 from quad_ctrl.sim.record import record
 from quad_ctrl.sim.sensors import measure, sample_sensors
 

@@ -13,8 +13,7 @@ from quad_ctrl.controllers import _kernels as K
 from quad_ctrl.controllers import rotation_kernels as R
 from quad_ctrl.controllers.jit import kernel, stack_empty, stack_empty2, stack_zeros
 from quad_ctrl.sim import layout as L
-from quad_ctrl.sim.actuation import mod_n
-from quad_ctrl.sim.flags import free_on
+from quad_ctrl.sim.flags import free_on, mod_n
 from quad_ctrl.sim.mekf import mekf_init, mekf_update
 from quad_ctrl.sim.noise import normal
 
